@@ -1,0 +1,75 @@
+"""``/planning/bev`` (sensor_msgs/Image) and ``/planning/bev_states`` (sensor_msgs/JointState).
+
+The raster ``uint8 [C, H, W]`` is published as one Image with encoding ``8UC<C>`` (channels interleaved,
+row 0 = farthest ahead, ``frame_id`` = ``base_link``). The dynamic states are published on
+``/planning/bev_states`` as a JointState whose ``name`` lists :data:`vtt_ros.bev.STATE_NAMES` and whose
+``position`` holds the values. Both messages carry the **identical header** (stamp = the odometry stamp the
+raster was drawn at), so a consumer pairs them exactly by stamp.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import numpy as np
+
+from msg_adapters.common import AdapterError, make_header, stamp_to_ns
+from msg_adapters.factory import MessageFactory
+from vtt_ros.bev.states import STATE_NAMES
+
+_ENCODING = re.compile(r"^8UC(\d+)$")
+MAX_CHANNELS = 64
+MAX_SIDE_PX = 4096
+
+
+def bev_to_image(raster: np.ndarray, stamp_ns: int, factory: MessageFactory, frame_id: str = "base_link") -> Any:
+    """``uint8 [C, H, W]`` -> sensor_msgs/Image ``8UC<C>``."""
+    if raster.dtype != np.uint8 or raster.ndim != 3:
+        raise AdapterError(f"BEV raster must be uint8 [C, H, W], got {raster.dtype} {raster.shape}")
+    channels, height, width = raster.shape
+    interleaved = np.ascontiguousarray(raster.transpose(1, 2, 0))
+    return factory.new(
+        "sensor_msgs/msg/Image", header=make_header(factory, stamp_ns, frame_id), height=height, width=width,
+        encoding=f"8UC{channels}", is_bigendian=0, step=width * channels, data=interleaved.reshape(-1))
+
+
+def bev_from_image(msg: Any) -> tuple[int, np.ndarray]:
+    """sensor_msgs/Image ``8UC<C>`` -> (stamp_ns, ``uint8 [C, H, W]``); AdapterError on any inconsistency."""
+    match = _ENCODING.match(msg.encoding)
+    if not match:
+        raise AdapterError(f"/planning/bev: encoding '{msg.encoding}' is not 8UC<n>")
+    channels, height, width = int(match.group(1)), int(msg.height), int(msg.width)
+    if not (1 <= channels <= MAX_CHANNELS and 1 <= height <= MAX_SIDE_PX and 1 <= width <= MAX_SIDE_PX):
+        raise AdapterError(f"/planning/bev: implausible shape {channels}x{height}x{width}")
+    if int(msg.step) != width * channels:
+        raise AdapterError(f"/planning/bev: step {msg.step} != width * channels = {width * channels}")
+    data = np.frombuffer(memoryview(msg.data), dtype=np.uint8) if not isinstance(msg.data, np.ndarray) \
+        else msg.data.astype(np.uint8, copy=False)
+    if data.size != height * width * channels:
+        raise AdapterError(f"/planning/bev: {data.size} bytes, expected {height * width * channels}")
+    raster = data.reshape(height, width, channels).transpose(2, 0, 1)
+    return stamp_to_ns(msg.header.stamp), np.ascontiguousarray(raster)
+
+
+def states_to_msg(values: np.ndarray, stamp_ns: int, factory: MessageFactory, frame_id: str = "base_link") -> Any:
+    """State vector ``[len(STATE_NAMES)]`` -> sensor_msgs/JointState (names + positions)."""
+    if values.shape != (len(STATE_NAMES),):
+        raise AdapterError(f"state vector must have shape ({len(STATE_NAMES)},), got {values.shape}")
+    return factory.new("sensor_msgs/msg/JointState", header=make_header(factory, stamp_ns, frame_id),
+                       name=list(STATE_NAMES), position=np.asarray(values, dtype=np.float64))
+
+
+def states_from_msg(msg: Any) -> tuple[int, np.ndarray]:
+    """sensor_msgs/JointState -> (stamp_ns, float32 values in :data:`STATE_NAMES` order)."""
+    names = list(msg.name)
+    values = np.asarray(msg.position, dtype=np.float64)
+    if len(names) != len(values):
+        raise AdapterError(f"/planning/bev_states: {len(names)} names but {len(values)} values")
+    missing = [n for n in STATE_NAMES if n not in names]
+    if missing:
+        raise AdapterError(f"/planning/bev_states: missing states {missing}")
+    ordered = np.array([values[names.index(n)] for n in STATE_NAMES], dtype=np.float32)
+    if not np.all(np.isfinite(ordered)):
+        raise AdapterError("/planning/bev_states: NaN or infinite state")
+    return stamp_to_ns(msg.header.stamp), ordered

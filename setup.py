@@ -1,0 +1,40 @@
+"""vtt_ros: ament_python package (colcon / ros2 run) that is also pip-installable (console scripts)."""
+
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE = "vtt_ros"
+HERE = Path(__file__).parent
+
+
+def requirements() -> list[str]:
+    lines = (HERE / "requirements.txt").read_text().splitlines()
+    return [line.strip() for line in lines if line.strip() and not line.startswith("#")]
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["vtt_ros", "vtt_ros.*", "msg_adapters", "msg_adapters.*"]),
+    package_data={PACKAGE: ["resources/*.xml", "resources/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/params", sorted(str(p) for p in Path("params").glob("*.yaml"))),
+        (f"share/{PACKAGE}/resources", sorted(str(p) for p in Path("vtt_ros/resources").glob("*.xml"))),
+    ],
+    install_requires=requirements(),
+    python_requires=">=3.10",
+    zip_safe=True,
+    maintainer="vtt_ros developers",
+    maintainer_email="dev@vtt-ros.local",
+    description="VTT (value-based trajectory transformer) planning stack for ROS 2 Jazzy",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "bev_node = vtt_ros.nodes.bev_node:main",
+            "vtt = vtt_ros.cli:main",
+        ],
+    },
+)

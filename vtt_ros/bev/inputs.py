@@ -1,0 +1,91 @@
+"""Latest-input cache with the checks bev_node needs before it draws a frame (ROS-free, unit-testable).
+
+Every ``update_*`` returns a warning string (and leaves the cache unchanged) or None. ``scene(now)``
+returns a :class:`BevScene` or the reason why no frame can be drawn yet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.history import NS_PER_S, ObjectHistory
+from vtt_ros.bev.rasterizer import BevScene, PreparedMap
+from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
+
+
+@dataclass
+class InputLimits:
+    """Staleness limits in seconds, relative to the node clock at draw time."""
+
+    max_odometry_age_s: float = 0.5
+    max_objects_age_s: float = 1.0
+    max_lights_age_s: float = 2.0
+
+
+class BevInputs:
+    """Holds the newest map, route, lights, ego state and the object history."""
+
+    def __init__(self, cfg: BevConfig, limits: InputLimits | None = None) -> None:
+        self.cfg = cfg
+        self.limits = limits or InputLimits()
+        self.prepared_map: PreparedMap | None = None
+        self.route: Route | None = None
+        self.lights: TrafficLightsFrame | None = None
+        self.ego: EgoState | None = None
+        self.history = ObjectHistory(cfg.history_s, tolerance_s=cfg.history_step_s / 2)
+        self.last_drawn_stamp_ns: int | None = None
+
+    def update_map(self, lane_map: LaneMap) -> str | None:
+        if lane_map.is_empty():
+            return "map has no lanes and no drivable area; keeping the previous map"
+        self.prepared_map = PreparedMap(lane_map)
+        return None
+
+    def update_route(self, route: Route) -> str | None:
+        if len(route.points) == 0:
+            return "route has no points; keeping the previous route"
+        self.route = route
+        return None
+
+    def update_lights(self, lights: TrafficLightsFrame) -> str | None:
+        if self.lights is not None and lights.stamp_ns < self.lights.stamp_ns:
+            return f"out-of-order traffic-light stamp {lights.stamp_ns} ns; skipped"
+        self.lights = lights
+        return None
+
+    def update_objects(self, frame: ObjectsFrame) -> str | None:
+        return self.history.add(frame)
+
+    def update_ego(self, ego: EgoState) -> str | None:
+        if not ego.is_finite():
+            return "odometry contains NaN/inf; skipped"
+        if self.ego is not None and ego.stamp_ns <= self.ego.stamp_ns:
+            return f"out-of-order odometry stamp {ego.stamp_ns} ns <= {self.ego.stamp_ns} ns; skipped"
+        self.ego = ego
+        return None
+
+    def scene(self, now_ns: int) -> tuple[BevScene | None, str]:
+        """The scene to draw at the newest odometry stamp, or (None, reason)."""
+        if self.prepared_map is None:
+            return None, "waiting for /map/lanes"
+        if self.ego is None:
+            return None, "waiting for /localization/odometry"
+        if self.ego.stamp_ns == self.last_drawn_stamp_ns:
+            return None, "no new odometry since the last frame"
+        age_s = (now_ns - self.ego.stamp_ns) / NS_PER_S
+        if age_s > self.limits.max_odometry_age_s:
+            return None, f"odometry is stale ({age_s:.2f} s old > {self.limits.max_odometry_age_s} s)"
+        stamp = self.ego.stamp_ns
+        frames = self.history.frames_for(stamp, self.cfg.history_offsets_s)
+        newest_objects = self.history.latest_stamp_ns
+        if newest_objects is None or (stamp - newest_objects) / NS_PER_S > self.limits.max_objects_age_s:
+            frames = [None] * len(frames)  # no current perception: draw no obstacles rather than stale ones
+        lights = self.lights
+        if lights is not None and (stamp - lights.stamp_ns) / NS_PER_S > self.limits.max_lights_age_s:
+            lights = None
+        return BevScene(ego=self.ego, lane_map=self.prepared_map, route=self.route, lights=lights,
+                        object_frames=frames), ""
+
+    def mark_drawn(self, stamp_ns: int) -> None:
+        self.last_drawn_stamp_ns = stamp_ns

@@ -1,0 +1,238 @@
+"""Ego-centric BEV rasterizer (ROS-free): map + objects + ego + route -> ``uint8 [C, H, W]``.
+
+Channel values (all 0 = empty):
+
+- ``drivable_area``: 255 inside lanes (centerline swept by lane width) and drivable polygons.
+- ``centerlines``: lane direction relative to the ego heading, encoded ``1 + 254 * (rel + pi) / 2pi``
+  quantised to 10 degree bins (128 = same direction as the ego, 1 / 255 = opposite).
+- ``boundaries``: 255.
+- ``stop_lines``: by light state: red 255, yellow 170, green 85, unknown or unsignalised 40.
+- ``crosswalks``: 255.
+- ``obstacles_t-<age>s``: 255 inside object boxes observed ``age`` seconds ago, drawn at their map pose then.
+- ``ego``: 255 inside the ego box.
+- ``goal``: 255 in low-definition blocks where the route leaves the view (or ends inside it).
+
+Drawing uses OpenCV with anti-aliasing off and 1/8 px fixed point. OpenCV's fill rule paints a pixel whose
+centre is inside a shape and may add the pixels touching its right / bottom edge, so geometry is exact to 1 px.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from vtt_ros.bev import geometry as geo
+from vtt_ros.bev.config import BevConfig
+from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame
+
+STOP_LINE_VALUES = {LightState.RED: 255, LightState.YELLOW: 170, LightState.GREEN: 85, LightState.UNKNOWN: 40}
+HEADING_BINS = 36
+_SHIFT = geo.SUBPIXEL_BITS
+
+
+@dataclass
+class BevScene:
+    """Everything one raster is drawn from; ``object_frames`` has one entry per history age (None = missing)."""
+
+    ego: EgoState
+    lane_map: PreparedMap
+    route: Route | None = None
+    lights: TrafficLightsFrame | None = None
+    object_frames: list[ObjectsFrame | None] | None = None
+
+
+class PreparedMap:
+    """A LaneMap flattened into arrays once, so that each frame is a few vectorised transforms."""
+
+    def __init__(self, lane_map: LaneMap) -> None:
+        self.lane_map = lane_map
+        lanes = [lane for lane in lane_map.lanes if len(lane.centerline) >= 2]
+        seg_start = [lane.centerline[:-1] for lane in lanes]
+        seg_end = [lane.centerline[1:] for lane in lanes]
+        self.seg_start = np.concatenate(seg_start) if lanes else np.zeros((0, 2))
+        self.seg_end = np.concatenate(seg_end) if lanes else np.zeros((0, 2))
+        delta = self.seg_end - self.seg_start
+        self.seg_heading = np.arctan2(delta[:, 1], delta[:, 0])
+        self.seg_half_len = 0.5 * np.hypot(delta[:, 0], delta[:, 1])
+        self.seg_width = np.concatenate([np.full(len(lane.centerline) - 1, lane.width_m) for lane in lanes]) \
+            if lanes else np.zeros(0)
+        self.boundaries = [line.points for line in lane_map.boundaries if len(line.points) >= 2]
+        self.drivable = [poly.ring for poly in lane_map.drivable_areas]
+        self.crosswalks = [poly.ring for poly in lane_map.crosswalks]
+        self.stop_lines = lane_map.stop_lines
+        self._boxes = {name: _bboxes(getattr(self, name)) for name in ("boundaries", "drivable", "crosswalks")}
+
+    def visible(self, name: str, ego: EgoState, radius_m: float) -> list[np.ndarray]:
+        """Polylines / rings of one kind whose bounding box intersects the square of ``radius_m`` round the ego."""
+        boxes = self._boxes[name]
+        if len(boxes) == 0:
+            return []
+        keep = ((boxes[:, 0] <= ego.x_m + radius_m) & (boxes[:, 2] >= ego.x_m - radius_m)
+                & (boxes[:, 1] <= ego.y_m + radius_m) & (boxes[:, 3] >= ego.y_m - radius_m))
+        items = getattr(self, name)
+        return [items[i] for i in np.flatnonzero(keep)]
+
+
+def _bboxes(items: list[np.ndarray]) -> np.ndarray:
+    if not items:
+        return np.zeros((0, 4))
+    return np.array([[*pts.min(axis=0), *pts.max(axis=0)] for pts in items])
+
+
+class BevRasterizer:
+    """Draws a :class:`BevScene` into the channels of :class:`BevConfig`."""
+
+    def __init__(self, cfg: BevConfig) -> None:
+        self.cfg = cfg
+        self.radius_m = geo.view_radius_m(cfg)
+        self._index = {name: i for i, name in enumerate(cfg.channel_names)}
+        self._obstacle_channels = [i for i, name in enumerate(cfg.channel_names) if name.startswith("obstacles")]
+
+    def rasterize(self, scene: BevScene) -> np.ndarray:
+        """Return the raster ``uint8 [C, H, W]`` for one scene."""
+        cfg = self.cfg
+        raster = np.zeros((cfg.num_channels, cfg.height_px, cfg.width_px), dtype=np.uint8)
+        ch = self._index
+        self._draw_lanes(raster[ch["drivable_area"]], raster[ch["centerlines"]], scene)
+        self._fill_rings(raster[ch["drivable_area"]], scene.lane_map.visible("drivable", scene.ego, self.radius_m),
+                         scene.ego)
+        self._draw_lines(raster[ch["boundaries"]], scene.lane_map.visible("boundaries", scene.ego, self.radius_m),
+                         scene.ego)
+        self._draw_stop_lines(raster[ch["stop_lines"]], scene)
+        self._fill_rings(raster[ch["crosswalks"]], scene.lane_map.visible("crosswalks", scene.ego, self.radius_m),
+                         scene.ego)
+        frames = scene.object_frames or []
+        for channel, frame in zip(self._obstacle_channels, frames):
+            if frame is not None:
+                self._draw_objects(raster[channel], frame, scene.ego)
+        self._draw_ego(raster[ch["ego"]])
+        if scene.route is not None:
+            self._draw_goal(raster[ch["goal"]], scene.route, scene.ego)
+        return raster
+
+    # -- static map ---------------------------------------------------------------------------------------
+    def _draw_lanes(self, drivable: np.ndarray, centerlines: np.ndarray, scene: BevScene) -> None:
+        pm, ego = scene.lane_map, scene.ego
+        if len(pm.seg_start) == 0:
+            return
+        mid = 0.5 * (pm.seg_start + pm.seg_end)
+        near = np.hypot(mid[:, 0] - ego.x_m, mid[:, 1] - ego.y_m) <= self.radius_m + pm.seg_half_len
+        if not near.any():
+            return
+        start = geo.to_fixed_point(geo.world_to_pixel(pm.seg_start[near], ego, self.cfg))
+        end = geo.to_fixed_point(geo.world_to_pixel(pm.seg_end[near], ego, self.cfg))
+        segments = np.stack([start, end], axis=1)  # [S, 2 points, (col, row)]
+        width_px = np.maximum(1, np.round(pm.seg_width[near] / self.cfg.resolution_m)).astype(int)
+        for width in np.unique(width_px):
+            sel = segments[width_px == width]
+            cv2.polylines(drivable, list(sel), False, 255, thickness=int(width), lineType=cv2.LINE_8,
+                          shift=_SHIFT)
+        rel = np.mod(pm.seg_heading[near] - ego.yaw_rad + np.pi, 2 * np.pi)  # 0..2pi, pi = same direction
+        bins = np.minimum((rel / (2 * np.pi) * HEADING_BINS).astype(int), HEADING_BINS - 1)
+        for b in np.unique(bins):
+            value = int(round(1 + 254 * (b + 0.5) / HEADING_BINS))
+            cv2.polylines(centerlines, list(segments[bins == b]), False, value, thickness=1,
+                          lineType=cv2.LINE_8, shift=_SHIFT)
+
+    def _fill_rings(self, channel: np.ndarray, rings: list[np.ndarray], ego: EgoState) -> None:
+        # One fillPoly call per ring: a single call with several rings fills them with the even-odd rule,
+        # so overlapping polygons would cancel out.
+        for ring in rings:
+            pts = geo.to_fixed_point(geo.world_to_pixel(ring, ego, self.cfg))
+            cv2.fillPoly(channel, [pts], 255, lineType=cv2.LINE_8, shift=_SHIFT)
+
+    def _draw_lines(self, channel: np.ndarray, lines: list[np.ndarray], ego: EgoState) -> None:
+        if lines:
+            pts = [geo.to_fixed_point(geo.world_to_pixel(line, ego, self.cfg)) for line in lines]
+            cv2.polylines(channel, pts, False, 255, thickness=1, lineType=cv2.LINE_8, shift=_SHIFT)
+
+    def _draw_stop_lines(self, channel: np.ndarray, scene: BevScene) -> None:
+        thickness = max(1, int(round(0.6 / self.cfg.resolution_m)))
+        for stop in scene.lane_map.stop_lines:
+            center = stop.center
+            if np.hypot(center[0] - scene.ego.x_m, center[1] - scene.ego.y_m) > self.radius_m:
+                continue
+            state = scene.lights.state_of(stop.stop_line_id) if (scene.lights and stop.signalised) \
+                else LightState.UNKNOWN
+            pts = geo.to_fixed_point(geo.world_to_pixel(stop.points, scene.ego, self.cfg))
+            cv2.polylines(channel, [pts], False, STOP_LINE_VALUES[state], thickness=thickness,
+                          lineType=cv2.LINE_8, shift=_SHIFT)
+
+    # -- dynamic ------------------------------------------------------------------------------------------
+    def _draw_objects(self, channel: np.ndarray, frame: ObjectsFrame, ego: EgoState) -> None:
+        for obj in frame.objects:
+            reach = self.radius_m + 0.5 * np.hypot(obj.length_m, obj.width_m)
+            if np.hypot(obj.x_m - ego.x_m, obj.y_m - ego.y_m) > reach:
+                continue
+            corners = geo.box_corners(obj.x_m, obj.y_m, obj.yaw_rad, obj.length_m, obj.width_m)
+            pts = geo.to_fixed_point(geo.world_to_pixel(corners, ego, self.cfg))
+            cv2.fillConvexPoly(channel, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
+
+    def _draw_ego(self, channel: np.ndarray) -> None:
+        v = self.cfg.vehicle
+        corners = geo.box_corners(v.center_offset_m, 0.0, 0.0, v.length_m, v.width_m)
+        pts = geo.to_fixed_point(geo.ego_to_pixel(corners, self.cfg))
+        cv2.fillConvexPoly(channel, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
+
+    def _draw_goal(self, channel: np.ndarray, route: Route, ego: EgoState) -> None:
+        target = goal_pixel(route, ego, self.cfg)
+        if target is None:
+            return
+        block, dilate = self.cfg.goal_block_px, self.cfg.goal_dilate_blocks
+        col_block, row_block = int(target[0] // block), int(target[1] // block)
+        r0, r1 = max(0, (row_block - dilate) * block), min(self.cfg.height_px, (row_block + dilate + 1) * block)
+        c0, c1 = max(0, (col_block - dilate) * block), min(self.cfg.width_px, (col_block + dilate + 1) * block)
+        channel[r0:r1, c0:c1] = 255
+
+
+def goal_pixel(route: Route, ego: EgoState, cfg: BevConfig) -> np.ndarray | None:
+    """Where the car is heading, as a pixel (col, row) inside the raster, or None for an empty route.
+
+    From the route point nearest the ego (preferring segments that point the ego's way), follow the route
+    forward: the goal is where it first leaves the raster, or its end if it ends inside.
+    """
+    pts = route.points
+    if len(pts) == 0:
+        return None
+    pix = geo.world_to_pixel(pts, ego, cfg)
+    if len(pts) == 1:
+        return _clip_to_raster(np.array([cfg.ego_col, cfg.ego_row], float), pix[0], cfg)
+    start_idx, start_pix = _nearest_on_route(pts, ego, cfg)
+    ahead = np.vstack([start_pix[None], pix[start_idx + 1:]])
+    if not geo.inside_raster(ahead[:1], cfg)[0]:
+        # The route is out of view: head for the border in its direction.
+        return _clip_to_raster(np.array([cfg.ego_col, cfg.ego_row], float), ahead[0], cfg)
+    outside = np.flatnonzero(~geo.inside_raster(ahead, cfg))
+    if len(outside) == 0:
+        return ahead[-1]
+    k = outside[0]
+    return _clip_to_raster(ahead[k - 1], ahead[k], cfg)
+
+
+def _nearest_on_route(pts: np.ndarray, ego: EgoState, cfg: BevConfig) -> tuple[int, np.ndarray]:
+    a, b = pts[:-1], pts[1:]
+    ab = b - a
+    length_sq = np.maximum((ab ** 2).sum(axis=1), 1e-12)
+    t = np.clip(((np.array([ego.x_m, ego.y_m]) - a) * ab).sum(axis=1) / length_sq, 0.0, 1.0)
+    proj = a + t[:, None] * ab
+    dist = np.hypot(proj[:, 0] - ego.x_m, proj[:, 1] - ego.y_m)
+    heading_gap = np.abs(np.angle(np.exp(1j * (np.arctan2(ab[:, 1], ab[:, 0]) - ego.yaw_rad))))
+    cost = dist + np.where(heading_gap > np.pi / 2, 10.0, 0.0)  # a lane going the other way costs 10 m
+    i = int(np.argmin(cost))
+    return i, geo.world_to_pixel(proj[i:i + 1], ego, cfg)[0]
+
+
+def _clip_to_raster(inside_pt: np.ndarray, outside_pt: np.ndarray, cfg: BevConfig) -> np.ndarray:
+    """The point where the segment inside -> outside crosses the raster border (Liang-Barsky)."""
+    lo = np.array([0.0, 0.0])
+    hi = np.array([cfg.width_px - 1.0, cfg.height_px - 1.0])
+    d = outside_pt - inside_pt
+    t_exit = 1.0
+    for axis in range(2):
+        if d[axis] > 1e-12:
+            t_exit = min(t_exit, (hi[axis] - inside_pt[axis]) / d[axis])
+        elif d[axis] < -1e-12:
+            t_exit = min(t_exit, (lo[axis] - inside_pt[axis]) / d[axis])
+    return np.clip(inside_pt + max(t_exit, 0.0) * d, lo, hi)
