@@ -13,6 +13,11 @@ def requirements() -> list[str]:
     return [line.strip() for line in lines if line.strip() and not line.startswith("#")]
 
 
+def _files(folder: str, pattern: str) -> list[str]:
+    # data_files wants paths relative to setup.py; colcon may run us from another working directory
+    return sorted(str(p.relative_to(HERE)) for p in (HERE / folder).glob(pattern))
+
+
 setup(
     name=PACKAGE,
     version="0.1.0",
@@ -21,8 +26,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/params", sorted(str(p) for p in Path("params").glob("*.yaml"))),
-        (f"share/{PACKAGE}/resources", sorted(str(p) for p in Path("vtt_ros/resources").glob("*.xml"))),
+        (f"share/{PACKAGE}/params", _files("params", "*.yaml")),
+        (f"share/{PACKAGE}/resources", _files("vtt_ros/resources", "*.xml")),
     ],
     install_requires=requirements(),
     python_requires=">=3.10",
@@ -35,6 +40,7 @@ setup(
         "console_scripts": [
             "bev_node = vtt_ros.nodes.bev_node:main",
             "vtt = vtt_ros.cli:main",
+            "vtt-data = vtt_ros.logs.cli:main",
         ],
     },
 )

@@ -8,7 +8,14 @@ which flavour is built (:class:`RclpyFactory` for nodes, :class:`RosbagsFactory`
 from msg_adapters.bev import bev_from_image, bev_to_image, states_from_msg, states_to_msg
 from msg_adapters.clock import clock_from_msg, clock_to_msg
 from msg_adapters.common import AdapterError, stamp_to_ns
-from msg_adapters.factory import MessageFactory, RclpyFactory, RosbagsFactory, jazzy_typestore, rosbags_factory
+from msg_adapters.factory import (
+    MessageFactory,
+    RclpyFactory,
+    RosbagsFactory,
+    deserialize_cdr,
+    jazzy_typestore,
+    rosbags_factory,
+)
 from msg_adapters.lights import lights_from_markers, lights_to_markers
 from msg_adapters.map_markers import lane_map_from_markers, lane_map_to_markers
 from msg_adapters.objects import objects_from_markers, objects_to_markers
@@ -16,7 +23,8 @@ from msg_adapters.odometry import ego_from_odometry, ego_to_odometry
 from msg_adapters.route import route_from_path, route_to_path
 
 __all__ = [
-    "AdapterError", "MessageFactory", "RclpyFactory", "RosbagsFactory", "jazzy_typestore", "rosbags_factory",
+    "AdapterError", "deserialize_cdr", "MessageFactory", "RclpyFactory", "RosbagsFactory", "jazzy_typestore",
+    "rosbags_factory",
     "stamp_to_ns", "bev_from_image", "bev_to_image", "states_from_msg", "states_to_msg", "clock_from_msg",
     "clock_to_msg", "lights_from_markers", "lights_to_markers", "lane_map_from_markers", "lane_map_to_markers",
     "objects_from_markers", "objects_to_markers", "ego_from_odometry", "ego_to_odometry", "route_from_path",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import array
 import importlib
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any, Protocol
 
 import numpy as np
@@ -25,6 +25,10 @@ _PRIMITIVES: dict[str, tuple[str, str]] = {
     "float32": ("float32", "f"), "float": ("float32", "f"),
     "float64": ("float64", "d"), "double": ("float64", "d"),
 }
+
+
+# Default values declared in .msg files (rclpy honours them, rosbags' type store does not carry them).
+_MSG_DEFAULTS: dict[tuple[str, str], Any] = {("geometry_msgs/msg/Quaternion", "w"): 1.0}
 
 
 class MessageFactory(Protocol):
@@ -47,13 +51,13 @@ class RclpyFactory:
         return cls(**fields)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _rclpy_class(msgtype: str) -> type:
     pkg, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _rclpy_field_types(msgtype: str) -> dict[str, str]:
     return dict(_rclpy_class(msgtype).get_fields_and_field_types())
 
@@ -81,6 +85,8 @@ class RosbagsFactory:
         for name, desc in fielddefs:
             if name in fields:
                 values[name] = self._convert(fields.pop(name), desc)
+            elif (msgtype, name) in _MSG_DEFAULTS:
+                values[name] = _MSG_DEFAULTS[(msgtype, name)]
             else:
                 values[name] = self._default(desc)
         if fields:
@@ -134,3 +140,26 @@ def jazzy_typestore() -> Any:
 def rosbags_factory() -> RosbagsFactory:
     """A factory for the Jazzy rosbags type store."""
     return RosbagsFactory(jazzy_typestore())
+
+
+# Fast-CDR (rclpy) sizes a buffer as if every empty float64 sequence were 8-byte aligned and leaves the unused
+# tail in the message (seen with sensor_msgs/JointState: 8 trailing bytes); rosbags' strict size check rejects it.
+MAX_FASTCDR_TAIL_BYTES = 8
+
+
+def deserialize_cdr(raw: bytes | memoryview, msgtype: str, typestore: Any | None = None) -> Any:
+    """Deserialize CDR with rosbags, tolerating Fast-CDR's few trailing alignment bytes (see above)."""
+    from rosbags.serde import SerdeError
+
+    store = typestore or jazzy_typestore()
+    try:
+        return store.deserialize_cdr(raw, msgtype)
+    except SerdeError as err:
+        if "size mismatch" not in str(err):
+            raise
+        msgdef = store.get_msgdef(msgtype)
+        func = msgdef.deserialize_cdr_le if bool(raw[1]) else msgdef.deserialize_cdr_be
+        message, pos = func(raw[4:], 0, msgdef.cls, store)
+        if len(raw) - (pos + 4) > MAX_FASTCDR_TAIL_BYTES + 3:
+            raise
+        return message

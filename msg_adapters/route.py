@@ -29,5 +29,5 @@ def route_to_path(route: Route, factory: MessageFactory, frame_id: str = "map") 
     delta = np.diff(xy, axis=0, append=xy[-1:] + (xy[-1:] - xy[-2:-1] if len(xy) > 1 else 1.0))
     yaws = np.arctan2(delta[:, 1], delta[:, 0])
     poses = [factory.new("geometry_msgs/msg/PoseStamped", header=header,
-                         pose=make_pose(factory, x, y, yaw)) for (x, y), yaw in zip(xy, yaws)]
+                         pose=make_pose(factory, x, y, yaw)) for (x, y), yaw in zip(xy, yaws, strict=True)]
     return factory.new("nav_msgs/msg/Path", header=header, poses=poses)

@@ -104,7 +104,7 @@ class BevRasterizer:
         self._fill_rings(raster[ch["crosswalks"]], scene.lane_map.visible("crosswalks", scene.ego, self.radius_m),
                          scene.ego)
         frames = scene.object_frames or []
-        for channel, frame in zip(self._obstacle_channels, frames):
+        for channel, frame in zip(self._obstacle_channels, frames, strict=False):
             if frame is not None:
                 self._draw_objects(raster[channel], frame, scene.ego)
         self._draw_ego(raster[ch["ego"]])

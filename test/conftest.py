@@ -1,0 +1,15 @@
+"""Test-wide setup: DDS confined to shared memory, a private ROS domain per test run."""
+
+from __future__ import annotations
+
+import os
+import random
+
+from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE
+
+# Set before anything imports rclpy / creates a participant. Tests always use the shipped SHM-only profile,
+# whatever the developer's shell says, and a random domain so parallel runs on one machine do not cross-talk.
+os.environ[PROFILE_ENV] = str(SHM_ONLY_PROFILE)
+os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
+os.environ.pop("ROS_LOCALHOST_ONLY", None)

@@ -1,0 +1,103 @@
+"""``vtt``: the project's command-line tools (ROS-free commands; ROS nodes have their own entry points)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from vtt_ros import examples
+from vtt_ros.bev import BevInputs, BevRasterizer, preset, state_vector
+from vtt_ros.bev.render import render_rgb
+from vtt_ros.bev.states import STATE_NAMES
+
+NS_PER_S = 1_000_000_000
+
+
+def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Rasterize the built-in intersection example; returns (raster [C, H, W], states [S])."""
+    cfg = preset(preset_name)
+    inputs = BevInputs(cfg)
+    inputs.update_map(examples.intersection_map())
+    inputs.update_route(examples.left_turn_route())
+    now_ns = 10 * NS_PER_S
+    for k in range(21):  # 2 s of perception at 10 Hz
+        stamp = now_ns - 2 * NS_PER_S + k * NS_PER_S // 10
+        inputs.update_objects(examples.traffic(stamp, (stamp - now_ns) / NS_PER_S))
+    inputs.update_lights(examples.lights(now_ns))
+    inputs.update_ego(examples.ego_approaching(now_ns))
+    scene, reason = inputs.scene(now_ns)
+    if scene is None:
+        raise RuntimeError(reason)
+    raster = BevRasterizer(cfg).rasterize(scene)
+    return raster, state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, cfg)
+
+
+def write_channels_png(raster: np.ndarray, preset_name: str, path: Path) -> None:
+    """Composite RGB next to a grid of the individual channels."""
+    cfg = preset(preset_name)
+    rgb = render_rgb(raster, cfg)
+    tiles = [cv2.putText(np.dstack([c] * 3).copy(), name, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                         (0, 255, 255), 1) for c, name in zip(raster, cfg.channel_names, strict=True)]
+    while len(tiles) % 4:
+        tiles.append(np.zeros_like(tiles[0]))
+    grid = np.vstack([np.hstack(tiles[i:i + 4]) for i in range(0, len(tiles), 4)])
+    scale = grid.shape[1] / rgb.shape[1]
+    big = cv2.resize(rgb, (grid.shape[1], int(rgb.shape[0] * scale)), interpolation=cv2.INTER_NEAREST)
+    cv2.imwrite(str(path), cv2.cvtColor(np.vstack([big, grid]), cv2.COLOR_RGB2BGR))
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    raster, states = example_raster(args.preset)
+    elapsed_ms = (time.perf_counter() - t0) * 1e3
+    png = out / f"bev_example_{args.preset}.png"
+    write_channels_png(raster, args.preset, png)
+    summary = {"preset": args.preset, "shape": list(raster.shape), "channels": preset(args.preset).channel_names,
+               "states": dict(zip(STATE_NAMES, map(float, states), strict=True)), "png": str(png),
+               "build_and_rasterize_ms": round(elapsed_ms, 2)}
+    (out / f"bev_example_{args.preset}.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {png} ({raster.shape[0]} channels, {raster.shape[1]}x{raster.shape[2]} px)")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    print("vtt demo: the planner, controller and replay harness are not built yet (issues #4-#6);\n"
+          "this demo rasterizes the built-in signalised-intersection scene with the real BEV pipeline\n"
+          "(scene dataclasses -> BevInputs -> BevRasterizer) at the paper and the fast geometry.")
+    for name in ("paper", "fast"):
+        cmd_render(argparse.Namespace(out=args.out, preset=name))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vtt", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    render = sub.add_parser("render", help="rasterize the built-in example scene to PNG + JSON")
+    render.add_argument("--out", default="out", help="output folder (created)")
+    render.add_argument("--preset", default="paper", choices=["paper", "fast"])
+    render.set_defaults(func=cmd_render)
+    demo = sub.add_parser("demo", help="the README's main job (see `make demo`)")
+    demo.add_argument("--out", default="out")
+    demo.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (OSError, ValueError, RuntimeError) as err:
+        print(f"vtt {args.command}: error: {err}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,209 @@
+"""bev_node: rasterize map + perception + ego + route into the ego-centric BEV (thin rclpy shell).
+
+Subscribes ``/map/lanes``, ``/planning/route`` (transient-local), ``/perception/objects``,
+``/perception/traffic_lights``, ``/localization/odometry``; publishes ``/planning/bev`` (sensor_msgs/Image)
+and ``/planning/bev_states`` (sensor_msgs/JointState) with identical headers. All math is in vtt_ros.bev.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image, JointState
+from visualization_msgs.msg import MarkerArray
+
+import msg_adapters as ma
+from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, InputLimits, state_vector
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WARN_THROTTLE_S, guarded, run_node
+from vtt_ros.scene import VehicleGeometry
+
+
+def _float_range(lo: float, hi: float) -> dict[str, Any]:
+    return {"floating_point_range": [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]}
+
+
+def _int_range(lo: int, hi: int) -> dict[str, Any]:
+    return {"integer_range": [IntegerRange(from_value=lo, to_value=hi, step=1)]}
+
+
+_DEFAULT = BevConfig()
+# name -> (default, description, range kwargs for ParameterDescriptor)
+PARAMETERS: dict[str, tuple[Any, str, dict[str, Any]]] = {
+    "height_px": (_DEFAULT.height_px, "raster rows", _int_range(8, 4096)),
+    "width_px": (_DEFAULT.width_px, "raster columns", _int_range(8, 4096)),
+    "resolution_m": (_DEFAULT.resolution_m, "metres per pixel", _float_range(0.01, 10.0)),
+    "ego_row": (_DEFAULT.ego_row, "row of the ego rear axle (heading up)", _int_range(0, 4095)),
+    "ego_col": (_DEFAULT.ego_col, "column of the ego rear axle", _int_range(0, 4095)),
+    "history_s": (_DEFAULT.history_s, "obstacle history span, s", _float_range(0.0, 10.0)),
+    "history_step_s": (_DEFAULT.history_step_s, "one obstacle channel per this many s", _float_range(0.05, 5.0)),
+    "goal_block_px": (_DEFAULT.goal_block_px, "goal-mask block size, px", _int_range(1, 256)),
+    "goal_dilate_blocks": (_DEFAULT.goal_dilate_blocks, "goal region half size in blocks", _int_range(0, 16)),
+    "light_lookahead_m": (_DEFAULT.light_lookahead_m, "stop lines beyond this do not count", _float_range(0., 500.)),
+    "vehicle.length_m": (_DEFAULT.vehicle.length_m, "ego length", _float_range(0.5, 30.0)),
+    "vehicle.width_m": (_DEFAULT.vehicle.width_m, "ego width", _float_range(0.3, 5.0)),
+    "vehicle.rear_overhang_m": (_DEFAULT.vehicle.rear_overhang_m, "rear bumper behind rear axle",
+                                _float_range(0.0, 10.0)),
+    "vehicle.wheelbase_m": (_DEFAULT.vehicle.wheelbase_m, "wheelbase", _float_range(0.5, 10.0)),
+    "rate_hz": (10.0, "raster rate when trigger=timer", _float_range(0.1, 100.0)),
+    "trigger": ("timer", "'timer': draw at rate_hz; 'odometry': draw on every new odometry message", {}),
+    "map_frame": ("map", "fixed frame of all inputs (REP 105)", {}),
+    "base_frame": ("base_link", "ego frame (rear axle)", {}),
+    "max_odometry_age_s": (0.5, "skip frames whose odometry is older than this", _float_range(0.0, 60.0)),
+    "max_objects_age_s": (1.0, "draw no obstacles when perception is older than this", _float_range(0.0, 60.0)),
+    "max_lights_age_s": (2.0, "treat lights as unknown when older than this", _float_range(0.0, 60.0)),
+}
+GEOMETRY = [name for name in PARAMETERS if name not in
+            ("rate_hz", "trigger", "map_frame", "base_frame", "max_odometry_age_s", "max_objects_age_s",
+             "max_lights_age_s")]
+
+
+def bev_config_from_values(values: dict[str, Any]) -> BevConfig:
+    """Build a BevConfig from parameter values (raises ValueError with a reason when inconsistent)."""
+    vehicle = VehicleGeometry(**{k.split(".", 1)[1]: float(v) for k, v in values.items() if k.startswith("vehicle.")})
+    plain = {k: v for k, v in values.items() if k in GEOMETRY and not k.startswith("vehicle.")}
+    return BevConfig(vehicle=vehicle, **plain)
+
+
+class BevNode(Node):
+    """Caches the newest inputs and publishes one BEV + state vector per new odometry stamp."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("bev_node", **kwargs)
+        for name, (default, description, ranges) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=description, **ranges))
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.factory = ma.RclpyFactory()
+        self._configure()
+        self.bev_pub = self.create_publisher(Image, "/planning/bev", STREAM_QOS)
+        self.states_pub = self.create_publisher(JointState, "/planning/bev_states", STREAM_QOS)
+        self.create_subscription(MarkerArray, "/map/lanes", self.on_map, LATCHED_QOS)
+        self.create_subscription(Path, "/planning/route", self.on_route, LATCHED_QOS)
+        self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
+        self.create_subscription(MarkerArray, "/perception/traffic_lights", self.on_lights, STREAM_QOS)
+        self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
+        self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
+        self.frames_published = 0
+
+    # -- parameters ---------------------------------------------------------------------------------------
+    def param(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    def _values(self, changes: list[Parameter] | None = None) -> dict[str, Any]:
+        values = {name: self.param(name) for name in PARAMETERS}
+        for p in changes or []:
+            values[p.name] = p.value
+        return values
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        try:
+            values = self._values(params)
+            bev_config_from_values(values)
+            if values["trigger"] not in ("timer", "odometry"):
+                raise ValueError(f"trigger must be 'timer' or 'odometry', not '{values['trigger']}'")
+        except (ValueError, TypeError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        self._configure()
+        if any(p.name == "rate_hz" for p in params):
+            self.timer.cancel()
+            self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
+
+    def _configure(self) -> None:
+        values = self._values()
+        self.cfg = bev_config_from_values(values)
+        self.rasterizer = BevRasterizer(self.cfg)
+        limits = InputLimits(values["max_odometry_age_s"], values["max_objects_age_s"], values["max_lights_age_s"])
+        old = getattr(self, "inputs", None)
+        self.inputs = BevInputs(self.cfg, limits)
+        if old is not None:  # keep what we already received; the history buffer depends on the geometry
+            self.inputs.prepared_map, self.inputs.route = old.prepared_map, old.route
+            self.inputs.lights, self.inputs.ego = old.lights, old.ego
+
+    # -- inputs -------------------------------------------------------------------------------------------
+    def _warn(self, text: str | None) -> None:
+        if text:
+            self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE_S)
+
+    @guarded
+    def on_map(self, msg: MarkerArray) -> None:
+        try:
+            lane_map, warnings = ma.lane_map_from_markers(msg, self.param("map_frame"))
+        except ma.AdapterError as err:
+            return self._warn(f"map rejected: {err}")
+        for text in warnings[:5]:
+            self._warn(f"/map/lanes: {text}")
+        self._warn(self.inputs.update_map(lane_map))
+        self.get_logger().info(f"map: {len(lane_map.lanes)} lanes, {len(lane_map.drivable_areas)} polygons")
+
+    @guarded
+    def on_route(self, msg: Path) -> None:
+        try:
+            self._warn(self.inputs.update_route(ma.route_from_path(msg, self.param("map_frame"))))
+        except ma.AdapterError as err:
+            self._warn(f"route rejected: {err}")
+
+    @guarded
+    def on_objects(self, msg: MarkerArray) -> None:
+        try:
+            frame, warnings = ma.objects_from_markers(msg, self.param("map_frame"))
+        except ma.AdapterError as err:
+            return self._warn(f"objects rejected: {err}")
+        for text in warnings[:5]:
+            self._warn(f"/perception/objects: {text}")
+        self._warn(self.inputs.update_objects(frame))
+
+    @guarded
+    def on_lights(self, msg: MarkerArray) -> None:
+        try:
+            self._warn(self.inputs.update_lights(ma.lights_from_markers(msg, self.param("map_frame"))))
+        except ma.AdapterError as err:
+            self._warn(f"traffic lights rejected: {err}")
+
+    @guarded
+    def on_odometry(self, msg: Odometry) -> None:
+        try:
+            ego = ma.ego_from_odometry(msg, self.param("map_frame"), self.param("base_frame"))
+        except ma.AdapterError as err:
+            return self._warn(f"odometry rejected: {err}")
+        warning = self.inputs.update_ego(ego)
+        self._warn(warning)
+        if warning is None and self.param("trigger") == "odometry":
+            self.publish_frame()
+
+    @guarded
+    def on_timer(self) -> None:
+        if self.param("trigger") == "timer":
+            self.publish_frame()
+
+    # -- output -------------------------------------------------------------------------------------------
+    def publish_frame(self) -> None:
+        """Rasterize the newest scene and publish image + states with the same header."""
+        scene, reason = self.inputs.scene(self.get_clock().now().nanoseconds)
+        if scene is None:
+            if not reason.startswith("no new odometry"):
+                self._warn(f"no BEV frame: {reason}")
+            return
+        raster = self.rasterizer.rasterize(scene)
+        states = state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, self.cfg)
+        stamp = scene.ego.stamp_ns
+        base = self.param("base_frame")
+        self.bev_pub.publish(ma.bev_to_image(raster, stamp, self.factory, base))
+        self.states_pub.publish(ma.states_to_msg(states, stamp, self.factory, base))
+        self.inputs.mark_drawn(stamp)
+        self.frames_published += 1
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console-script / ``ros2 run vtt_ros bev_node`` entry point."""
+    run_node(BevNode, args)
+
+
+if __name__ == "__main__":
+    main()

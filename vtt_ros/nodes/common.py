@@ -1,0 +1,55 @@
+"""Small helpers shared by the rclpy node shells: QoS profiles, guarded callbacks, main()."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Latched inputs/outputs (map, route, cost maps): one message, kept for late joiners (like nav2's map).
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Streams (perception, odometry, BEV): reliable so that bag replay loses nothing, small queue so that a slow
+# consumer sees the newest data rather than a backlog.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+WARN_THROTTLE_S = 2.0
+
+
+def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:
+    """Wrap a node callback so that an unexpected exception is logged instead of killing the node."""
+
+    @functools.wraps(callback)
+    def wrapper(self: Node, *args: Any) -> Any:
+        try:
+            return callback(self, *args)
+        except Exception as err:  # noqa: BLE001 - a node must survive any bad input
+            self.get_logger().error(f"{callback.__name__} failed: {type(err).__name__}: {err}",
+                                    throttle_duration_sec=WARN_THROTTLE_S)
+            return None
+
+    return wrapper
+
+
+def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> None:
+    """Jazzy-style main: confine DDS, init, spin until Ctrl-C / shutdown, always clean up."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from vtt_ros.dds import confine_this_process
+
+    confine_this_process()
+    rclpy.init(args=sys.argv if args is None else args)
+    node = node_factory()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
