@@ -42,13 +42,9 @@ class ObjectHistory:
         self._frames.clear()
 
     def at(self, stamp_ns: int) -> ObjectsFrame | None:
-        """The newest snapshot not later than ``stamp_ns`` + tolerance and not older than ``stamp_ns`` - tolerance."""
-        best = None
-        for frame in reversed(self._frames):
-            if frame.stamp_ns <= stamp_ns + self.tolerance_ns:
-                best = frame
-                break
-        if best is None or best.stamp_ns < stamp_ns - self.tolerance_ns:
+        """The snapshot nearest to ``stamp_ns`` if it is within the tolerance, else None."""
+        best = min(self._frames, key=lambda f: abs(f.stamp_ns - stamp_ns), default=None)
+        if best is None or abs(best.stamp_ns - stamp_ns) > self.tolerance_ns:
             return None
         return best
 

@@ -18,7 +18,7 @@ from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
 from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, InputLimits, state_vector
-from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WARN_THROTTLE_S, guarded, run_node
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WarningThrottle, guarded, run_node
 from vtt_ros.scene import VehicleGeometry
 
 
@@ -78,6 +78,7 @@ class BevNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.factory = ma.RclpyFactory()
+        self._warn = WarningThrottle(self)
         self._configure()
         self.bev_pub = self.create_publisher(Image, "/planning/bev", STREAM_QOS)
         self.states_pub = self.create_publisher(JointState, "/planning/bev_states", STREAM_QOS)
@@ -127,9 +128,6 @@ class BevNode(Node):
             self.inputs.lights, self.inputs.ego = old.lights, old.ego
 
     # -- inputs -------------------------------------------------------------------------------------------
-    def _warn(self, text: str | None) -> None:
-        if text:
-            self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE_S)
 
     @guarded
     def on_map(self, msg: MarkerArray) -> None:
@@ -139,7 +137,9 @@ class BevNode(Node):
             return self._warn(f"map rejected: {err}")
         for text in warnings[:5]:
             self._warn(f"/map/lanes: {text}")
-        self._warn(self.inputs.update_map(lane_map))
+        problem = self.inputs.update_map(lane_map)
+        if problem:
+            return self._warn(f"/map/lanes: {problem}")
         self.get_logger().info(f"map: {len(lane_map.lanes)} lanes, {len(lane_map.drivable_areas)} polygons")
 
     @guarded

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import functools
+import re
 import sys
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -19,6 +21,25 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
                         durability=DurabilityPolicy.VOLATILE)
 
 WARN_THROTTLE_S = 2.0
+
+
+class WarningThrottle:
+    """Log each kind of warning at most once per ``period_s`` (rclpy's throttle is per call site, which would
+    let one noisy problem hide all others)."""
+
+    def __init__(self, node: Node, period_s: float = WARN_THROTTLE_S) -> None:
+        self.node = node
+        self.period_ns = int(period_s * 1e9)
+        self._last_ns: dict[str, int] = {}
+
+    def __call__(self, text: str | None, kind: str | None = None) -> None:
+        if not text:
+            return
+        key = kind or re.sub(r"[-\d.]+", "#", text)[:100]  # same warning with other numbers = same kind
+        now = time.monotonic_ns()
+        if now - self._last_ns.get(key, -self.period_ns) >= self.period_ns:
+            self._last_ns[key] = now
+            self.node.get_logger().warning(text)
 
 
 def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:

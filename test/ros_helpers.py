@@ -1,0 +1,85 @@
+"""Helpers for tests that run real rclpy nodes: node subprocesses under the SHM-only profile, UDP checks."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from vtt_ros.dds import confined_env
+
+_SOCKET_LINK = re.compile(r"socket:\[(\d+)\]")
+
+
+def socket_inodes(pid: int) -> set[int]:
+    """Inodes of all sockets the process holds open (from /proc/<pid>/fd)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            match = _SOCKET_LINK.match(os.readlink(fd))
+        except OSError:
+            continue
+        if match:
+            inodes.add(int(match.group(1)))
+    return inodes
+
+
+def udp_inodes(pid: int) -> set[int]:
+    """Inodes of the UDP (v4 + v6) sockets in the process's network namespace."""
+    inodes = set()
+    for table in ("udp", "udp6", "udplite", "udplite6"):
+        path = Path(f"/proc/{pid}/net/{table}")
+        if not path.exists():
+            continue
+        for line in path.read_text().splitlines()[1:]:
+            fields = line.split()
+            if len(fields) > 9:
+                inodes.add(int(fields[9]))
+    return inodes
+
+
+def udp_sockets_held(pid: int) -> set[int]:
+    """UDP sockets held by ``pid`` (empty set = no UDP traffic possible from it)."""
+    return socket_inodes(pid) & udp_inodes(pid)
+
+
+def node_env() -> dict[str, str]:
+    """Environment for node subprocesses: always the shipped SHM-only profile and this test run's domain."""
+    env = confined_env(override=True)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def start_node(module: str, params: dict[str, Any] | None = None, log_path: Path | None = None) -> subprocess.Popen:
+    """Start ``python -m module --ros-args -p k:=v ...`` with stdout+stderr to ``log_path``."""
+    args = [sys.executable, "-m", module, "--ros-args"]
+    for key, value in (params or {}).items():
+        args += ["-p", f"{key}:={value}"]
+    out = open(log_path, "w") if log_path else subprocess.DEVNULL  # noqa: SIM115 - closed with the process
+    return subprocess.Popen(args, env=node_env(), stdout=out, stderr=subprocess.STDOUT)
+
+
+def spin_until(executor: Any, predicate: Any, timeout_s: float) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or the timeout passes."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if predicate():
+            return True
+    return False
+
+
+def stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
+    """SIGINT (like Ctrl-C) then wait; kill if it hangs. Returns the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(2)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode

@@ -1,0 +1,123 @@
+"""BevInputs (the node's cache and checks), the object history and the dynamic-state vector."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from vtt_ros import examples
+from vtt_ros.bev import BevInputs, InputLimits, preset, state_vector
+from vtt_ros.bev.history import ObjectHistory
+from vtt_ros.bev.states import STATE_NAMES, relevant_light
+from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route
+
+S = 1_000_000_000
+CFG = preset("paper")
+
+
+def ready_inputs(now_ns: int = 10 * S) -> BevInputs:
+    inputs = BevInputs(CFG)
+    assert inputs.update_map(examples.intersection_map()) is None
+    assert inputs.update_route(examples.left_turn_route()) is None
+    for k in range(21):
+        assert inputs.update_objects(examples.traffic(now_ns - 2 * S + k * S // 10, 0.0)) is None
+    assert inputs.update_ego(examples.ego_approaching(now_ns)) is None
+    return inputs
+
+
+def test_waits_for_map_and_odometry():
+    inputs = BevInputs(CFG)
+    assert inputs.scene(0) == (None, "waiting for /map/lanes")
+    inputs.update_map(examples.intersection_map())
+    assert inputs.scene(0)[1] == "waiting for /localization/odometry"
+
+
+def test_empty_map_is_rejected_and_previous_map_kept():
+    inputs = ready_inputs()
+    before = inputs.prepared_map
+    assert "no lanes" in inputs.update_map(LaneMap())
+    assert inputs.prepared_map is before
+
+
+def test_scene_has_one_frame_per_history_age():
+    inputs = ready_inputs()
+    scene, reason = inputs.scene(10 * S)
+    assert reason == "" and len(scene.object_frames) == len(CFG.history_offsets_s)
+    stamps = [f.stamp_ns for f in scene.object_frames]
+    assert stamps == [10 * S - int(age * S) for age in CFG.history_offsets_s]
+
+
+def test_missing_history_frames_are_none_not_duplicates():
+    inputs = BevInputs(CFG)
+    inputs.update_map(examples.intersection_map())
+    inputs.update_objects(examples.traffic(10 * S, 0.0))  # only the current frame
+    inputs.update_ego(examples.ego_approaching(10 * S))
+    scene, _ = inputs.scene(10 * S)
+    assert scene.object_frames[0] is not None and all(f is None for f in scene.object_frames[1:])
+
+
+def test_stale_odometry_is_skipped_with_reason():
+    inputs = ready_inputs()
+    scene, reason = inputs.scene(12 * S)
+    assert scene is None and "stale" in reason
+
+
+def test_same_odometry_is_not_drawn_twice():
+    inputs = ready_inputs()
+    scene, _ = inputs.scene(10 * S)
+    inputs.mark_drawn(scene.ego.stamp_ns)
+    assert inputs.scene(10 * S)[0] is None
+
+
+def test_out_of_order_and_nan_odometry_are_rejected():
+    inputs = ready_inputs()
+    assert "out-of-order" in inputs.update_ego(examples.ego_approaching(9 * S))
+    assert "NaN" in inputs.update_ego(EgoState(11 * S, math.nan, 0.0, 0.0))
+    assert inputs.ego.stamp_ns == 10 * S
+
+
+def test_out_of_order_objects_do_not_rewrite_history():
+    history = ObjectHistory(2.0, 0.25)
+    assert history.add(ObjectsFrame(5 * S)) is None
+    assert "out-of-order" in history.add(ObjectsFrame(4 * S))
+    assert len(history) == 1
+
+
+def test_history_drops_old_frames():
+    history = ObjectHistory(2.0, 0.25)
+    for k in range(100):
+        history.add(ObjectsFrame(k * S // 10))
+    assert len(history) <= 26
+
+
+def test_stale_perception_draws_no_obstacles():
+    inputs = BevInputs(CFG, InputLimits(max_objects_age_s=1.0))
+    inputs.update_map(examples.intersection_map())
+    inputs.update_objects(examples.traffic(5 * S, 0.0))
+    inputs.update_ego(examples.ego_approaching(10 * S))
+    scene, _ = inputs.scene(10 * S)
+    assert all(f is None for f in scene.object_frames)
+
+
+def test_empty_route_is_rejected():
+    inputs = ready_inputs()
+    assert "no points" in inputs.update_route(Route(0, []))
+    assert len(inputs.route.points) > 0
+
+
+def test_state_vector_reports_speed_and_red_light_ahead():
+    ego = examples.ego_approaching(distance_m=20.0, speed_mps=8.0)
+    values = state_vector(ego, examples.intersection_map(), examples.lights(0, LightState.RED), CFG)
+    named = dict(zip(STATE_NAMES, values.tolist(), strict=True))
+    assert named["ego_speed_mps"] == 8.0 and named["light_red"] == 1.0 and named["light_green"] == 0.0
+    assert named["stop_line_distance_m"] == pytest.approx(20.0)
+
+
+def test_light_of_the_crossing_road_is_not_ours():
+    ego = examples.ego_approaching(distance_m=20.0)
+    state, _ = relevant_light(ego, examples.intersection_map(), examples.lights(0, LightState.GREEN), 60.0)
+    assert state == LightState.GREEN  # ours is green, the crossing road's red stop lines are ignored
+    behind = EgoState(0, ego.x_m, 10.0, math.pi / 2)  # past the junction: no stop line ahead
+    assert relevant_light(behind, examples.intersection_map(), examples.lights(0), 60.0) == (LightState.UNKNOWN,
+                                                                                             60.0)

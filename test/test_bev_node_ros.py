@@ -1,0 +1,182 @@
+"""bev_node as a real process over the SHM-only DDS profile: output, no UDP, bad input, live parameters."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import pytest
+import rclpy
+from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import spin_until, start_node, stop, udp_sockets_held
+from sensor_msgs.msg import Image, JointState
+from visualization_msgs.msg import MarkerArray
+
+import msg_adapters as ma
+from vtt_ros import examples
+from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+from vtt_ros.scene import EgoState, LaneMap
+
+F = ma.RclpyFactory()
+
+
+class Harness:
+    """The test side: publishes the inputs, records the outputs."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("bev_test_harness", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        n = self.node
+        self.map_pub = n.create_publisher(MarkerArray, "/map/lanes", LATCHED_QOS)
+        self.route_pub = n.create_publisher(Path, "/planning/route", LATCHED_QOS)
+        self.objects_pub = n.create_publisher(MarkerArray, "/perception/objects", STREAM_QOS)
+        self.lights_pub = n.create_publisher(MarkerArray, "/perception/traffic_lights", STREAM_QOS)
+        self.odom_pub = n.create_publisher(Odometry, "/localization/odometry", STREAM_QOS)
+        self.images: list[Image] = []
+        self.states: list[JointState] = []
+        n.create_subscription(Image, "/planning/bev", self.images.append, STREAM_QOS)
+        n.create_subscription(JointState, "/planning/bev_states", self.states.append, STREAM_QOS)
+        self.set_params = n.create_client(SetParameters, "/bev_node/set_parameters")
+        self.set_params_atomic = n.create_client(SetParametersAtomically, "/bev_node/set_parameters_atomically")
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def publish_static(self) -> None:
+        stamp = self.now_ns()
+        self.map_pub.publish(ma.lane_map_to_markers(examples.intersection_map(), stamp, F))
+        self.route_pub.publish(ma.route_to_path(examples.left_turn_route(stamp), F))
+
+    def publish_frame(self, ego_override: Odometry | None = None) -> int:
+        stamp = self.now_ns()
+        self.objects_pub.publish(ma.objects_to_markers(examples.traffic(stamp, 0.0), F))
+        self.lights_pub.publish(ma.lights_to_markers(examples.lights(stamp), F))
+        odom = ego_override or ma.ego_to_odometry(examples.ego_approaching(stamp), F)
+        self.odom_pub.publish(odom)
+        return stamp
+
+    def drive(self, frames_wanted: int, timeout_s: float = 20.0) -> list[int]:
+        """Publish at ~10 Hz until ``frames_wanted`` new images arrived; returns the odometry stamps sent."""
+        start = len(self.images)
+        sent: list[int] = []
+        deadline = time.monotonic() + timeout_s
+        while len(self.images) - start < frames_wanted and time.monotonic() < deadline:
+            sent.append(self.publish_frame())
+            spin_until(self.executor, lambda: False, 0.1)
+        return sent
+
+    def call(self, client, request, timeout_s: float = 10.0):
+        assert client.wait_for_service(timeout_sec=timeout_s), f"{client.srv_name} not available"
+        future = client.call_async(request)
+        assert spin_until(self.executor, future.done, timeout_s)
+        return future.result()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _param(name: str, value) -> ParameterMsg:
+    if isinstance(value, bool):
+        pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    elif isinstance(value, int):
+        pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    elif isinstance(value, float):
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    else:
+        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    return ParameterMsg(name=name, value=pv)
+
+
+@pytest.fixture(scope="module")
+def running(tmp_path_factory):
+    log = tmp_path_factory.mktemp("bev_node") / "bev_node.log"
+    proc = start_node("vtt_ros.nodes.bev_node", {"trigger": "odometry", "max_odometry_age_s": 5.0}, log)
+    harness = Harness()
+    try:
+        harness.publish_static()
+        assert harness.drive(2, timeout_s=30.0), "no odometry sent"
+        assert len(harness.images) >= 2, f"bev_node produced no BEV; log:\n{log.read_text()}"
+        yield proc, harness, log
+    finally:
+        harness.close()
+        stop(proc)
+
+
+def test_profile_is_the_shipped_shm_only_one():
+    assert os.environ[PROFILE_ENV] == str(SHM_ONLY_PROFILE)
+    text = SHM_ONLY_PROFILE.read_text()
+    assert "<useBuiltinTransports>false</useBuiltinTransports>" in text and "<type>SHM</type>" in text
+
+
+def test_node_holds_no_udp_socket_and_messages_still_arrive(running):
+    proc, harness, _ = running
+    assert proc.poll() is None
+    assert udp_sockets_held(proc.pid) == set()
+    assert udp_sockets_held(os.getpid()) == set()  # the receiving side is confined too
+    assert len(harness.images) >= 2
+
+
+def test_image_and_states_are_paired_and_shaped(running):
+    _, harness, _ = running
+    sent = harness.drive(3)
+    image = harness.images[-1]
+    stamp, raster = ma.bev_from_image(image)
+    assert raster.shape == (12, 512, 512) and image.encoding == "8UC12" and image.header.frame_id == "base_link"
+    assert stamp in sent  # stamp = the input odometry stamp
+    by_stamp = {ma.states_from_msg(s)[0]: ma.states_from_msg(s)[1] for s in harness.states}
+    assert stamp in by_stamp
+    assert by_stamp[stamp][0] == pytest.approx(examples.ego_approaching().speed_mps)
+    assert raster[10].max() == 255 and raster[0].max() == 255 and raster[11].max() == 255  # ego, drivable, goal
+
+
+def test_bad_inputs_are_skipped_and_the_node_survives(running):
+    proc, harness, log = running
+    bad_nan = ma.ego_to_odometry(EgoState(harness.now_ns(), math.nan, 0.0, 0.0), F)
+    bad_frame = ma.ego_to_odometry(examples.ego_approaching(harness.now_ns()), F)
+    bad_frame.header.frame_id = "odom"
+    old = ma.ego_to_odometry(examples.ego_approaching(1), F)  # far in the past: out of order
+    for msg in (bad_nan, bad_frame, old):
+        harness.odom_pub.publish(msg)
+        spin_until(harness.executor, lambda: False, 0.2)
+    harness.map_pub.publish(ma.lane_map_to_markers(LaneMap(), harness.now_ns(), F))  # empty map
+    huge = ma.objects_to_markers(examples.traffic(harness.now_ns(), 0.0), F)
+    huge.markers[1].scale.x = 1e9
+    harness.objects_pub.publish(huge)
+    harness.objects_pub.publish(MarkerArray())  # no stamp at all
+    spin_until(harness.executor, lambda: False, 0.5)
+    count = len(harness.images)
+    harness.drive(2)
+    assert proc.poll() is None and len(harness.images) >= count + 2  # still drawing, with the previous map
+    text = log.read_text()
+    for expected in ("NaN", "frame_id 'odom'", "out-of-order", "no lanes", "implausible size", "no stamp"):
+        assert expected in text, f"no warning about {expected!r} in:\n{text}"
+
+
+def test_invalid_parameter_is_rejected_with_reason(running):
+    _, harness, _ = running
+    result = harness.call(harness.set_params, SetParameters.Request(parameters=[_param("ego_row", 4000)]))
+    assert not result.results[0].successful and "ego pixel" in result.results[0].reason
+    result = harness.call(harness.set_params, SetParameters.Request(parameters=[_param("trigger", "sometimes")]))
+    assert not result.results[0].successful
+
+
+def test_geometry_change_at_run_time_takes_effect(running):
+    _, harness, _ = running
+    fast = {"height_px": 128, "width_px": 128, "resolution_m": 0.8, "ego_row": 90, "ego_col": 64,
+            "goal_block_px": 2}
+    request = SetParametersAtomically.Request(parameters=[_param(k, v) for k, v in fast.items()])
+    assert harness.call(harness.set_params_atomic, request).result.successful
+    harness.images.clear()
+    harness.drive(2)
+    assert harness.images and ma.bev_from_image(harness.images[-1])[1].shape == (12, 128, 128)
