@@ -45,10 +45,14 @@ class RclpyFactory:
     def new(self, msgtype: str, **fields: Any) -> Any:
         cls = _rclpy_class(msgtype)
         field_types = _rclpy_field_types(msgtype)
-        for name, value in fields.items():
-            if isinstance(value, np.ndarray):
-                fields[name] = _to_rclpy_sequence(value, field_types.get(name, ""))
-        return cls(**fields)
+        arrays = {name: _to_rclpy_sequence(value, field_types.get(name, ""))
+                  for name, value in fields.items() if isinstance(value, np.ndarray)}
+        msg = cls(**{name: value for name, value in fields.items() if name not in arrays})
+        for name, value in arrays.items():
+            # the setter takes an array.array as is; the constructor would copy it element by element (~10 ms
+            # for a 3 MB image)
+            setattr(msg, name, value)
+        return msg
 
 
 @cache
@@ -69,7 +73,9 @@ def _to_rclpy_sequence(value: np.ndarray, field_type: str) -> Any:
         elem = field_type[len("sequence<"):].split(",")[0].rstrip(">").strip()
         if elem in _PRIMITIVES:
             dtype, code = _PRIMITIVES[elem]
-            return array.array(code, np.ascontiguousarray(value, dtype=dtype).tobytes())
+            out = array.array(code)
+            out.frombytes(memoryview(np.ascontiguousarray(value, dtype=dtype).reshape(-1)).cast("B"))
+            return out
     return value
 
 

@@ -54,9 +54,12 @@ def node_env() -> dict[str, str]:
     return env
 
 
-def start_node(module: str, params: dict[str, Any] | None = None, log_path: Path | None = None) -> subprocess.Popen:
-    """Start ``python -m module --ros-args -p k:=v ...`` with stdout+stderr to ``log_path``."""
+def start_node(module: str, params: dict[str, Any] | None = None, log_path: Path | None = None,
+               params_file: Path | None = None) -> subprocess.Popen:
+    """Start ``python -m module --ros-args [--params-file F] -p k:=v ...`` with stdout+stderr to ``log_path``."""
     args = [sys.executable, "-m", module, "--ros-args"]
+    if params_file is not None:
+        args += ["--params-file", str(params_file)]
     for key, value in (params or {}).items():
         args += ["-p", f"{key}:={value}"]
     out = open(log_path, "w") if log_path else subprocess.DEVNULL  # noqa: SIM115 - closed with the process

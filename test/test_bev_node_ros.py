@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from pathlib import Path as FsPath
 
 import pytest
 import rclpy
@@ -101,7 +102,8 @@ def _param(name: str, value) -> ParameterMsg:
 @pytest.fixture(scope="module")
 def running(tmp_path_factory):
     log = tmp_path_factory.mktemp("bev_node") / "bev_node.log"
-    proc = start_node("vtt_ros.nodes.bev_node", {"trigger": "odometry", "max_odometry_age_s": 5.0}, log)
+    params_file = FsPath(__file__).resolve().parents[1] / "params" / "bev.yaml"
+    proc = start_node("vtt_ros.nodes.bev_node", {"trigger": "odometry", "max_odometry_age_s": 5.0}, log, params_file)
     harness = Harness()
     try:
         harness.publish_static()

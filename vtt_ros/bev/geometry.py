@@ -51,6 +51,16 @@ def box_corners(x_m: float, y_m: float, yaw_rad: float, length_m: float, width_m
     return half @ rot.T + [x_m, y_m]
 
 
+def boxes_corners(boxes: np.ndarray) -> np.ndarray:
+    """Corners ``[N, 4, 2]`` of boxes ``[N, 5]`` = (x, y, yaw, length, width), counter-clockwise."""
+    c, s = np.cos(boxes[:, 2])[:, None], np.sin(boxes[:, 2])[:, None]
+    hl = 0.5 * boxes[:, 3:4] * np.array([[1.0, -1.0, -1.0, 1.0]])  # [N, 4] along the heading
+    hw = 0.5 * boxes[:, 4:5] * np.array([[1.0, 1.0, -1.0, -1.0]])  # [N, 4] to the left
+    x = boxes[:, 0:1] + c * hl - s * hw
+    y = boxes[:, 1:2] + s * hl + c * hw
+    return np.stack([x, y], axis=2)
+
+
 def view_radius_m(cfg: BevConfig) -> float:
     """Radius around the ego that contains the whole raster (for cheap culling)."""
     rows = max(cfg.ego_row, cfg.height_px - cfg.ego_row)

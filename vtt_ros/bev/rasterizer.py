@@ -162,13 +162,18 @@ class BevRasterizer:
 
     # -- dynamic ------------------------------------------------------------------------------------------
     def _draw_objects(self, channel: np.ndarray, frame: ObjectsFrame, ego: EgoState) -> None:
-        for obj in frame.objects:
-            reach = self.radius_m + 0.5 * np.hypot(obj.length_m, obj.width_m)
-            if np.hypot(obj.x_m - ego.x_m, obj.y_m - ego.y_m) > reach:
-                continue
-            corners = geo.box_corners(obj.x_m, obj.y_m, obj.yaw_rad, obj.length_m, obj.width_m)
-            pts = geo.to_fixed_point(geo.world_to_pixel(corners, ego, self.cfg))
-            cv2.fillConvexPoly(channel, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
+        if not frame.objects:
+            return
+        # [N, 5] x, y, yaw, length, width -> all corners transformed at once; only the fill is per object
+        boxes = np.array([(o.x_m, o.y_m, o.yaw_rad, o.length_m, o.width_m) for o in frame.objects])
+        reach = self.radius_m + 0.5 * np.hypot(boxes[:, 3], boxes[:, 4])
+        boxes = boxes[np.hypot(boxes[:, 0] - ego.x_m, boxes[:, 1] - ego.y_m) <= reach]
+        if len(boxes) == 0:
+            return
+        corners = geo.boxes_corners(boxes)  # [N, 4, 2]
+        pts = geo.to_fixed_point(geo.world_to_pixel(corners.reshape(-1, 2), ego, self.cfg)).reshape(-1, 4, 2)
+        for poly in pts:
+            cv2.fillConvexPoly(channel, poly, 255, lineType=cv2.LINE_8, shift=_SHIFT)
 
     def _draw_ego(self, channel: np.ndarray) -> None:
         v = self.cfg.vehicle

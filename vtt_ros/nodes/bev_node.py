@@ -202,7 +202,7 @@ class BevNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Console-script / ``ros2 run vtt_ros bev_node`` entry point."""
-    run_node(BevNode, args)
+    run_node(BevNode, args, __doc__ or "")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import functools
 import re
 import sys
 import time
+from pathlib import Path
 from collections.abc import Callable
 from typing import Any
 
@@ -57,15 +58,24 @@ def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
-def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> None:
-    """Jazzy-style main: confine DDS, init, spin until Ctrl-C / shutdown, always clean up."""
+def run_node(node_factory: Callable[[], Node], args: list[str] | None = None, description: str = "") -> None:
+    """Jazzy-style main: parse --help, confine DDS, init, spin until Ctrl-C / shutdown, always clean up."""
+    import argparse
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.utilities import remove_ros_args
 
-    from vtt_ros.dds import confine_this_process
+    from vtt_ros.dds import PROFILE_ENV, confine_this_process
 
+    argv = sys.argv if args is None else args
+    parser = argparse.ArgumentParser(
+        prog=Path(argv[0]).name, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="ROS arguments follow --ros-args, e.g. --ros-args --params-file params/bev.yaml -p rate_hz:=20.0\n"
+               f"DDS: uses the SHM-only Fast DDS profile unless {PROFILE_ENV} is already set.")
+    parser.parse_args(remove_ros_args(argv)[1:])
     confine_this_process()
-    rclpy.init(args=sys.argv if args is None else args)
+    rclpy.init(args=argv)
     node = node_factory()
     try:
         rclpy.spin(node)
