@@ -14,7 +14,7 @@ import msg_adapters as ma
 from msg_adapters.factory import _rclpy_class, deserialize_cdr
 from vtt_ros import examples
 from vtt_ros.bev.states import STATE_NAMES
-from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame
+from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, Trajectory
 
 RCLPY = ma.RclpyFactory()
 ROSBAGS = ma.rosbags_factory()
@@ -52,6 +52,11 @@ def _route(factory):
     return ma.route_to_path(examples.left_turn_route(42), factory)
 
 
+def _trajectory(factory):
+    t = np.arange(1, 13) * 0.5
+    return ma.trajectory_to_path(Trajectory(10**9, t, np.stack([3 * t, 0.1 * t**2], 1), 0.05 * t, 3 + 0 * t), factory)
+
+
 def _image(factory):
     raster = np.random.default_rng(0).integers(0, 256, (12, 16, 8), dtype=np.uint8)
     return ma.bev_to_image(raster, 99, factory)
@@ -71,6 +76,7 @@ BUILDERS = {
     "visualization_msgs/msg/MarkerArray:lights": _lights,
     "nav_msgs/msg/Odometry": _odometry,
     "nav_msgs/msg/Path": _route,
+    "nav_msgs/msg/Path:trajectory": _trajectory,
     "sensor_msgs/msg/Image": _image,
     "sensor_msgs/msg/JointState": _states,
     "rosgraph_msgs/msg/Clock": _clock,
@@ -105,6 +111,7 @@ READERS = {
     "visualization_msgs/msg/MarkerArray:lights": ma.lights_from_markers,
     "nav_msgs/msg/Odometry": ma.ego_from_odometry,
     "nav_msgs/msg/Path": ma.route_from_path,
+    "nav_msgs/msg/Path:trajectory": ma.trajectory_from_path,
     "sensor_msgs/msg/Image": ma.bev_from_image,
     "sensor_msgs/msg/JointState": ma.states_from_msg,
     "rosgraph_msgs/msg/Clock": ma.clock_from_msg,
@@ -224,3 +231,17 @@ def test_strict_rosbags_rejects_fastcdr_tail_and_lenient_reader_accepts_it():
     with pytest.raises(SerdeError):
         TYPESTORE.deserialize_cdr(raw, "sensor_msgs/msg/JointState")
     assert list(deserialize_cdr(raw, "sensor_msgs/msg/JointState").name) == list(STATE_NAMES)
+
+
+def test_trajectory_stamps_carry_speed_and_bad_paths_are_rejected():
+    traj = ma.trajectory_from_path(_trajectory(RCLPY))
+    assert traj.t_s.tolist() == pytest.approx([0.5 * k for k in range(1, 13)])
+    expected = np.hypot(np.diff(3 * traj.t_s), np.diff(0.1 * traj.t_s**2)) / 0.5
+    np.testing.assert_allclose(traj.speed_mps[:-1], expected, rtol=1e-9)
+    path = _trajectory(RCLPY)
+    path.poses[3].header.stamp = path.poses[2].header.stamp
+    with pytest.raises(ma.AdapterError, match="increase"):
+        ma.trajectory_from_path(path)
+    path.poses = path.poses[:1]
+    with pytest.raises(ma.AdapterError, match="poses"):
+        ma.trajectory_from_path(path)

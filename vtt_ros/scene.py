@@ -209,3 +209,30 @@ class VehicleGeometry:
     def center_offset_m(self) -> float:
         """Distance from the rear axle forward to the box centre."""
         return self.length_m / 2.0 - self.rear_overhang_m
+
+
+@dataclass
+class Trajectory:
+    """A planned or reference trajectory in ``map``: poses at ``stamp_ns + t_s[k]``.
+
+    Shapes: ``t_s [N]`` seconds from ``stamp_ns``; ``xy_m [N, 2]``; ``yaw_rad [N]``; ``speed_mps [N]``.
+    """
+
+    stamp_ns: int
+    t_s: np.ndarray
+    xy_m: np.ndarray
+    yaw_rad: np.ndarray
+    speed_mps: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.t_s = np.asarray(self.t_s, dtype=np.float64).reshape(-1)
+        self.xy_m = as_polyline(self.xy_m)
+        self.yaw_rad = np.asarray(self.yaw_rad, dtype=np.float64).reshape(-1)
+        self.speed_mps = np.asarray(self.speed_mps, dtype=np.float64).reshape(-1)
+        n = len(self.t_s)
+        if not (len(self.xy_m) == len(self.yaw_rad) == len(self.speed_mps) == n):
+            raise ValueError(f"trajectory arrays disagree in length: t {n}, xy {len(self.xy_m)}, "
+                             f"yaw {len(self.yaw_rad)}, speed {len(self.speed_mps)}")
+
+    def __len__(self) -> int:
+        return len(self.t_s)
