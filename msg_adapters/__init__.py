@@ -19,6 +19,7 @@ from msg_adapters.factory import (
 from msg_adapters.lights import lights_from_markers, lights_to_markers
 from msg_adapters.map_markers import lane_map_from_markers, lane_map_to_markers
 from msg_adapters.objects import objects_from_markers, objects_to_markers
+from msg_adapters.occupancy import grid_to_occupancy, occupancy_to_array
 from msg_adapters.odometry import ego_from_odometry, ego_to_odometry
 from msg_adapters.route import route_from_path, route_to_path
 from msg_adapters.trajectory import trajectory_from_path, trajectory_to_path
@@ -29,5 +30,5 @@ __all__ = [
     "stamp_to_ns", "bev_from_image", "bev_to_image", "states_from_msg", "states_to_msg", "clock_from_msg",
     "clock_to_msg", "lights_from_markers", "lights_to_markers", "lane_map_from_markers", "lane_map_to_markers",
     "objects_from_markers", "objects_to_markers", "ego_from_odometry", "ego_to_odometry", "route_from_path",
-    "route_to_path", "trajectory_from_path", "trajectory_to_path",
+    "route_to_path", "trajectory_from_path", "trajectory_to_path", "grid_to_occupancy", "occupancy_to_array",
 ]
