@@ -1,0 +1,77 @@
+"""Safety gate and safe stop: each check fires on a crafted violation and stays quiet on a good plan."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.planning.prediction import predict_boxes_ego
+from vtt_ros.planning.safety import SafetyLimits, check_trajectory, safe_stop
+from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, ObjectState
+
+CFG = preset("fast")
+DT = 0.5
+T = DT * np.arange(1, 13)
+EGO = EgoState(10**10, 0.0, 0.0, 0.0, 8.0)
+ROAD = LaneMap(lanes=[Lane(1, [[-50.0, 0.0], [200.0, 0.0]], width_m=3.5)])
+RASTER = BevRasterizer(CFG).rasterize(BevScene(ego=EGO, lane_map=PreparedMap(ROAD)))
+LIMITS = SafetyLimits()
+
+
+def straight(v_mps: float = 8.0) -> np.ndarray:
+    return np.stack([v_mps * T, 0 * T, 0 * T, v_mps + 0 * T], axis=1)
+
+
+def test_a_good_plan_passes():
+    result = check_trajectory(straight(), 8.0, DT, RASTER, CFG, None, LIMITS)
+    assert result.ok, result.reasons
+
+
+def test_leaving_the_road_is_caught():
+    plan = straight()
+    plan[:, 1] = 1.5 * T  # drifting 1.5 m left per second: 4.5 m off at 3 s
+    plan[:, 2] = math.atan2(1.5, 8.0)
+    result = check_trajectory(plan, 8.0, DT, RASTER, CFG, None, LIMITS)
+    assert not result.ok and any("off-road" in r for r in result.reasons)
+
+
+def test_kinematic_limits_are_caught():
+    fast_start = straight(8.0)
+    fast_start[:, 3] = 8.0 + 6.0 * T  # +6 m/s^2
+    assert any("acceleration" in r for r in check_trajectory(fast_start, 8.0, DT, RASTER, CFG, None, LIMITS).reasons)
+    sharp = straight(8.0)
+    sharp[:, 2] = 1.5 * np.arange(1, 13)  # 1.5 rad of heading change per 4 m step: 0.375 1/m
+    assert any("curvature" in r for r in check_trajectory(sharp, 8.0, DT, RASTER, CFG, None, LIMITS).reasons)
+    nan = straight()
+    nan[3, 0] = math.nan
+    assert check_trajectory(nan, 8.0, DT, RASTER, CFG, None, LIMITS).reasons == ["non-finite waypoint"]
+
+
+def test_collision_with_a_stopped_car_ahead_is_caught_and_an_oncoming_lane_is_not():
+    stopped = ObjectsFrame(EGO.stamp_ns, [ObjectState(1, "car", 15.0, 0.0, 0.0, 4.5, 1.9, 1.5, 0.0)])
+    result = check_trajectory(straight(), 8.0, DT, RASTER, CFG, predict_boxes_ego(stopped, EGO, T), LIMITS)
+    assert not result.ok and result.first_collision_s == pytest.approx(1.5)
+    oncoming = ObjectsFrame(EGO.stamp_ns, [ObjectState(2, "car", 60.0, 3.5, math.pi, 4.5, 1.9, 1.5, 8.0)])
+    assert check_trajectory(straight(), 8.0, DT, RASTER, CFG, predict_boxes_ego(oncoming, EGO, T), LIMITS).ok
+
+
+def test_prediction_moves_boxes_at_their_speed():
+    frame = ObjectsFrame(EGO.stamp_ns, [ObjectState(1, "car", 10.0, 0.0, math.pi / 2, 4.0, 2.0, 1.5, 2.0)])
+    boxes = predict_boxes_ego(frame, EGO, np.array([0.0, 1.0]))
+    np.testing.assert_allclose(boxes[1].mean(axis=1) - boxes[0].mean(axis=1), [[0.0, 2.0]], atol=1e-9)
+
+
+def test_safe_stop_decelerates_comfortably_along_the_path():
+    arc = np.stack([10 * np.sin(T / 3), 10 * (1 - np.cos(T / 3)), T / 3, 8 + 0 * T], axis=1)  # a left arc
+    stop = safe_stop(arc, 8.0, DT, 12, 3.0)
+    assert stop[:, 3].tolist() == pytest.approx(np.maximum(0, 8 - 3 * T).tolist())
+    decel = -np.diff(np.concatenate([[8.0], stop[:, 3]])) / DT
+    assert decel.max() <= 3.0 + 1e-9
+    stopped_at = np.hypot(*stop[-1, :2])
+    assert stopped_at == pytest.approx(10 * 2 * math.sin((8 * 8 / 6) / 10 / 2), rel=0.05)  # chord of 10.7 m arc
+    assert stop[-1, 1] > 0.5  # it follows the curve, not a straight line
+    straight_stop = safe_stop(None, 8.0, DT, 12, 3.0)
+    assert straight_stop[-1, 0] == pytest.approx(8 * 8 / 6) and np.all(straight_stop[:, 1] == 0)

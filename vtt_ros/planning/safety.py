@@ -1,0 +1,166 @@
+"""Rule-based safety gate on the planned trajectory and the comfortable safe-stop fallback (ROS-free).
+
+The paper's point: explicit cost maps and a BEV make rule-based intervention easy. The gate checks a plan in the
+ego frame against (1) kinematic limits, (2) the drivable area of the BEV raster, (3) predicted object boxes.
+On a violation the planner publishes :func:`safe_stop` instead and reports the reasons.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.geometry import boxes_corners, ego_to_pixel
+
+
+@dataclass
+class SafetyLimits:
+    """Thresholds of the gate (all tunable at run time through planner_node parameters)."""
+
+    max_accel_mps2: float = 4.5
+    max_decel_mps2: float = 8.0
+    max_curvature_1pm: float = 0.25
+    max_speed_mps: float = 25.0
+    max_offroad_fraction: float = 0.3  # of footprint samples outside the drivable area, per waypoint
+    offroad_horizon_s: float = 3.0  # only the first seconds are checked against the map (it may end)
+    collision_horizon_s: float = 3.0
+    safe_stop_decel_mps2: float = 3.0
+
+
+@dataclass
+class GateResult:
+    """Verdict of the gate: ``ok`` and, if not, human-readable reasons (for /diagnostics)."""
+
+    ok: bool
+    reasons: list[str] = field(default_factory=list)
+    max_offroad_fraction: float = 0.0
+    first_collision_s: float | None = None
+
+
+def check_trajectory(traj_ego: np.ndarray, v0_mps: float, dt_s: float, raster: np.ndarray, cfg: BevConfig,
+                     predicted_boxes: np.ndarray | None, limits: SafetyLimits) -> GateResult:
+    """Run all checks on a plan.
+
+    Args:
+        traj_ego: ``[T, 4]`` waypoints (x m, y m, yaw rad, v m/s) in the ego frame at ``dt_s * (k + 1)``.
+        v0_mps: current ego speed.
+        raster: the BEV ``uint8 [C, H, W]`` the plan was made from.
+        predicted_boxes: ``[T, N, 4, 2]`` object corners in the ego frame at the waypoint times, or None.
+    """
+    reasons = _kinematic_violations(traj_ego, v0_mps, dt_s, limits)
+    times = dt_s * np.arange(1, len(traj_ego) + 1)
+    offroad = _offroad_fractions(traj_ego, raster, cfg)
+    checked = times <= limits.offroad_horizon_s + 1e-9
+    worst = float(offroad[checked].max()) if checked.any() else 0.0
+    if worst > limits.max_offroad_fraction:
+        reasons.append(f"off-road: {worst:.0%} of the footprint leaves the drivable area within "
+                       f"{limits.offroad_horizon_s:g} s")
+    first_hit = None
+    if predicted_boxes is not None and predicted_boxes.shape[1] > 0:
+        for k in np.flatnonzero(times <= limits.collision_horizon_s + 1e-9):
+            if _overlaps_any(_footprint(traj_ego[k], cfg), predicted_boxes[k]):
+                first_hit = float(times[k])
+                reasons.append(f"collision: footprint overlaps a predicted object at t = {first_hit:.1f} s")
+                break
+    return GateResult(not reasons, reasons, worst, first_hit)
+
+
+def _kinematic_violations(traj: np.ndarray, v0_mps: float, dt_s: float, limits: SafetyLimits) -> list[str]:
+    if not np.all(np.isfinite(traj)):
+        return ["non-finite waypoint"]
+    reasons = []
+    speeds = np.concatenate([[v0_mps], traj[:, 3]])
+    accel = np.diff(speeds) / dt_s
+    if accel.max() > limits.max_accel_mps2:
+        reasons.append(f"acceleration {accel.max():.1f} m/s^2 > {limits.max_accel_mps2}")
+    if -accel.min() > limits.max_decel_mps2:
+        reasons.append(f"deceleration {-accel.min():.1f} m/s^2 > {limits.max_decel_mps2}")
+    if traj[:, 3].max() > limits.max_speed_mps:
+        reasons.append(f"speed {traj[:, 3].max():.1f} m/s > {limits.max_speed_mps}")
+    xy = np.vstack([[0.0, 0.0], traj[:, :2]])
+    yaw = np.concatenate([[0.0], traj[:, 2]])
+    step_m = np.hypot(*np.diff(xy, axis=0).T)
+    dyaw = np.abs(np.angle(np.exp(1j * np.diff(yaw))))
+    moving = step_m > 0.2  # curvature is meaningless while standing
+    if moving.any():
+        kappa = (dyaw[moving] / step_m[moving]).max()
+        if kappa > limits.max_curvature_1pm:
+            reasons.append(f"curvature {kappa:.2f} 1/m > {limits.max_curvature_1pm}")
+    return reasons
+
+
+def _footprint(waypoint: np.ndarray, cfg: BevConfig) -> np.ndarray:
+    """Ego box corners ``[4, 2]`` at a waypoint (rear-axle pose) in the ego frame."""
+    v = cfg.vehicle
+    x, y, yaw = waypoint[:3]
+    cx, cy = x + v.center_offset_m * np.cos(yaw), y + v.center_offset_m * np.sin(yaw)
+    return boxes_corners(np.array([[cx, cy, yaw, v.length_m, v.width_m]]))[0]
+
+
+def _offroad_fractions(traj: np.ndarray, raster: np.ndarray, cfg: BevConfig, samples: int = 5) -> np.ndarray:
+    """Per waypoint: fraction of a ``samples x samples`` grid over the footprint that is off the drivable area.
+
+    Points outside the raster count as off-road (unknown is not drivable).
+    """
+    drivable = raster[cfg.channel_index("drivable_area")] > 0
+    u = (np.arange(samples) + 0.5) / samples - 0.5  # -0.5..0.5 across the box
+    out = np.zeros(len(traj))
+    v = cfg.vehicle
+    for k, (x, y, yaw, _speed) in enumerate(traj):
+        c, s = np.cos(yaw), np.sin(yaw)
+        along = v.center_offset_m + u[:, None] * v.length_m
+        across = u[None, :] * v.width_m
+        px = x + c * along - s * across
+        py = y + s * along + c * across
+        pix = np.rint(ego_to_pixel(np.stack([px.ravel(), py.ravel()], 1), cfg)).astype(int)
+        inside = (pix[:, 0] >= 0) & (pix[:, 0] < cfg.width_px) & (pix[:, 1] >= 0) & (pix[:, 1] < cfg.height_px)
+        on_road = np.zeros(len(pix), dtype=bool)
+        on_road[inside] = drivable[pix[inside, 1], pix[inside, 0]]
+        out[k] = 1.0 - on_road.mean()
+    return out
+
+
+def _overlaps_any(box: np.ndarray, others: np.ndarray) -> bool:
+    """Separating-axis test of one convex quad ``[4, 2]`` against ``[N, 4, 2]``."""
+    for other in others:
+        if _quads_overlap(box, other):
+            return True
+    return False
+
+
+def _quads_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
+            pa, pb = a @ (nx, ny), b @ (nx, ny)
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True
+
+
+def safe_stop(path_ego: np.ndarray | None, v0_mps: float, dt_s: float, steps: int, decel_mps2: float) -> np.ndarray:
+    """A comfortable stop along a path: speed ``max(0, v0 - decel * t)``, positions by arc length.
+
+    Args:
+        path_ego: ``[M, 4]`` the last valid plan (ego frame) whose geometry to follow, or None (straight ahead).
+    Returns:
+        ``[steps, 4]`` waypoints (x, y, yaw, v) at ``dt_s * (k + 1)``.
+    """
+    t = dt_s * np.arange(1, steps + 1)
+    v0 = max(0.0, float(v0_mps))
+    t_stop = v0 / decel_mps2 if decel_mps2 > 0 else 0.0
+    te = np.minimum(t, t_stop)
+    dist = v0 * te - 0.5 * decel_mps2 * te ** 2
+    speed = np.maximum(0.0, v0 - decel_mps2 * t)
+    if path_ego is None or len(path_ego) == 0 or not np.all(np.isfinite(path_ego)):
+        return np.stack([dist, np.zeros(steps), np.zeros(steps), speed], axis=1)
+    xy = np.vstack([[0.0, 0.0], path_ego[:, :2]])
+    yaw = np.concatenate([[0.0], path_ego[:, 2]])
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    beyond = dist > arc[-1]  # past the end of the path: continue straight along its last heading
+    x = np.interp(dist, arc, xy[:, 0]) + np.where(beyond, (dist - arc[-1]) * np.cos(yaw[-1]), 0.0)
+    y = np.interp(dist, arc, xy[:, 1]) + np.where(beyond, (dist - arc[-1]) * np.sin(yaw[-1]), 0.0)
+    heading = np.interp(dist, arc, np.unwrap(yaw))
+    return np.stack([x, y, heading, speed], axis=1)
