@@ -49,6 +49,8 @@ def check_trajectory(traj_ego: np.ndarray, v0_mps: float, dt_s: float, raster: n
         raster: the BEV ``uint8 [C, H, W]`` the plan was made from.
         predicted_boxes: ``[T, N, 4, 2]`` object corners in the ego frame at the waypoint times, or None.
     """
+    if not np.all(np.isfinite(traj_ego)):
+        return GateResult(False, ["non-finite waypoint"], 1.0, None)
     reasons = _kinematic_violations(traj_ego, v0_mps, dt_s, limits)
     times = dt_s * np.arange(1, len(traj_ego) + 1)
     offroad = _offroad_fractions(traj_ego, raster, cfg)
@@ -68,8 +70,6 @@ def check_trajectory(traj_ego: np.ndarray, v0_mps: float, dt_s: float, raster: n
 
 
 def _kinematic_violations(traj: np.ndarray, v0_mps: float, dt_s: float, limits: SafetyLimits) -> list[str]:
-    if not np.all(np.isfinite(traj)):
-        return ["non-finite waypoint"]
     reasons = []
     speeds = np.concatenate([[v0_mps], traj[:, 3]])
     accel = np.diff(speeds) / dt_s
