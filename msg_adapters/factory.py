@@ -47,7 +47,9 @@ class RclpyFactory:
         field_types = _rclpy_field_types(msgtype)
         arrays = {name: _to_rclpy_sequence(value, field_types.get(name, ""))
                   for name, value in fields.items() if isinstance(value, np.ndarray)}
-        msg = cls(**{name: value for name, value in fields.items() if name not in arrays})
+        plain = {name: _to_rclpy_scalar(value, field_types.get(name, ""))
+                 for name, value in fields.items() if name not in arrays}
+        msg = cls(**plain)
         for name, value in arrays.items():
             # the setter takes an array.array as is; the constructor would copy it element by element (~10 ms
             # for a 3 MB image)
@@ -64,6 +66,13 @@ def _rclpy_class(msgtype: str) -> type:
 @cache
 def _rclpy_field_types(msgtype: str) -> dict[str, str]:
     return dict(_rclpy_class(msgtype).get_fields_and_field_types())
+
+
+def _to_rclpy_scalar(value: Any, field_type: str) -> Any:
+    # rclpy maps the .msg type `byte` (idl octet) to a 1-byte `bytes`; rosbags and our adapters use an int
+    if field_type == "octet" and isinstance(value, int):
+        return bytes([value])
+    return value
 
 
 def _to_rclpy_sequence(value: np.ndarray, field_type: str) -> Any:

@@ -17,8 +17,8 @@ def to_plain(msg: Any, float32: bool = False) -> Any:
 
     float32 fields are rounded to float32 (rclpy keeps the Python float in memory and rounds only on the wire).
     """
-    if hasattr(msg, "get_fields_and_field_types"):  # rclpy
-        return {name: to_plain(getattr(msg, name), kind in _FLOAT32)
+    if hasattr(msg, "get_fields_and_field_types"):  # rclpy (a scalar `byte` field is a 1-byte bytes there)
+        return {name: getattr(msg, name)[0] if kind == "octet" else to_plain(getattr(msg, name), kind in _FLOAT32)
                 for name, kind in msg.get_fields_and_field_types().items()}
     if hasattr(msg, "__msgtype__"):  # rosbags: the type store lists the fields (constants are attributes too)
         _consts, fielddefs = jazzy_typestore().fielddefs[msg.__msgtype__]

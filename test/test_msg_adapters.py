@@ -11,8 +11,10 @@ from msg_values import to_plain
 from rclpy.serialization import deserialize_message, serialize_message
 
 import msg_adapters as ma
+from msg_adapters.diagnostics import OK, WARN, Health, diagnostics_to_health, health_to_diagnostics
 from msg_adapters.factory import _rclpy_class, deserialize_cdr
 from vtt_ros import examples
+from vtt_ros.bev.costmap import EgoGrid
 from vtt_ros.bev.states import STATE_NAMES
 from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, Trajectory
 
@@ -57,6 +59,18 @@ def _trajectory(factory):
     return ma.trajectory_to_path(Trajectory(10**9, t, np.stack([3 * t, 0.1 * t**2], 1), 0.05 * t, 3 + 0 * t), factory)
 
 
+def _diagnostics(factory):
+    reports = [Health("planner", WARN, "safety stop: off-road", {"vi_ms": "2.10"}), Health("bev", OK)]
+    return health_to_diagnostics(reports, 11, factory)
+
+
+def _occupancy(factory):
+    grid = EgoGrid(8, 6, 0.8, 5.0, 3.0, EgoState(0, 3.0, 4.0, 0.5))
+    values = np.arange(48, dtype=np.int8).reshape(8, 6) % 101
+    values[0, 0] = -1
+    return ma.grid_to_occupancy(values, grid, 77, factory)
+
+
 def _image(factory):
     raster = np.random.default_rng(0).integers(0, 256, (12, 16, 8), dtype=np.uint8)
     return ma.bev_to_image(raster, 99, factory)
@@ -80,6 +94,8 @@ BUILDERS = {
     "sensor_msgs/msg/Image": _image,
     "sensor_msgs/msg/JointState": _states,
     "rosgraph_msgs/msg/Clock": _clock,
+    "diagnostic_msgs/msg/DiagnosticArray": _diagnostics,
+    "nav_msgs/msg/OccupancyGrid": _occupancy,
 }
 
 
@@ -115,6 +131,8 @@ READERS = {
     "sensor_msgs/msg/Image": ma.bev_from_image,
     "sensor_msgs/msg/JointState": ma.states_from_msg,
     "rosgraph_msgs/msg/Clock": ma.clock_from_msg,
+    "diagnostic_msgs/msg/DiagnosticArray": diagnostics_to_health,
+    "nav_msgs/msg/OccupancyGrid": ma.occupancy_to_array,
 }
 
 
