@@ -41,4 +41,5 @@ def occupancy_to_array(msg: Any) -> tuple[int, np.ndarray, tuple[float, float, f
         raise AdapterError(f"occupancy grid has {data.size} cells, expected {width * height}")
     o = msg.info.origin
     origin = (float(o.position.x), float(o.position.y), yaw_from_quaternion(o.orientation))
-    return stamp_to_ns(msg.header.stamp), data.reshape(height, width), origin, float(msg.info.resolution)
+    resolution_m = float(np.float32(msg.info.resolution))  # float32 on the wire, whatever the flavour holds
+    return stamp_to_ns(msg.header.stamp), data.reshape(height, width), origin, resolution_m
