@@ -2,8 +2,9 @@
 
 The raster ``uint8 [C, H, W]`` is published as one Image with encoding ``8UC<C>`` (channels interleaved,
 row 0 = farthest ahead, ``frame_id`` = ``base_link``). The dynamic states are published on
-``/planning/bev_states`` as a JointState whose ``name`` lists :data:`vtt_ros.bev.STATE_NAMES` and whose
-``position`` holds the values. Both messages carry the **identical header** (stamp = the odometry stamp the
+``/planning/bev_states`` as a JointState whose ``name`` lists :data:`vtt_ros.bev.STATE_NAMES` (the model's
+dynamic-state features) then ``ego_x_m, ego_y_m, ego_yaw_rad`` (the ``map`` pose the raster was drawn at), and
+whose ``position`` holds the values. Both messages carry the **identical header** (stamp = the odometry stamp the
 raster was drawn at), so a consumer pairs them exactly by stamp.
 """
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from msg_adapters.common import AdapterError, make_header, stamp_to_ns
 from msg_adapters.factory import MessageFactory
-from vtt_ros.bev.states import STATE_NAMES
+from vtt_ros.bev.states import POSE_NAMES, STATE_NAMES, EgoPose
 
 _ENCODING = re.compile(r"^8UC(\d+)$")
 MAX_CHANNELS = 64
@@ -55,24 +56,31 @@ def bev_from_image(msg: Any) -> tuple[int, np.ndarray]:
     return stamp_to_ns(msg.header.stamp), np.ascontiguousarray(raster)
 
 
-def states_to_msg(values: np.ndarray, stamp_ns: int, factory: MessageFactory, frame_id: str = "base_link") -> Any:
-    """State vector ``[len(STATE_NAMES)]`` -> sensor_msgs/JointState (names + positions)."""
+def states_to_msg(values: np.ndarray, pose: EgoPose, stamp_ns: int, factory: MessageFactory,
+                  frame_id: str = "base_link") -> Any:
+    """State vector ``[len(STATE_NAMES)]`` + the ego pose the raster was drawn at -> sensor_msgs/JointState.
+
+    ``name`` = STATE_NAMES + POSE_NAMES; the pose lets a consumer place its outputs in ``map`` without a second,
+    approximately synchronised odometry subscription.
+    """
     if values.shape != (len(STATE_NAMES),):
         raise AdapterError(f"state vector must have shape ({len(STATE_NAMES)},), got {values.shape}")
+    position = np.concatenate([np.asarray(values, dtype=np.float64), [pose.x_m, pose.y_m, pose.yaw_rad]])
     return factory.new("sensor_msgs/msg/JointState", header=make_header(factory, stamp_ns, frame_id),
-                       name=list(STATE_NAMES), position=np.asarray(values, dtype=np.float64))
+                       name=[*STATE_NAMES, *POSE_NAMES], position=position)
 
 
-def states_from_msg(msg: Any) -> tuple[int, np.ndarray]:
-    """sensor_msgs/JointState -> (stamp_ns, float32 values in :data:`STATE_NAMES` order)."""
+def states_from_msg(msg: Any) -> tuple[int, np.ndarray, EgoPose]:
+    """sensor_msgs/JointState -> (stamp_ns, float32 values in STATE_NAMES order, ego pose in ``map``)."""
     names = list(msg.name)
     values = np.asarray(msg.position, dtype=np.float64)
     if len(names) != len(values):
         raise AdapterError(f"/planning/bev_states: {len(names)} names but {len(values)} values")
-    missing = [n for n in STATE_NAMES if n not in names]
+    missing = [n for n in (*STATE_NAMES, *POSE_NAMES) if n not in names]
     if missing:
         raise AdapterError(f"/planning/bev_states: missing states {missing}")
-    ordered = np.array([values[names.index(n)] for n in STATE_NAMES], dtype=np.float32)
+    ordered = np.array([values[names.index(n)] for n in (*STATE_NAMES, *POSE_NAMES)])
     if not np.all(np.isfinite(ordered)):
         raise AdapterError("/planning/bev_states: NaN or infinite state")
-    return stamp_to_ns(msg.header.stamp), ordered
+    pose = EgoPose(*(float(v) for v in ordered[len(STATE_NAMES):]))
+    return stamp_to_ns(msg.header.stamp), ordered[:len(STATE_NAMES)].astype(np.float32), pose

@@ -136,9 +136,11 @@ def test_image_and_states_are_paired_and_shaped(running):
     stamp, raster = ma.bev_from_image(image)
     assert raster.shape == (12, 512, 512) and image.encoding == "8UC12" and image.header.frame_id == "base_link"
     assert stamp in sent  # stamp = the input odometry stamp
-    by_stamp = {ma.states_from_msg(s)[0]: ma.states_from_msg(s)[1] for s in harness.states}
+    by_stamp = {ma.states_from_msg(s)[0]: ma.states_from_msg(s)[1:] for s in harness.states}
     assert stamp in by_stamp
-    assert by_stamp[stamp][0] == pytest.approx(examples.ego_approaching().speed_mps)
+    values, pose = by_stamp[stamp]
+    assert values[0] == pytest.approx(examples.ego_approaching().speed_mps)
+    assert (pose.x_m, pose.y_m) == pytest.approx((examples.ego_approaching().x_m, examples.ego_approaching().y_m))
     assert raster[10].max() == 255 and raster[0].max() == 255 and raster[11].max() == 255  # ego, drivable, goal
 
 

@@ -15,7 +15,7 @@ from msg_adapters.diagnostics import OK, WARN, Health, diagnostics_to_health, he
 from msg_adapters.factory import _rclpy_class, deserialize_cdr
 from vtt_ros import examples
 from vtt_ros.bev.costmap import EgoGrid
-from vtt_ros.bev.states import STATE_NAMES
+from vtt_ros.bev.states import POSE_NAMES, STATE_NAMES, EgoPose
 from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, Trajectory
 
 RCLPY = ma.RclpyFactory()
@@ -77,7 +77,8 @@ def _image(factory):
 
 
 def _states(factory):
-    return ma.states_to_msg(np.arange(len(STATE_NAMES), dtype=np.float32) * 0.5, 99, factory)
+    return ma.states_to_msg(np.arange(len(STATE_NAMES), dtype=np.float32) * 0.5, EgoPose(1.5, -2.0, 0.25), 99,
+                            factory)
 
 
 def _clock(factory):
@@ -229,7 +230,8 @@ def test_image_with_inconsistent_size_is_rejected():
 def test_states_are_paired_by_identical_header():
     img, states = _image(RCLPY), _states(RCLPY)
     assert to_plain(img.header) == to_plain(states.header)
-    stamp, values = ma.states_from_msg(states)
+    stamp, values, pose = ma.states_from_msg(states)
+    assert (pose.x_m, pose.y_m, pose.yaw_rad) == (1.5, -2.0, 0.25)
     assert stamp == ma.bev_from_image(img)[0]
     assert values.tolist() == pytest.approx([0.5 * i for i in range(len(STATE_NAMES))])
 
@@ -248,7 +250,7 @@ def test_strict_rosbags_rejects_fastcdr_tail_and_lenient_reader_accepts_it():
 
     with pytest.raises(SerdeError):
         TYPESTORE.deserialize_cdr(raw, "sensor_msgs/msg/JointState")
-    assert list(deserialize_cdr(raw, "sensor_msgs/msg/JointState").name) == list(STATE_NAMES)
+    assert list(deserialize_cdr(raw, "sensor_msgs/msg/JointState").name) == [*STATE_NAMES, *POSE_NAMES]
 
 
 def test_trajectory_stamps_carry_speed_and_bad_paths_are_rejected():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from vtt_ros.bev import geometry as geo
@@ -10,7 +12,17 @@ from vtt_ros.scene import EgoState, LaneMap, LightState, TrafficLightsFrame
 
 STATE_NAMES = ("ego_speed_mps", "ego_yaw_rate_radps", "light_unknown", "light_green", "light_yellow",
                "light_red", "stop_line_distance_m")
+POSE_NAMES = ("ego_x_m", "ego_y_m", "ego_yaw_rad")  # published with the states, not model features
 STOP_LINE_LATERAL_TOLERANCE_M = 0.5
+
+
+@dataclass
+class EgoPose:
+    """Pose of ``base_link`` in ``map`` that a raster was drawn at."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
 
 
 def relevant_light(ego: EgoState, lane_map: LaneMap, lights: TrafficLightsFrame | None,

@@ -18,6 +18,7 @@ from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
 from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, InputLimits, state_vector
+from vtt_ros.bev.states import EgoPose
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WarningThrottle, guarded, run_node
 from vtt_ros.scene import VehicleGeometry
 
@@ -195,7 +196,8 @@ class BevNode(Node):
         stamp = scene.ego.stamp_ns
         base = self.param("base_frame")
         self.bev_pub.publish(ma.bev_to_image(raster, stamp, self.factory, base))
-        self.states_pub.publish(ma.states_to_msg(states, stamp, self.factory, base))
+        pose = EgoPose(scene.ego.x_m, scene.ego.y_m, scene.ego.yaw_rad)
+        self.states_pub.publish(ma.states_to_msg(states, pose, stamp, self.factory, base))
         self.inputs.mark_drawn(stamp)
         self.frames_published += 1
 
