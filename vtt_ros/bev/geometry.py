@@ -73,3 +73,10 @@ def inside_raster(cols_rows: np.ndarray, cfg: BevConfig, margin_px: float = 0.0)
     c, r = cols_rows[:, 0], cols_rows[:, 1]
     return ((c >= -0.5 + margin_px) & (c <= cfg.width_px - 0.5 - margin_px)
             & (r >= -0.5 + margin_px) & (r <= cfg.height_px - 0.5 - margin_px))
+
+
+def ego_to_world(xy_ego_m: np.ndarray, x_m: float, y_m: float, yaw_rad: float) -> np.ndarray:
+    """Ego-frame ``[N, 2]`` points -> map frame, for an ego at (x, y, yaw)."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return np.stack([x_m + c * xy_ego_m[:, 0] - s * xy_ego_m[:, 1], y_m + s * xy_ego_m[:, 0] + c * xy_ego_m[:, 1]],
+                    axis=1)

@@ -1,0 +1,55 @@
+"""Planner backends: anything that maps (BEV, states) to a 6 s ego-frame plan, optionally with cost maps.
+
+The VTT network is one backend (:mod:`vtt_ros.planning.vtt_backend`); the constant-velocity baseline is another,
+scored by the same harness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass
+class BackendOutput:
+    """One plan in the ego frame of the input raster.
+
+    trajectory_ego: ``[T, 4]`` (x m, y m, yaw rad, v m/s) at ``dt_s * (k + 1)``.
+    cost_maps: ``[T, h, w]`` in 0..1 on the coarse grid (BEV layout: row 0 ahead), or None.
+    route_svf: ``[h, w]`` state-visitation frequency summed over the horizon, or None.
+    grid_stride_px: BEV pixels per coarse cell (the cost-map resolution is ``stride * bev resolution``).
+    timings_ms: per-stage processing time.
+    """
+
+    trajectory_ego: np.ndarray
+    cost_maps: np.ndarray | None = None
+    route_svf: np.ndarray | None = None
+    grid_stride_px: int = 1
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+class PlannerBackend(Protocol):
+    """What planner_node needs from a planner."""
+
+    name: str
+
+    def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
+        """``bev`` uint8 ``[C, H, W]``, ``states`` float32 ``[S]`` (STATE_NAMES order) -> a plan."""
+        ...
+
+
+class ConstantVelocityBackend:
+    """Baseline: keep the current speed and heading for the whole horizon."""
+
+    name = "constant_velocity"
+
+    def __init__(self, steps: int = 12, dt_s: float = 0.5) -> None:
+        self.steps, self.dt_s = steps, dt_s
+
+    def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
+        v0 = max(0.0, float(states[0]))
+        t = self.dt_s * np.arange(1, self.steps + 1)
+        traj = np.stack([v0 * t, np.zeros_like(t), np.zeros_like(t), np.full_like(t, v0)], axis=1)
+        return BackendOutput(traj)

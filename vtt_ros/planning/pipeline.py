@@ -1,0 +1,93 @@
+"""One planning cycle, ROS-free: backend inference -> safety gate -> map-frame trajectory + cost grids."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.costmap import EgoGrid
+from vtt_ros.bev.geometry import ego_to_world
+from vtt_ros.bev.states import EgoPose
+from vtt_ros.planning.backends import BackendOutput, PlannerBackend
+from vtt_ros.planning.prediction import predict_boxes_ego
+from vtt_ros.planning.safety import GateResult, SafetyLimits, check_trajectory, safe_stop
+from vtt_ros.scene import EgoState, ObjectsFrame, Trajectory
+
+
+@dataclass
+class PlanResult:
+    """Everything planner_node publishes for one input frame."""
+
+    stamp_ns: int
+    trajectory_ego: np.ndarray  # [T, 4] what is published (the safe stop when the gate failed)
+    trajectory: Trajectory  # the same in map
+    backend_output: BackendOutput
+    gate: GateResult
+    safe_stop_used: bool
+    grid: EgoGrid | None  # geometry of the cost maps (None when the backend has none)
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+class PlanningPipeline:
+    """Runs a backend, gates its plan, falls back to a comfortable stop along the last valid path."""
+
+    def __init__(self, backend: PlannerBackend, bev_cfg: BevConfig, limits: SafetyLimits | None = None,
+                 dt_s: float = 0.5, safety_enabled: bool = True) -> None:
+        self.backend = backend
+        self.bev_cfg = bev_cfg
+        self.limits = limits or SafetyLimits()
+        self.dt_s = dt_s
+        self.safety_enabled = safety_enabled
+        self._last_valid: tuple[np.ndarray, EgoPose] | None = None
+
+    def plan(self, bev: np.ndarray, states: np.ndarray, pose: EgoPose, stamp_ns: int,
+             objects: ObjectsFrame | None = None) -> PlanResult:
+        """Plan for one raster; ``objects`` (newest perception, map frame) feeds the collision check."""
+        if bev.shape[0] != self.bev_cfg.num_channels:
+            raise ValueError(f"BEV has {bev.shape[0]} channels, the planner expects {self.bev_cfg.num_channels}")
+        t0 = time.perf_counter()
+        out = self.backend.infer(bev, states)
+        t1 = time.perf_counter()
+        plan = out.trajectory_ego
+        v0 = float(states[0])
+        times = self.dt_s * np.arange(1, len(plan) + 1)
+        ego = EgoState(stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad, v0)
+        if self.safety_enabled:
+            boxes = predict_boxes_ego(objects, ego, times)
+            gate = check_trajectory(plan, v0, self.dt_s, bev, self.bev_cfg, boxes, self.limits)
+        else:
+            gate = GateResult(True, ["safety gate disabled"])
+        used_stop = not gate.ok
+        if used_stop:
+            plan = safe_stop(self._last_valid_path_in(ego), v0, self.dt_s, len(plan), self.limits.safe_stop_decel_mps2)
+        else:
+            self._last_valid = (out.trajectory_ego, pose)
+        t2 = time.perf_counter()
+        xy = ego_to_world(plan[:, :2], pose.x_m, pose.y_m, pose.yaw_rad)
+        traj = Trajectory(stamp_ns, times, xy, plan[:, 2] + pose.yaw_rad, plan[:, 3])
+        grid = None
+        if out.cost_maps is not None:
+            stride = out.grid_stride_px
+            grid = EgoGrid(out.cost_maps.shape[1], out.cost_maps.shape[2], self.bev_cfg.resolution_m * stride,
+                           (self.bev_cfg.ego_row + 0.5) / stride - 0.5, (self.bev_cfg.ego_col + 0.5) / stride - 0.5,
+                           ego)
+        timings = {**out.timings_ms, "backend_ms": (t1 - t0) * 1e3, "safety_ms": (t2 - t1) * 1e3}
+        return PlanResult(stamp_ns, plan, traj, out, gate, used_stop, grid, timings)
+
+    def _last_valid_path_in(self, ego: EgoState) -> np.ndarray | None:
+        """The last valid plan, re-expressed in the current ego frame (the stop follows its geometry)."""
+        if self._last_valid is None:
+            return None
+        path, pose = self._last_valid
+        world = ego_to_world(path[:, :2], pose.x_m, pose.y_m, pose.yaw_rad)
+        c, s = np.cos(ego.yaw_rad), np.sin(ego.yaw_rad)
+        d = world - [ego.x_m, ego.y_m]
+        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+        ahead = local[:, 0] > 0.0
+        if not ahead.any():
+            return None
+        yaw = path[:, 2] + pose.yaw_rad - ego.yaw_rad
+        return np.column_stack([local[ahead], yaw[ahead], path[ahead, 3]])
