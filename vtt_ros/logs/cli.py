@@ -1,0 +1,112 @@
+"""``vtt-data``: generate expert-demonstration logs from SUMO worlds.
+
+Subcommands::
+
+    vtt-data generate --out DIR --maps N --minutes M --seed S --workers W [--net FILE | --sumocfg FILE]
+    vtt-data samples --out bags/
+
+``--minutes`` is the simulated log time recorded per map. Bad input gives a one-line error and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from vtt_ros.sim.episode import SensorModel
+from vtt_ros.sim.scenario import RecordingOptions
+from vtt_ros.sim.sumo_env import SimError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser of ``vtt-data``."""
+    parser = argparse.ArgumentParser(prog="vtt-data", description="Record SUMO expert driving into rosbag2 logs.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    gen = sub.add_parser("generate", help="generate a dataset of expert logs")
+    gen.add_argument("--out", type=Path, required=True, help="output directory (manifest.json, maps/, logs/)")
+    gen.add_argument("--maps", type=int, default=4, help="number of worlds (maps)")
+    gen.add_argument("--minutes", type=float, default=5.0, help="simulated minutes of logs per map")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--workers", type=int, default=1, help="worker processes (one SUMO world each)")
+    source = gen.add_mutually_exclusive_group()
+    source.add_argument("--net", type=Path, help="record on this .net.xml instead of generated maps")
+    source.add_argument("--sumocfg", type=Path, help="record in this SUMO scenario (its own net and demand)")
+    gen.add_argument("--log-seconds", type=float, default=60.0, help="maximum duration of one log")
+    gen.add_argument("--sensor-range-m", type=float, default=60.0)
+    gen.add_argument("--position-noise-m", type=float, default=0.0)
+    gen.add_argument("--dropout", type=float, default=0.0, help="probability that an object is missed per frame")
+    gen.add_argument("--no-progress", action="store_true", help="no progress bar")
+    samples = sub.add_parser("samples", help="re-create the small sample logs (bags/)")
+    samples.add_argument("--out", type=Path, default=Path("bags"))
+    return parser
+
+
+def _check_generate(args: argparse.Namespace) -> None:
+    if args.maps < 1:
+        raise SimError("--maps must be at least 1")
+    if args.minutes <= 0 or args.log_seconds <= 0:
+        raise SimError("--minutes and --log-seconds must be positive")
+    if args.workers < 1:
+        raise SimError("--workers must be at least 1")
+    if not 0.0 <= args.dropout < 1.0:
+        raise SimError("--dropout must be in [0, 1)")
+    for flag, path in (("--net", args.net), ("--sumocfg", args.sumocfg)):
+        if path is not None and not path.is_file():
+            raise SimError(f"{flag}: file not found: {path}")
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """Run ``generate``; prints the output summary."""
+    from vtt_ros.logs.generate import plan_jobs, run_jobs, write_manifest
+
+    _check_generate(args)
+    maps = 1 if (args.net or args.sumocfg) else args.maps
+    options = RecordingOptions(max_log_s=args.log_seconds, sensor=SensorModel(
+        range_m=args.sensor_range_m, position_noise_m=args.position_noise_m, dropout_prob=args.dropout))
+    args.out.mkdir(parents=True, exist_ok=True)
+    jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg)
+    start = time.perf_counter()
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(maps * args.minutes * 60.0), unit="sim-s", desc="recording")
+    entries = run_jobs(jobs, args.workers, on_progress=(lambda s: bar.update(round(s))) if bar else None)
+    if bar is not None:
+        bar.close()
+    manifest = write_manifest(args.out, jobs, entries, args.seed)
+    total_s = sum(e["duration_s"] for e in entries)
+    wall_s = time.perf_counter() - start
+    print(f"wrote {len(entries)} logs ({total_s / 60:.1f} simulated min) in {wall_s:.1f} s "
+          f"({total_s / max(wall_s, 1e-9):.1f}x real time); manifest: {manifest}")
+    return 0
+
+
+def cmd_samples(args: argparse.Namespace) -> int:
+    """Run ``samples``."""
+    from vtt_ros.logs.samples import make_samples
+
+    entries = make_samples(args.out)
+    for entry in entries:
+        print(f"{entry['log']}: {entry['duration_s']:.1f} s, {','.join(entry['scenario_types'])}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``vtt-data`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        code = cmd_generate(args) if args.command == "generate" else cmd_samples(args)
+    except SimError as err:
+        print(f"vtt-data: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("vtt-data: interrupted", file=sys.stderr)
+        return 130
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,187 @@
+"""Expert-demonstration datasets: many SUMO worlds recorded into rosbag2 logs plus a manifest.
+
+Layout of ``--out DIR``::
+
+    manifest.json                 seed, maps (split, net spec, net hash), logs (map, split, duration, types)
+    maps/map_000/                 net.net.xml, vtypes.add.xml, background.rou.xml, world.json
+    logs/map_000_log_0000/        rosbag2 (metadata.yaml + .mcap), world.json, state.xml.gz
+
+Each log's ``world.json`` names its map directory (relative), the SUMO options and seed, the ego route and
+type, and ``state.xml.gz`` (the SUMO state just before the ego was inserted): world-sim loads that state and
+re-inserts the ego to restart the log's world exactly. Splits are by map: a test map is never in training.
+Deterministic by seed (one world per process; worker processes for parallel maps).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import shutil
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vtt_ros.logs.writer import write_log
+from vtt_ros.sim.net import NetSpec, sample_net_spec
+from vtt_ros.sim.routes import EgoPlan
+from vtt_ros.sim.scenario import (
+    RecordedEpisode,
+    RecordingOptions,
+    prepare_generated_world,
+    prepare_net_world,
+    prepare_sumocfg_world,
+    record_episodes,
+)
+from vtt_ros.sim.world import EGO_ID, WorldSpec
+
+MANIFEST = "manifest.json"
+SPLITS = ("train", "val", "test")
+
+
+@dataclass
+class MapJob:
+    """One world to record: where, what map, how long, with which seed."""
+
+    map_id: str
+    out_dir: str
+    seed: int
+    total_s: float
+    split: str
+    net_spec: NetSpec | None = None
+    net_file: str | None = None
+    sumocfg: str | None = None
+    options: RecordingOptions = field(default_factory=RecordingOptions)
+    fixed_plans: list[EgoPlan] | None = None
+    log_names: list[str] | None = None  # names for fixed plans (samples)
+
+
+def assign_splits(map_count: int, rng: np.random.Generator, test_fraction: float = 0.15,
+                  val_fraction: float = 0.1) -> list[str]:
+    """Split label per map (by map, never by log): at least one test map from 2 maps, one val map from 3."""
+    n_test = max(1, round(map_count * test_fraction)) if map_count >= 2 else 0
+    n_val = max(1, round(map_count * val_fraction)) if map_count >= 3 else 0
+    labels = ["test"] * n_test + ["val"] * n_val + ["train"] * (map_count - n_test - n_val)
+    order = rng.permutation(map_count)
+    return [labels[int(np.where(order == i)[0][0])] for i in range(map_count)]
+
+
+def plan_jobs(out_dir: Path, maps: int, minutes: float, seed: int, options: RecordingOptions,
+              net_file: Path | None = None, sumocfg: Path | None = None) -> list[MapJob]:
+    """Deterministic per-map jobs (seeds spawned from ``seed``)."""
+    rng = np.random.default_rng(seed)
+    splits = assign_splits(maps, rng)
+    seeds = np.random.SeedSequence(seed).generate_state(maps)
+    jobs = []
+    for i in range(maps):
+        map_seed = int(seeds[i] % (2**31 - 1))
+        net_spec = None if (net_file or sumocfg) else sample_net_spec(np.random.default_rng(map_seed))
+        jobs.append(MapJob(f"map_{i:03d}", str(out_dir), map_seed, minutes * 60.0, splits[i], net_spec,
+                           str(net_file) if net_file else None, str(sumocfg) if sumocfg else None, options))
+    return jobs
+
+
+def run_map_job(job: MapJob, on_progress: Callable[[float], None] | None = None) -> list[dict]:
+    """Prepare one world, record its logs, return their manifest entries."""
+    out_dir = Path(job.out_dir)
+    world_dir = out_dir / "maps" / job.map_id
+    demand_s = job.options.warmup_s + 3.0 * job.total_s + 600.0
+    if job.sumocfg:
+        spec = prepare_sumocfg_world(world_dir, Path(job.sumocfg), job.seed)
+    elif job.net_file:
+        spec = prepare_net_world(world_dir, Path(job.net_file), job.seed, demand_s, job.options)
+    else:
+        spec = prepare_generated_world(world_dir, job.net_spec, job.seed, demand_s, job.options)
+    state_dir = world_dir / "states.tmp"
+    entries = []
+    episodes = record_episodes(world_dir, spec, job.total_s, job.seed, job.options, state_dir, on_progress,
+                               job.fixed_plans)
+    for number, episode in enumerate(episodes):
+        name = job.log_names[number] if job.log_names else f"{job.map_id}_log_{number:04d}"
+        entries.append(_write_episode(out_dir / "logs" / name, out_dir, world_dir, spec, job, episode))
+    shutil.rmtree(state_dir, ignore_errors=True)
+    return entries
+
+
+def _write_episode(bag_dir: Path, out_dir: Path, world_dir: Path, spec: WorldSpec, job: MapJob,
+                   episode: RecordedEpisode) -> dict:
+    if bag_dir.exists():
+        shutil.rmtree(bag_dir)
+    bag_dir.parent.mkdir(parents=True, exist_ok=True)
+    world_info = {
+        "map_id": job.map_id, "map_dir": _relative(world_dir, bag_dir), "world": spec.to_dict(),
+        "seed": job.seed, "state_file": "state.xml.gz", "ego_id": EGO_ID, "ego_plan": asdict(episode.plan),
+        "ego_depart_time_s": episode.start_time_s, "end_reason": episode.end_reason,
+        "max_deviation_from_sumo_m": round(episode.max_deviation_m, 3),
+    }
+    custom = {"map_id": job.map_id, "split": job.split, "seed": str(job.seed),
+              "scenario_types": ",".join(episode.labels), "target": episode.plan.target,
+              "generator": "vtt-data (SUMO + libsumo)"}
+    write_log(bag_dir, episode.frames, custom, world_info)
+    shutil.move(str(episode.state_file), bag_dir / "state.xml.gz")
+    return {"log": _relative(bag_dir, out_dir), "map_id": job.map_id, "split": job.split,
+            "duration_s": round(episode.frames.duration_s, 2), "scenario_types": episode.labels,
+            "target": episode.plan.target, "end_reason": episode.end_reason,
+            "max_deviation_from_sumo_m": round(episode.max_deviation_m, 3),
+            "motion_peaks": {k: round(v, 3) for k, v in episode.motion_peaks.items()}}
+
+
+def _relative(path: Path, start: Path) -> str:
+    import os
+
+    return os.path.relpath(path, start)
+
+
+_QUEUE = None
+
+
+def _init_worker(queue: object) -> None:
+    global _QUEUE
+    _QUEUE = queue
+
+
+def _worker(job: MapJob) -> list[dict]:
+    return run_map_job(job, on_progress=lambda seconds: _QUEUE.put(seconds))
+
+
+def run_jobs(jobs: list[MapJob], workers: int, on_progress: Callable[[float], None] | None = None) -> list[dict]:
+    """Run map jobs, in this process (``workers <= 1``) or in spawned worker processes (one world each)."""
+    if workers <= 1 or len(jobs) <= 1:
+        entries: list[dict] = []
+        for job in jobs:
+            entries += run_map_job(job, on_progress)
+        return entries
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(queue,), maxtasksperchild=1) as pool:
+        pending = pool.map_async(_worker, jobs, chunksize=1)
+        while not pending.ready() or not queue.empty():
+            try:
+                seconds = queue.get(timeout=0.2)
+            except Exception:  # queue.Empty
+                continue
+            if on_progress is not None:
+                on_progress(seconds)
+        results = pending.get()
+    return [entry for job_entries in results for entry in job_entries]
+
+
+def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed: int) -> Path:
+    """manifest.json: maps (split, spec), logs (map id, split, duration, scenario types) and type counts."""
+    counts: dict[str, int] = {}
+    for entry in entries:
+        for label in entry["scenario_types"]:
+            counts[label] = counts.get(label, 0) + 1
+    manifest = {
+        "seed": seed,
+        "maps": {job.map_id: {"split": job.split, "dir": f"maps/{job.map_id}",
+                              "net_spec": asdict(job.net_spec) if job.net_spec else None,
+                              "net_file": job.net_file, "sumocfg": job.sumocfg} for job in jobs},
+        "logs": sorted(entries, key=lambda e: e["log"]),
+        "scenario_counts": dict(sorted(counts.items())),
+        "total_duration_s": round(sum(e["duration_s"] for e in entries), 2),
+    }
+    path = Path(out_dir) / MANIFEST
+    path.write_text(json.dumps(manifest, indent=2, sort_keys=True))
+    return path

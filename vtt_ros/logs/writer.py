@@ -1,0 +1,95 @@
+"""Record :class:`vtt_ros.sim.episode.LogFrames` (core dataclasses) into a rosbag2 log with the project's topics.
+
+Messages are built by the ``msg_adapters`` ``*_to_*`` functions with the rosbags factory and serialised with
+the Jazzy type store, so a log holds exactly what the nodes consume:
+
+=============================  ===============================  ======================================
+topic                          type                             when
+=============================  ===============================  ======================================
+``/map/lanes``                 visualization_msgs/MarkerArray   once, first (transient local)
+``/planning/route``            nav_msgs/Path                    once, at the first stamp (transient local)
+``/clock``                     rosgraph_msgs/Clock              every step (10 Hz)
+``/localization/odometry``     nav_msgs/Odometry                every step
+``/perception/objects``        visualization_msgs/MarkerArray   every step
+``/perception/traffic_lights`` visualization_msgs/MarkerArray   every step
+=============================  ===============================  ======================================
+
+Bag time stamps equal the message header stamps (simulated time).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from msg_adapters import (
+    clock_to_msg,
+    ego_to_odometry,
+    jazzy_typestore,
+    lane_map_to_markers,
+    lights_to_markers,
+    objects_to_markers,
+    rosbags_factory,
+    route_to_path,
+)
+from vtt_ros.sim.episode import LogFrames
+
+TOPIC_MAP = "/map/lanes"
+TOPIC_ROUTE = "/planning/route"
+TOPIC_CLOCK = "/clock"
+TOPIC_ODOMETRY = "/localization/odometry"
+TOPIC_OBJECTS = "/perception/objects"
+TOPIC_LIGHTS = "/perception/traffic_lights"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+TOPIC_TYPES = {
+    TOPIC_MAP: MARKER_ARRAY, TOPIC_ROUTE: "nav_msgs/msg/Path", TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
+    TOPIC_ODOMETRY: "nav_msgs/msg/Odometry", TOPIC_OBJECTS: MARKER_ARRAY, TOPIC_LIGHTS: MARKER_ARRAY,
+}
+LATCHED_TOPICS = (TOPIC_MAP, TOPIC_ROUTE)
+WORLD_FILE = "world.json"
+
+
+def _qos(latched: bool) -> Qos:
+    zero = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, 1 if latched else 10, QosReliability.RELIABLE,
+               QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE, zero, zero,
+               QosLiveliness.AUTOMATIC, zero, False)
+
+
+def write_log(path: Path, frames: LogFrames, custom_data: dict[str, str] | None = None,
+              world_info: dict | None = None, storage: str = "mcap") -> Path:
+    """Write ``frames`` as a rosbag2 directory at ``path`` (must not exist). Returns ``path``.
+
+    ``custom_data`` goes into ``metadata.yaml`` (strings only); ``world_info`` (what re-creates the world:
+    net, routes, seed, SUMO options, state file) is written as ``world.json`` inside the bag directory.
+    """
+    path = Path(path)
+    if not frames.ego:
+        raise ValueError("a log needs at least one ego state")
+    ts, factory = jazzy_typestore(), rosbags_factory()
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    writer = Writer(path, version=9, storage_plugin=plugin)
+    for key, value in (custom_data or {}).items():
+        writer.set_custom_data(key, str(value))
+    with writer:
+        conns = {topic: writer.add_connection(topic, msgtype, typestore=ts, serialization_format="cdr",
+                                              offered_qos_profiles=[_qos(topic in LATCHED_TOPICS)])
+                 for topic, msgtype in TOPIC_TYPES.items()}
+
+        def put(topic: str, stamp_ns: int, msg: object) -> None:
+            writer.write(conns[topic], int(stamp_ns), ts.serialize_cdr(msg, TOPIC_TYPES[topic]))
+
+        first = frames.ego[0].stamp_ns
+        put(TOPIC_MAP, first, lane_map_to_markers(frames.lane_map, first, factory))
+        put(TOPIC_ROUTE, first, route_to_path(frames.route, factory))
+        for ego, objects, lights in zip(frames.ego, frames.objects, frames.lights, strict=True):
+            put(TOPIC_CLOCK, ego.stamp_ns, clock_to_msg(ego.stamp_ns, factory))
+            put(TOPIC_ODOMETRY, ego.stamp_ns, ego_to_odometry(ego, factory))
+            put(TOPIC_OBJECTS, objects.stamp_ns, objects_to_markers(objects, factory))
+            put(TOPIC_LIGHTS, lights.stamp_ns, lights_to_markers(lights, factory))
+    if world_info is not None:
+        (path / WORLD_FILE).write_text(json.dumps(world_info, indent=2, sort_keys=True))
+    return path

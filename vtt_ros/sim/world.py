@@ -1,0 +1,264 @@
+"""A SUMO world run through libsumo: background traffic plus one expert ego vehicle, sampled every step.
+
+ROS-free. libsumo holds one simulation per process: use one :class:`SumoWorld` at a time per process and
+worker processes for parallel worlds. Everything needed to restart a world is in :class:`WorldSpec`
+(plus the state file saved when an ego is inserted, see :meth:`SumoWorld.save_state`).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vtt_ros.scene import VehicleGeometry
+from vtt_ros.sim.sumo_env import SimError, sumo_home
+
+EGO_ID = "ego"
+EGO_TYPE = "ego_type"
+STEP_LENGTH_S = 0.1
+
+
+@dataclass
+class EgoType:
+    """Parameters of the expert vehicle (SUMO vType); geometry matches :class:`VehicleGeometry`."""
+
+    length_m: float = 4.8
+    width_m: float = 1.9
+    accel_mps2: float = 2.0
+    decel_mps2: float = 3.0
+    emergency_decel_mps2: float = 4.0
+    max_speed_lat_mps: float = 0.8
+    min_gap_m: float = 2.5
+    speed_factor: float = 1.0
+
+
+@dataclass
+class WorldSpec:
+    """What re-creates a world: SUMO inputs (paths), seed and options. Paths may be relative to ``base_dir``."""
+
+    net_file: str
+    route_files: list[str] = field(default_factory=list)
+    additional_files: list[str] = field(default_factory=list)
+    sumocfg: str | None = None
+    seed: int = 0
+    step_length_s: float = STEP_LENGTH_S
+    lateral_resolution_m: float = 0.8
+    time_to_teleport_s: float = -1.0  # -1: nobody teleports, so the ego never jumps
+    extra_options: list[str] = field(default_factory=list)
+    ego_type: EgoType = field(default_factory=EgoType)
+
+    def sumo_args(self, base_dir: Path | None = None, load_state: Path | None = None) -> list[str]:
+        """Command line for ``libsumo.start`` (binary name first)."""
+        def resolve(path: str) -> str:
+            return str((Path(base_dir) / path) if base_dir is not None and not Path(path).is_absolute() else path)
+
+        args = ["sumo"]
+        if self.sumocfg:
+            args += ["-c", resolve(self.sumocfg)]
+        else:
+            args += ["-n", resolve(self.net_file)]
+            if self.route_files:
+                args += ["-r", ",".join(resolve(p) for p in self.route_files)]
+            if self.additional_files:
+                args += ["-a", ",".join(resolve(p) for p in self.additional_files)]
+        args += ["--seed", str(int(self.seed)), "--step-length", f"{self.step_length_s}",
+                 "--lateral-resolution", f"{self.lateral_resolution_m}", "--default.carfollowmodel", "IDM",
+                 "--time-to-teleport", f"{self.time_to_teleport_s}", "--collision.action", "warn",
+                 "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
+                 "--ignore-route-errors", "true", *self.extra_options]
+        if load_state is not None:
+            args += ["--load-state", str(load_state)]
+        return args
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> WorldSpec:
+        """Inverse of :meth:`to_dict`."""
+        data = dict(data)
+        data["ego_type"] = EgoType(**data.get("ego_type", {}))
+        return cls(**data)
+
+
+def spec_from_sumocfg(cfg_path: Path, seed: int = 0) -> WorldSpec:
+    """A WorldSpec for an existing SUMO scenario; the net file is read from the config (clear errors if absent)."""
+    cfg_path = Path(cfg_path)
+    if not cfg_path.is_file():
+        raise SimError(f"SUMO config not found: {cfg_path}")
+    try:
+        root = ET.parse(cfg_path).getroot()
+    except ET.ParseError as err:
+        raise SimError(f"cannot parse SUMO config {cfg_path}: {err}") from err
+    net = root.find(".//net-file")
+    if net is None or not net.get("value"):
+        raise SimError(f"{cfg_path} names no <net-file>")
+    net_path = (cfg_path.parent / net.get("value")).resolve()
+    if not net_path.is_file():
+        raise SimError(f"network file named in {cfg_path} not found: {net_path}")
+    return WorldSpec(net_file=str(net_path), sumocfg=str(cfg_path.resolve()), seed=seed)
+
+
+@dataclass
+class StepRecord:
+    """One simulation step. Ego pose is SUMO's front-bumper pose converted to the rear axle (``map`` frame)."""
+
+    time_s: float
+    ego_x_m: float
+    ego_y_m: float
+    ego_yaw_rad: float
+    ego_speed_mps: float
+    ego_lane: str  # SUMO lane id ('' when off the network)
+    ego_leader_gap_m: float  # inf when there is no leader within the look-ahead
+    others: np.ndarray  # [K, 7] x_m, y_m (box centre), yaw_rad, length_m, width_m, speed_mps, track_id
+    other_classes: list[str]
+    tls_states: dict[str, str]  # tls id -> SUMO state string
+
+
+_CLASS_NAMES = {"passenger": "car", "truck": "truck", "bus": "bus", "bicycle": "bicycle",
+                "pedestrian": "pedestrian", "motorcycle": "bicycle", "delivery": "car", "trailer": "truck"}
+
+
+def yaw_from_sumo_angle(angle_deg: float) -> float:
+    """SUMO heading (degrees clockwise from north) -> yaw (radians counter-clockwise from east)."""
+    return math.atan2(math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg)))
+
+
+class SumoWorld:
+    """One running SUMO simulation (libsumo). Use as a context manager."""
+
+    def __init__(self, spec: WorldSpec, base_dir: Path | None = None, load_state: Path | None = None,
+                 leader_lookahead_m: float = 60.0) -> None:
+        self.spec = spec
+        self.base_dir = base_dir
+        self.load_state = load_state
+        self.leader_lookahead_m = leader_lookahead_m
+        self.geometry = VehicleGeometry(length_m=spec.ego_type.length_m, width_m=spec.ego_type.width_m)
+        self._track_ids: dict[str, int] = {}
+        self._sumo = None
+
+    def __enter__(self) -> SumoWorld:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Start libsumo (raises SimError with SUMO's message when the inputs are bad)."""
+        sumo_home()
+        import libsumo
+
+        try:
+            libsumo.start(self.spec.sumo_args(self.base_dir, self.load_state))
+        except Exception as err:  # libsumo raises its own TraCIException / FatalTraCIError
+            raise SimError(f"SUMO failed to start: {err}") from err
+        self._sumo = libsumo
+        self._ensure_ego_type()
+
+    def close(self) -> None:
+        """Stop the simulation (safe to call twice)."""
+        if self._sumo is not None:
+            self._sumo.close()
+            self._sumo = None
+
+    @property
+    def sumo(self) -> object:
+        if self._sumo is None:
+            raise SimError("world is not running")
+        return self._sumo
+
+    @property
+    def time_s(self) -> float:
+        return float(self.sumo.simulation.getTime())
+
+    def _ensure_ego_type(self) -> None:
+        vt = self.sumo.vehicletype
+        if EGO_TYPE in vt.getIDList():
+            return
+        ego = self.spec.ego_type
+        vt.copy("DEFAULT_VEHTYPE", EGO_TYPE)
+        vt.setLength(EGO_TYPE, ego.length_m)
+        vt.setWidth(EGO_TYPE, ego.width_m)
+        vt.setAccel(EGO_TYPE, ego.accel_mps2)
+        vt.setDecel(EGO_TYPE, ego.decel_mps2)
+        vt.setEmergencyDecel(EGO_TYPE, ego.emergency_decel_mps2)
+        vt.setMaxSpeedLat(EGO_TYPE, ego.max_speed_lat_mps)
+        vt.setMinGap(EGO_TYPE, ego.min_gap_m)
+        vt.setSpeedFactor(EGO_TYPE, ego.speed_factor)
+        vt.setImperfection(EGO_TYPE, 0.0)
+
+    def advance(self, seconds: float) -> None:
+        """Step the simulation ``seconds`` without recording (warm-up)."""
+        for _ in range(int(round(seconds / self.spec.step_length_s))):
+            self.sumo.simulationStep()
+
+    def save_state(self, path: Path) -> None:
+        """Save the full simulation state (``.xml.gz``) so the world can be restarted exactly here."""
+        self.sumo.simulation.saveState(str(path))
+
+    def add_ego(self, route_edges: list[str], depart_lane: str = "best") -> None:
+        """Insert the expert on ``route_edges`` now; raises SimError when the route cannot be driven."""
+        sumo = self.sumo
+        route_id = f"ego_route_{len(sumo.route.getIDList())}"
+        try:
+            sumo.route.add(route_id, route_edges)
+            sumo.vehicle.add(EGO_ID, route_id, typeID=EGO_TYPE, depart="now", departLane=depart_lane,
+                             departSpeed="0", departPos="base")
+            sumo.vehicle.setSpeedMode(EGO_ID, 31)
+            sumo.vehicle.setLaneChangeMode(EGO_ID, 0b011001010101)
+        except Exception as err:
+            raise SimError(f"cannot insert the ego on route {route_edges}: {err}") from err
+        if not sumo.vehicle.isRouteValid(EGO_ID):
+            sumo.vehicle.remove(EGO_ID)
+            raise SimError(f"route cannot be driven (edges not connected): {route_edges}")
+
+    def ego_present(self) -> bool:
+        return EGO_ID in self.sumo.vehicle.getIDList()
+
+    def step(self) -> StepRecord | None:
+        """Advance one step and sample it; None when the ego is not (or no longer) in the network."""
+        sumo = self.sumo
+        sumo.simulationStep()
+        if EGO_ID in sumo.simulation.getStartingTeleportIDList():
+            raise SimError("the ego was teleported (jammed); this must not happen with teleporting disabled")
+        if EGO_ID not in sumo.vehicle.getIDList():
+            return None
+        return self._sample()
+
+    def _sample(self) -> StepRecord:
+        vehicle = self.sumo.vehicle
+        fx, fy = vehicle.getPosition(EGO_ID)
+        yaw = yaw_from_sumo_angle(vehicle.getAngle(EGO_ID))
+        back = self.geometry.length_m - self.geometry.rear_overhang_m
+        leader = vehicle.getLeader(EGO_ID, self.leader_lookahead_m)
+        gap = float(leader[1]) if leader and leader[0] else math.inf
+        others, classes = self._others()
+        return StepRecord(
+            time_s=self.time_s, ego_x_m=fx - back * math.cos(yaw), ego_y_m=fy - back * math.sin(yaw),
+            ego_yaw_rad=yaw, ego_speed_mps=float(vehicle.getSpeed(EGO_ID)), ego_lane=vehicle.getLaneID(EGO_ID),
+            ego_leader_gap_m=gap, others=others, other_classes=classes, tls_states=self._tls_states())
+
+    def _others(self) -> tuple[np.ndarray, list[str]]:
+        vehicle = self.sumo.vehicle
+        rows, classes = [], []
+        for vid in vehicle.getIDList():
+            if vid == EGO_ID:
+                continue
+            fx, fy = vehicle.getPosition(vid)
+            yaw = yaw_from_sumo_angle(vehicle.getAngle(vid))
+            length = vehicle.getLength(vid)
+            track = self._track_ids.setdefault(vid, len(self._track_ids) + 1)
+            rows.append((fx - 0.5 * length * math.cos(yaw), fy - 0.5 * length * math.sin(yaw), yaw, length,
+                         vehicle.getWidth(vid), vehicle.getSpeed(vid), track))
+            classes.append(_CLASS_NAMES.get(vehicle.getVehicleClass(vid), "car"))
+        return np.asarray(rows, dtype=float).reshape(-1, 7), classes
+
+    def _tls_states(self) -> dict[str, str]:
+        tls = self.sumo.trafficlight
+        return {tls_id: tls.getRedYellowGreenState(tls_id) for tls_id in tls.getIDList()}
