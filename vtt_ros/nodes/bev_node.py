@@ -10,63 +10,35 @@ from __future__ import annotations
 from typing import Any
 
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
-from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, InputLimits, state_vector
+from vtt_ros.bev import BevInputs, BevRasterizer, InputLimits, state_vector
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WarningThrottle, guarded, run_node
-from vtt_ros.scene import VehicleGeometry
+from vtt_ros.nodes.params import (
+    BEV_GEOMETRY,
+    ParameterTable,
+    bev_config_from_values,
+    declare_table,
+    float_range,
+    table_values,
+)
 
-
-def _float_range(lo: float, hi: float) -> dict[str, Any]:
-    return {"floating_point_range": [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]}
-
-
-def _int_range(lo: int, hi: int) -> dict[str, Any]:
-    return {"integer_range": [IntegerRange(from_value=lo, to_value=hi, step=1)]}
-
-
-_DEFAULT = BevConfig()
-# name -> (default, description, range kwargs for ParameterDescriptor)
-PARAMETERS: dict[str, tuple[Any, str, dict[str, Any]]] = {
-    "height_px": (_DEFAULT.height_px, "raster rows", _int_range(8, 4096)),
-    "width_px": (_DEFAULT.width_px, "raster columns", _int_range(8, 4096)),
-    "resolution_m": (_DEFAULT.resolution_m, "metres per pixel", _float_range(0.01, 10.0)),
-    "ego_row": (_DEFAULT.ego_row, "row of the ego rear axle (heading up)", _int_range(0, 4095)),
-    "ego_col": (_DEFAULT.ego_col, "column of the ego rear axle", _int_range(0, 4095)),
-    "history_s": (_DEFAULT.history_s, "obstacle history span, s", _float_range(0.0, 10.0)),
-    "history_step_s": (_DEFAULT.history_step_s, "one obstacle channel per this many s", _float_range(0.05, 5.0)),
-    "goal_block_px": (_DEFAULT.goal_block_px, "goal-mask block size, px", _int_range(1, 256)),
-    "goal_dilate_blocks": (_DEFAULT.goal_dilate_blocks, "goal region half size in blocks", _int_range(0, 16)),
-    "light_lookahead_m": (_DEFAULT.light_lookahead_m, "stop lines beyond this do not count", _float_range(0., 500.)),
-    "vehicle.length_m": (_DEFAULT.vehicle.length_m, "ego length", _float_range(0.5, 30.0)),
-    "vehicle.width_m": (_DEFAULT.vehicle.width_m, "ego width", _float_range(0.3, 5.0)),
-    "vehicle.rear_overhang_m": (_DEFAULT.vehicle.rear_overhang_m, "rear bumper behind rear axle",
-                                _float_range(0.0, 10.0)),
-    "vehicle.wheelbase_m": (_DEFAULT.vehicle.wheelbase_m, "wheelbase", _float_range(0.5, 10.0)),
-    "rate_hz": (10.0, "raster rate when trigger=timer", _float_range(0.1, 100.0)),
+PARAMETERS: ParameterTable = {
+    **BEV_GEOMETRY,
+    "rate_hz": (10.0, "raster rate when trigger=timer", float_range(0.1, 100.0)),
     "trigger": ("timer", "'timer': draw at rate_hz; 'odometry': draw on every new odometry message", {}),
     "map_frame": ("map", "fixed frame of all inputs (REP 105)", {}),
     "base_frame": ("base_link", "ego frame (rear axle)", {}),
-    "max_odometry_age_s": (0.5, "skip frames whose odometry is older than this", _float_range(0.0, 60.0)),
-    "max_objects_age_s": (1.0, "draw no obstacles when perception is older than this", _float_range(0.0, 60.0)),
-    "max_lights_age_s": (2.0, "treat lights as unknown when older than this", _float_range(0.0, 60.0)),
+    "max_odometry_age_s": (0.5, "skip frames whose odometry is older than this", float_range(0.0, 60.0)),
+    "max_objects_age_s": (1.0, "draw no obstacles when perception is older than this", float_range(0.0, 60.0)),
+    "max_lights_age_s": (2.0, "treat lights as unknown when older than this", float_range(0.0, 60.0)),
 }
-GEOMETRY = [name for name in PARAMETERS if name not in
-            ("rate_hz", "trigger", "map_frame", "base_frame", "max_odometry_age_s", "max_objects_age_s",
-             "max_lights_age_s")]
-
-
-def bev_config_from_values(values: dict[str, Any]) -> BevConfig:
-    """Build a BevConfig from parameter values (raises ValueError with a reason when inconsistent)."""
-    vehicle = VehicleGeometry(**{k.split(".", 1)[1]: float(v) for k, v in values.items() if k.startswith("vehicle.")})
-    plain = {k: v for k, v in values.items() if k in GEOMETRY and not k.startswith("vehicle.")}
-    return BevConfig(vehicle=vehicle, **plain)
 
 
 class BevNode(Node):
@@ -74,8 +46,7 @@ class BevNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("bev_node", **kwargs)
-        for name, (default, description, ranges) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=description, **ranges))
+        declare_table(self, PARAMETERS)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.factory = ma.RclpyFactory()
@@ -96,10 +67,7 @@ class BevNode(Node):
         return self.get_parameter(name).value
 
     def _values(self, changes: list[Parameter] | None = None) -> dict[str, Any]:
-        values = {name: self.param(name) for name in PARAMETERS}
-        for p in changes or []:
-            values[p.name] = p.value
-        return values
+        return table_values(self, PARAMETERS, changes)
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:
