@@ -1,0 +1,230 @@
+"""Model and loss configuration (plain dataclasses, dict round-trip, unknown keys rejected).
+
+``ModelConfig`` holds everything a model and its losses need: the BEV geometry (raster size, resolution, ego
+pixel, channel indices), the network sizes, the value-iteration settings, the low-level bounds and the loss
+weights (``LossWeights``). Presets:
+
+- ``default``: small and fast on 2 CPU cores, for the ``fast`` 128 x 128 @ 0.8 m BEV (``vtt_ros.bev.config``).
+- ``paper``: paper-size transformer for the 512 x 512 @ 0.2 m BEV.
+- ``tiny``: the ``default`` geometry with minimal widths, for unit tests.
+
+Derived grids (all share the BEV's field of view, see :class:`vtt_ros.model.grid.GridGeometry`):
+
+- token grid: BEV / ``patch_px``;
+- value-iteration (VI) grid: token grid x ``reward_upsample`` (cell = ``patch_px / reward_upsample`` px);
+- cost-map grid: VI grid x ``cost_upsample``;
+- auxiliary-loss raster: BEV / ``aux_raster_stride``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+from vtt_ros.model.grid import GridGeometry
+
+MODEL_KINDS = ("vtt", "vtn", "p2t", "bc")
+
+
+@dataclass
+class LossWeights:
+    """Weights of the loss terms (0 disables a term) and the focal-loss shape.
+
+    total = policy_nll * L_nll + state_l1 * L_states + control_l2 * L_controls + control_reg * L_reg
+            + cost_focal * L_focal + offroad * L_offroad + collision * L_collision
+    """
+
+    policy_nll: float = 1.0  # NLL of the expert's grid actions under pi^k (MaxEnt IRL)
+    state_l1: float = 1.0  # L1 on (x_m, y_m, yaw_rad, v_mps), summed over the 4 components
+    control_l2: float = 1.0  # L2 on (accel, curvature) vs the expert's, each divided by its bound
+    control_reg: float = 0.0  # paper eq. 8 regulariser: L2 of the predicted controls themselves (divided by bounds)
+    cost_focal: float = 1.0  # pixel focal loss of the cost maps vs the expert's future footprint
+    offroad: float = 0.5  # Gaussian footprint mass outside the drivable area
+    collision: float = 0.5  # Gaussian footprint mass on (future) obstacle occupancy
+    state_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)  # per-component L1 weights x, y, yaw, v
+    focal_alpha: float = 0.25
+    focal_gamma: float = 2.0
+
+    def __post_init__(self) -> None:
+        self.state_weights = tuple(float(w) for w in self.state_weights)
+        if len(self.state_weights) != 4:
+            raise ValueError("state_weights needs 4 values (x, y, yaw, v)")
+        negative = [f.name for f in fields(self) if f.name != "state_weights" and getattr(self, f.name) < 0]
+        if negative:
+            raise ValueError(f"loss weights must be >= 0: {negative}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> LossWeights:
+        _reject_unknown(cls, values, "loss")
+        return cls(**values)
+
+
+@dataclass
+class ModelConfig:
+    """Model kind, input geometry, network sizes, VI settings, low-level bounds and loss weights."""
+
+    kind: str = "vtt"  # vtt | vtn (CNN encoder) | p2t (CNN reward + GRU head) | bc (encoder -> waypoints)
+    # --- input geometry (mirror of vtt_ros.bev.config.BevConfig; use from_bev_config) ---
+    bev_height_px: int = 128
+    bev_width_px: int = 128
+    resolution_m: float = 0.8
+    ego_row: int = 90
+    ego_col: int = 64
+    in_channels: int = 12
+    state_dim: int = 7
+    goal_channel: int = 11
+    drivable_channel: int = 0
+    obstacle_channel: int = 5  # obstacles at t-0.0 s (VI obstacle penalty, static collision fallback)
+    vehicle_length_m: float = 4.8
+    vehicle_width_m: float = 1.9
+    rear_overhang_m: float = 1.0
+    state_scale: tuple[float, ...] = (10.0, 0.5, 1.0, 1.0, 1.0, 1.0, 50.0)  # states are divided by this
+    # --- encoder ---
+    patch_px: int = 8  # total stride of the conv patch stem (power of 2)
+    embed_dim: int = 64
+    depth: int = 2  # transformer layers (or CNN residual blocks at token resolution)
+    num_heads: int = 4
+    mlp_ratio: float = 2.0
+    dropout: float = 0.0
+    # --- high level: reward, soft value iteration, cost-map decoder ---
+    reward_upsample: int = 2
+    vi_horizon: int = 24  # K value-iteration / SVF steps
+    goal_miss_value: float = -50.0  # terminal value V^K outside the goal mask (0 inside)
+    obstacle_penalty: float = 2.0  # reward -= penalty * obstacle fraction of the cell
+    decoder_channels: int = 32
+    cost_upsample: int = 2
+    # --- low level ---
+    num_waypoints: int = 12
+    dt_s: float = 0.5
+    rnn_hidden: int = 64
+    accel_max_mps2: float = 4.0
+    curvature_max_1pm: float = 0.2
+    # --- losses ---
+    aux_raster_stride: int = 1
+    footprint_sigma_scale: float = 0.5  # Gaussian sigma = scale * half length / half width
+    loss: LossWeights = field(default_factory=LossWeights)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.loss, dict):
+            self.loss = LossWeights.from_dict(self.loss)
+        self.state_scale = tuple(float(s) for s in self.state_scale)
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError listing every inconsistency."""
+        problems = []
+        if self.kind not in MODEL_KINDS:
+            problems.append(f"unknown model kind '{self.kind}', choose one of {list(MODEL_KINDS)}")
+        p = self.patch_px
+        if p < 2 or p & (p - 1):
+            problems.append(f"patch_px {p} must be a power of 2 >= 2")
+        elif self.bev_height_px % p or self.bev_width_px % p:
+            problems.append(f"BEV {self.bev_height_px}x{self.bev_width_px} not divisible by patch_px {p}")
+        elif p % self.reward_upsample:
+            problems.append(f"patch_px {p} not divisible by reward_upsample {self.reward_upsample}")
+        for name in ("reward_upsample", "cost_upsample", "aux_raster_stride", "vi_horizon", "num_waypoints",
+                     "embed_dim", "depth", "num_heads", "decoder_channels", "rnn_hidden"):
+            if getattr(self, name) < 1:
+                problems.append(f"{name} must be >= 1")
+        if self.embed_dim % self.num_heads:
+            problems.append(f"embed_dim {self.embed_dim} not divisible by num_heads {self.num_heads}")
+        if self.bev_height_px % self.aux_raster_stride or self.bev_width_px % self.aux_raster_stride:
+            problems.append("BEV size not divisible by aux_raster_stride")
+        for name in ("goal_channel", "drivable_channel", "obstacle_channel"):
+            if not 0 <= getattr(self, name) < self.in_channels:
+                problems.append(f"{name} {getattr(self, name)} outside 0..{self.in_channels - 1}")
+        if not (0 <= self.ego_row < self.bev_height_px and 0 <= self.ego_col < self.bev_width_px):
+            problems.append("ego pixel outside the BEV")
+        if len(self.state_scale) != self.state_dim or min(self.state_scale) <= 0:
+            problems.append(f"state_scale needs {self.state_dim} positive values")
+        if self.goal_miss_value > 0 or self.obstacle_penalty < 0:
+            problems.append("goal_miss_value must be <= 0 and obstacle_penalty >= 0")
+        if self.dt_s <= 0 or self.accel_max_mps2 <= 0 or self.curvature_max_1pm <= 0:
+            problems.append("dt_s, accel_max_mps2 and curvature_max_1pm must be > 0")
+        if problems:
+            raise ValueError("invalid model config: " + "; ".join(problems))
+
+    # --- derived grids ---
+    def _grid(self, stride_px: int) -> GridGeometry:
+        return GridGeometry(height=self.bev_height_px // stride_px, width=self.bev_width_px // stride_px,
+                            stride_px=stride_px, resolution_m=self.resolution_m,
+                            ego_row=self.ego_row, ego_col=self.ego_col)
+
+    @property
+    def token_grid(self) -> GridGeometry:
+        return self._grid(self.patch_px)
+
+    @property
+    def vi_grid(self) -> GridGeometry:
+        """Grid of the reward map, value iteration, SVF and policy."""
+        return self._grid(self.patch_px // self.reward_upsample)
+
+    @property
+    def cost_grid(self) -> GridGeometry:
+        """Grid of the temporal cost maps (and of the focal-loss targets). Its stride may be fractional."""
+        return GridGeometry(height=self.vi_grid.height * self.cost_upsample,
+                            width=self.vi_grid.width * self.cost_upsample,
+                            stride_px=self.vi_grid.stride_px / self.cost_upsample, resolution_m=self.resolution_m,
+                            ego_row=self.ego_row, ego_col=self.ego_col)
+
+    @property
+    def aux_grid(self) -> GridGeometry:
+        """Raster of the off-road / collision auxiliary losses."""
+        return self._grid(self.aux_raster_stride)
+
+    # --- dict round-trip ---
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> ModelConfig:
+        """Build from a plain dict (e.g. YAML); unknown keys (also inside ``loss``) are an error."""
+        _reject_unknown(cls, values, "model")
+        return cls(**values)
+
+    @classmethod
+    def from_bev_config(cls, bev: Any, preset_name: str = "default", **overrides: Any) -> ModelConfig:
+        """A preset with the geometry and channel indices taken from a ``vtt_ros.bev.config.BevConfig``."""
+        geometry = {
+            "bev_height_px": bev.height_px, "bev_width_px": bev.width_px, "resolution_m": bev.resolution_m,
+            "ego_row": bev.ego_row, "ego_col": bev.ego_col, "in_channels": bev.num_channels,
+            "goal_channel": bev.channel_index("goal"), "drivable_channel": bev.channel_index("drivable_area"),
+            "obstacle_channel": bev.channel_index("obstacles_t-0.0s"),
+            "vehicle_length_m": bev.vehicle.length_m, "vehicle_width_m": bev.vehicle.width_m,
+            "rear_overhang_m": bev.vehicle.rear_overhang_m,
+        }
+        return preset(preset_name, **{**geometry, **overrides})
+
+    def with_kind(self, kind: str) -> ModelConfig:
+        """A copy with another model kind (validated)."""
+        return replace(self, kind=kind)
+
+
+def _reject_unknown(cls: type, values: dict[str, Any], what: str) -> None:
+    unknown = set(values) - {f.name for f in fields(cls)}
+    if unknown:
+        raise ValueError(f"unknown {what} config keys: {sorted(unknown)}")
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # 128x128 @ 0.8 m BEV: 16x16 tokens, 32x32 VI grid (3.2 m cells), 64x64 cost maps (1.6 m).
+    "default": {},
+    # 512x512 @ 0.2 m BEV: 32x32 tokens of 256-d, 6 layers; 32x32 VI grid (3.2 m), 128x128 cost maps (0.8 m).
+    "paper": {"bev_height_px": 512, "bev_width_px": 512, "resolution_m": 0.2, "ego_row": 362, "ego_col": 256,
+              "patch_px": 16, "embed_dim": 256, "depth": 6, "num_heads": 8, "mlp_ratio": 4.0,
+              "reward_upsample": 1, "decoder_channels": 64, "cost_upsample": 4, "rnn_hidden": 256,
+              "aux_raster_stride": 4},
+    # Unit tests: default geometry, minimal widths.
+    "tiny": {"embed_dim": 32, "depth": 1, "num_heads": 2, "decoder_channels": 16, "rnn_hidden": 32,
+             "vi_horizon": 16},
+}
+
+
+def preset(name: str, **overrides: Any) -> ModelConfig:
+    """A named configuration (``default``, ``paper`` or ``tiny``) with optional overrides (e.g. ``kind='vtn'``)."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown model preset '{name}', choose one of {sorted(PRESETS)}")
+    return ModelConfig.from_dict({**PRESETS[name], **overrides})
