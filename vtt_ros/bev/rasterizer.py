@@ -106,7 +106,7 @@ class BevRasterizer:
         frames = scene.object_frames or []
         for channel, frame in zip(self._obstacle_channels, frames, strict=False):
             if frame is not None:
-                self._draw_objects(raster[channel], frame, scene.ego)
+                self.draw_objects(raster[channel], frame, scene.ego)
         self._draw_ego(raster[ch["ego"]])
         if scene.route is not None:
             self._draw_goal(raster[ch["goal"]], scene.route, scene.ego)
@@ -161,7 +161,8 @@ class BevRasterizer:
                           lineType=cv2.LINE_8, shift=_SHIFT)
 
     # -- dynamic ------------------------------------------------------------------------------------------
-    def _draw_objects(self, channel: np.ndarray, frame: ObjectsFrame, ego: EgoState) -> None:
+    def draw_objects(self, channel: np.ndarray, frame: ObjectsFrame, ego: EgoState) -> None:
+        """Fill the boxes of ``frame`` (map frame) into ``channel`` ``uint8 [H, W]`` as seen from ``ego``."""
         if not frame.objects:
             return
         # [N, 5] x, y, yaw, length, width -> all corners transformed at once; only the fill is per object
