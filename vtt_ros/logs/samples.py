@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from vtt_ros.logs.generate import MapJob, _write_episode, write_manifest
-from vtt_ros.sim.episode import drive_ego, light_links
+from vtt_ros.sim.episode import SensorModel, drive_ego, light_links
 from vtt_ros.sim.net import NetSpec, lane_map_from_net, read_net
 from vtt_ros.sim.routes import plan_route
 from vtt_ros.sim.scenario import RecordingOptions, finish_episode, prepare_generated_world
@@ -48,11 +48,11 @@ def sample_net_spec() -> NetSpec:
                    signalised_fraction=1.0, turnarounds="none")
 
 
-def make_samples(out_dir: Path, max_log_s: float = 25.0, tries_per_sample: int = 40) -> list[dict]:
+def make_samples(out_dir: Path, max_log_s: float = 18.0, tries_per_sample: int = 40) -> list[dict]:
     """Write the sample logs (and their SUMO world) to ``out_dir``; returns the manifest entries."""
     out_dir = Path(out_dir)
     options = RecordingOptions(warmup_s=90.0, max_log_s=max_log_s, min_log_s=10.0, demand_period_s=1.2,
-                               route_min_length_m=150.0)
+                               route_min_length_m=150.0, sensor=SensorModel(range_m=50.0))
     world_dir = out_dir / "maps" / SAMPLE_MAP
     if world_dir.exists():
         shutil.rmtree(world_dir)

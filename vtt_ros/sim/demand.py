@@ -44,7 +44,8 @@ def generate_trips(net_path: Path, out_path: Path, vtypes_path: Path, seed: int,
     sumo_home()
     cmd = [sys.executable, str(random_trips_script()), "-n", str(net_path), "-o", str(out_path),
            "--seed", str(int(seed)), "-b", "0", "-e", f"{end_s:.1f}", "-p", f"{period_s:.3f}",
-           "-r", str(Path(out_path).with_suffix(".validated.tmp")), "--fringe-factor", "5", "--min-distance", "100", "--validate", "--remove-loops",
+           "-r", str(Path(out_path).with_suffix(".validated.tmp")), "--fringe-factor", "5",
+           "--min-distance", "100", "--validate", "--remove-loops",
            "-a", str(vtypes_path),
            "--trip-attributes", f'type="{BACKGROUND_TYPE}" departLane="best" departSpeed="max"']
     result = subprocess.run(cmd, capture_output=True, text=True, check=False)

@@ -69,7 +69,8 @@ class WorldSpec:
                  "--lateral-resolution", f"{self.lateral_resolution_m}", "--default.carfollowmodel", "IDM",
                  "--time-to-teleport", f"{self.time_to_teleport_s}", "--collision.action", "warn",
                  "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
-                 "--ignore-route-errors", "true", *self.extra_options]
+                 "--ignore-route-errors", "true", "--save-state.rng", "true", "--save-state.precision", "6",
+                 *self.extra_options]
         if load_state is not None:
             args += ["--load-state", str(load_state)]
         return args
@@ -140,6 +141,7 @@ class SumoWorld:
         self.leader_lookahead_m = leader_lookahead_m
         self.geometry = VehicleGeometry(length_m=spec.ego_type.length_m, width_m=spec.ego_type.width_m)
         self._track_ids: dict[str, int] = {}
+        self._ego_count = 0
         self._sumo = None
 
     def __enter__(self) -> SumoWorld:
@@ -192,6 +194,7 @@ class SumoWorld:
         vt.setMinGap(EGO_TYPE, ego.min_gap_m)
         vt.setSpeedFactor(EGO_TYPE, ego.speed_factor)
         vt.setImperfection(EGO_TYPE, 0.0)
+        vt.setSpeedDeviation(EGO_TYPE, 0.0)  # the expert draws nothing at random: restarts replay it exactly
 
     def advance(self, seconds: float) -> None:
         """Step the simulation ``seconds`` without recording (warm-up)."""
@@ -205,12 +208,14 @@ class SumoWorld:
     def add_ego(self, route_edges: list[str], depart_lane: str = "best") -> None:
         """Insert the expert on ``route_edges`` now; raises SimError when the route cannot be driven."""
         sumo = self.sumo
-        route_id = f"ego_route_{len(sumo.route.getIDList())}"
+        self._ego_count += 1
+        route_id = f"ego_route_{self._ego_count}"
         try:
             sumo.route.add(route_id, route_edges)
             sumo.vehicle.add(EGO_ID, route_id, typeID=EGO_TYPE, depart="now", departLane=depart_lane,
                              departSpeed="0", departPos="base")
             sumo.vehicle.setSpeedMode(EGO_ID, 31)
+            sumo.vehicle.setSpeedFactor(EGO_ID, self.spec.ego_type.speed_factor)
             sumo.vehicle.setLaneChangeMode(EGO_ID, 0b011001010101)
         except Exception as err:
             raise SimError(f"cannot insert the ego on route {route_edges}: {err}") from err

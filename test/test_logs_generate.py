@@ -1,0 +1,216 @@
+"""vtt-data generate: bags read back through msg_adapters, manifest, splits, determinism, drivability, errors."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from msg_adapters import jazzy_typestore
+from vtt_ros.logs.cli import main
+from vtt_ros.logs.reader import LogError, read_log
+from vtt_ros.logs.writer import TOPIC_MAP, TOPIC_TYPES
+from vtt_ros.sim.net import file_sha256, lane_map_from_net, read_net
+from vtt_ros.sim.routes import SCENARIO_TYPES
+from vtt_ros.sim.world import SumoWorld, WorldSpec
+from vtt_ros.traj.feasible import FeasibilityLimits, measure_motion
+
+ARGS = ["--maps", "2", "--minutes", "0.5", "--log-seconds", "20", "--no-progress"]
+LIMITS = FeasibilityLimits()
+SAMPLE_BAGS = Path(__file__).resolve().parents[1] / "bags"
+
+
+def _generate(out: Path, seed: int, workers: int = 1) -> dict:
+    assert main(["generate", "--out", str(out), "--seed", str(seed), "--workers", str(workers), *ARGS]) == 0
+    return json.loads((out / "manifest.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds") / "a"
+    return out, _generate(out, seed=3)
+
+
+def _raw_messages(bag: Path) -> list[tuple[str, int, bytes]]:
+    with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
+        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+
+def assert_drivable(log):
+    x = np.array([e.x_m for e in log.ego])
+    y = np.array([e.y_m for e in log.ego])
+    yaw = np.array([e.yaw_rad for e in log.ego])
+    dt = np.diff([e.stamp_ns for e in log.ego]) / 1e9
+    assert np.allclose(dt, 0.1)
+    peaks = measure_motion(x, y, yaw, 0.1).max_abs()
+    assert peaks["curvature_per_m"] <= LIMITS.max_curvature_per_m, log.path
+    assert peaks["accel_mps2"] <= LIMITS.max_accel_mps2, log.path
+    assert peaks["lat_accel_mps2"] <= LIMITS.max_lat_accel_mps2, log.path
+    assert peaks["step_m"] < 0.1 * 20.0  # no jump: at most 20 m/s between samples
+
+
+def test_manifest_and_splits_by_map(dataset):
+    out, manifest = dataset
+    assert manifest["logs"], "no logs recorded"
+    assert set(manifest["maps"]) == {"map_000", "map_001"}
+    assert {m["split"] for m in manifest["maps"].values()} == {"train", "test"}
+    for entry in manifest["logs"]:
+        assert entry["split"] == manifest["maps"][entry["map_id"]]["split"]
+        assert entry["duration_s"] > 0 and set(entry["scenario_types"]) <= set(SCENARIO_TYPES)
+    total = sum(e["duration_s"] for e in manifest["logs"])
+    assert total >= 2 * 0.5 * 60 - 1.0
+
+
+def test_logs_read_back_into_node_dataclasses(dataset):
+    out, manifest = dataset
+    for entry in manifest["logs"]:
+        log = read_log(out / entry["log"])
+        assert not log.warnings
+        n = len(log.ego)
+        assert n == len(log.objects) == len(log.lights) == len(log.clock_ns) > 10
+        assert log.duration_s == pytest.approx(entry["duration_s"], abs=0.11)
+        assert log.scenario_types == entry["scenario_types"]
+        assert log.metadata["map_id"] == entry["map_id"] and log.metadata["split"] == entry["split"]
+        for ego, objects, lights, clock in zip(log.ego, log.objects, log.lights, log.clock_ns, strict=True):
+            assert ego.stamp_ns == objects.stamp_ns == lights.stamp_ns == clock  # inputs only of time t
+        assert log.route is not None and len(log.route.points) > 10
+        ego_xy = np.array([(e.x_m, e.y_m) for e in log.ego])
+        start_gap = np.min(np.hypot(*(log.route.points - ego_xy[0]).T))
+        assert start_gap < 5.0  # the route starts where the ego is
+        for frame in log.objects:
+            for obj in frame.objects:
+                assert np.hypot(obj.x_m - ego_xy[0, 0], obj.y_m - ego_xy[0, 1]) < 1e4
+
+
+def test_map_message_is_first_and_matches_the_net(dataset):
+    out, manifest = dataset
+    entry = manifest["logs"][0]
+    messages = _raw_messages(out / entry["log"])
+    assert messages[0][0] == TOPIC_MAP
+    assert sum(1 for m in messages if m[0] == TOPIC_MAP) == 1
+    assert {m[0] for m in messages} == set(TOPIC_TYPES)
+    log = read_log(out / entry["log"])
+    net_path = out / "maps" / entry["map_id"] / "net.net.xml"
+    truth, _ = lane_map_from_net(read_net(net_path))
+    assert len(log.lane_map.lanes) == len(truth.lanes)
+    for got, want in zip(log.lane_map.lanes, truth.lanes, strict=True):
+        assert got.name == want.name
+        np.testing.assert_allclose(got.centerline, want.centerline)
+        assert got.width_m == pytest.approx(want.width_m, abs=1e-3)
+    assert len(log.lane_map.stop_lines) == len(truth.stop_lines)
+    assert len(log.lane_map.drivable_areas) == len(truth.drivable_areas)
+
+
+def test_expert_motion_is_drivable_in_generated_logs(dataset):
+    out, manifest = dataset
+    for entry in manifest["logs"]:
+        assert_drivable(read_log(out / entry["log"]))
+
+
+def test_same_seed_gives_identical_logs(dataset, tmp_path):
+    out, manifest = dataset
+    again = _generate(tmp_path / "b", seed=3, workers=2)  # also: parallel workers do not change the result
+    assert [e["log"] for e in again["logs"]] == [e["log"] for e in manifest["logs"]]
+    for entry in manifest["logs"]:
+        assert _raw_messages(out / entry["log"]) == _raw_messages(tmp_path / "b" / entry["log"])
+    other = _generate(tmp_path / "c", seed=4)
+    first = other["logs"][0]["log"]
+    assert _raw_messages(out / manifest["logs"][0]["log"]) != _raw_messages(tmp_path / "c" / first)
+
+
+def test_world_can_be_restarted_from_a_log(dataset):
+    out, manifest = dataset
+    entry = manifest["logs"][0]
+    log = read_log(out / entry["log"])
+    world = log.world
+    map_dir = (out / entry["log"] / world["map_dir"]).resolve()
+    info = json.loads((map_dir / "world.json").read_text())
+    assert info["net_sha256"] == file_sha256(map_dir / "net.net.xml")
+    spec = WorldSpec.from_dict(world["world"])
+    state = out / entry["log"] / world["state_file"]
+    with SumoWorld(spec, base_dir=map_dir, load_state=state) as running:
+        assert running.time_s == pytest.approx(world["ego_depart_time_s"])
+        running.add_ego(world["ego_plan"]["route_edges"], world["ego_plan"]["depart_lane"])
+        records = [r for r in (running.step() for _ in range(len(log.ego) + 5)) if r is not None]
+    assert len(records) >= len(log.ego) - 1
+    others, ego0 = records[0].others, log.ego[0]
+    in_range = np.hypot(others[:, 0] - ego0.x_m, others[:, 1] - ego0.y_m) <= 60.0
+    restarted = sorted(map(tuple, np.round(others[in_range, :2], 1)))
+    recorded = sorted((round(o.x_m, 1), round(o.y_m, 1)) for o in log.objects[0].objects)
+    assert len(restarted) == len(recorded)
+    assert np.max(np.abs(np.array(restarted) - np.array(recorded)), initial=0.0) <= 0.25
+    # SUMO's saved state is not bit-exact for vehicles mid lane change (cm offsets), so only the first
+    # seconds replay closely; later traffic may diverge by metres (documented limitation)
+    first = min(30, len(log.ego))
+    raw = np.array([(r.ego_x_m, r.ego_y_m) for r in records[:first]])
+    logged = np.array([(e.x_m, e.y_m) for e in log.ego[:first]])
+    assert np.max(np.hypot(*(raw - logged).T)) <= world["max_deviation_from_sumo_m"] + 0.5
+
+
+def test_sumocfg_scenario_is_recorded(dataset, tmp_path):
+    out, manifest = dataset
+    map_dir = out / "maps" / "map_000"
+    cfg = tmp_path / "scenario.sumocfg"
+    cfg.write_text(f"""<configuration><input>
+        <net-file value="{map_dir / 'net.net.xml'}"/>
+        <route-files value="{map_dir / 'vtypes.add.xml'},{map_dir / 'background.rou.xml'}"/>
+        </input></configuration>""")
+    result = tmp_path / "cfg_out"
+    assert main(["generate", "--out", str(result), "--sumocfg", str(cfg), "--minutes", "0.2", "--seed", "1",
+                 "--no-progress"]) == 0
+    logs = json.loads((result / "manifest.json").read_text())["logs"]
+    assert logs
+    assert_drivable(read_log(result / logs[0]["log"]))
+
+
+def test_bad_inputs_exit_with_a_clear_error(tmp_path, capsys):
+    assert main(["generate", "--out", str(tmp_path / "x"), "--net", str(tmp_path / "missing.net.xml")]) == 2
+    assert "file not found" in capsys.readouterr().err
+    assert main(["generate", "--out", str(tmp_path / "x"), "--maps", "0"]) == 2
+    assert "--maps" in capsys.readouterr().err
+    bad_cfg = tmp_path / "bad.sumocfg"
+    bad_cfg.write_text('<configuration><input><net-file value="gone.net.xml"/></input></configuration>')
+    assert main(["generate", "--out", str(tmp_path / "x"), "--sumocfg", str(bad_cfg), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "network file" in err and "Traceback" not in err
+    bad_net = tmp_path / "bad.net.xml"
+    bad_net.write_text("<net>")
+    assert main(["generate", "--out", str(tmp_path / "y"), "--net", str(bad_net), "--no-progress"]) == 2
+    assert "cannot read network" in capsys.readouterr().err
+
+
+def test_reader_rejects_a_non_bag(tmp_path):
+    with pytest.raises(LogError, match="metadata.yaml"):
+        read_log(tmp_path)
+
+
+def test_sample_bags_cover_the_required_scenarios():
+    manifest = json.loads((SAMPLE_BAGS / "manifest.json").read_text())
+    names = {Path(e["log"]).name: e for e in manifest["logs"]}
+    assert {"signalised_left_turn", "lane_change", "car_following"} <= set(names)
+    assert "left_turn" in names["signalised_left_turn"]["scenario_types"]
+    assert "lane_change" in names["lane_change"]["scenario_types"]
+    assert "car_following" in names["car_following"]["scenario_types"]
+    size = sum(p.stat().st_size for p in SAMPLE_BAGS.rglob("*") if p.is_file())
+    assert size < 8e6
+
+
+@pytest.mark.parametrize("name", ["signalised_left_turn", "lane_change", "car_following"])
+def test_sample_bags_read_back_and_are_drivable(name):
+    log = read_log(SAMPLE_BAGS / name)
+    assert log.lane_map.lanes and log.ego and log.route is not None
+    assert_drivable(log)
+    map_dir = (SAMPLE_BAGS / name / log.world["map_dir"]).resolve()
+    assert (map_dir / "net.net.xml").is_file() and (SAMPLE_BAGS / name / "state.xml.gz").is_file()
+
+
+def test_sample_left_turn_is_at_a_signal():
+    log = read_log(SAMPLE_BAGS / "signalised_left_turn")
+    map_dir = (SAMPLE_BAGS / "signalised_left_turn" / log.world["map_dir"]).resolve()
+    net = read_net(map_dir / "net.net.xml")
+    edges = log.world["ego_plan"]["route_edges"]
+    turns = [(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)
+             if net.getEdge(a).getOutgoing()[net.getEdge(b)][0].getDirection() in "lL"]
+    assert turns and all(net.getEdge(a).getOutgoing()[net.getEdge(b)][0].getTLSID() for a, b in turns)
+    assert any(light.state.name != "UNKNOWN" for frame in log.lights for light in frame.lights)
