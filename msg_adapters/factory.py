@@ -43,7 +43,7 @@ class RclpyFactory:
     """Factory for rclpy (rosidl_generator_py) message classes."""
 
     def new(self, msgtype: str, **fields: Any) -> Any:
-        cls = _rclpy_class(msgtype)
+        cls = rclpy_class(msgtype)
         field_types = _rclpy_field_types(msgtype)
         arrays = {name: _to_rclpy_sequence(value, field_types.get(name, ""))
                   for name, value in fields.items() if isinstance(value, np.ndarray)}
@@ -58,14 +58,14 @@ class RclpyFactory:
 
 
 @cache
-def _rclpy_class(msgtype: str) -> type:
+def rclpy_class(msgtype: str) -> type:
     pkg, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 @cache
 def _rclpy_field_types(msgtype: str) -> dict[str, str]:
-    return dict(_rclpy_class(msgtype).get_fields_and_field_types())
+    return dict(rclpy_class(msgtype).get_fields_and_field_types())
 
 
 def _to_rclpy_scalar(value: Any, field_type: str) -> Any:

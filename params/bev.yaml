@@ -13,7 +13,8 @@
     goal_dilate_blocks: 1  # goal region half size in blocks
     light_lookahead_m: 60.0  # stop lines beyond this do not count
     rate_hz: 10.0  # raster rate when trigger=timer
-    trigger: "timer"  # 'timer': draw at rate_hz; 'odometry': draw on every new odometry message
+    trigger: "timer"  # 'timer': draw at rate_hz; 'odometry': draw for every new odometry message, once the perception and lights of the same stamp are in (or sync_timeout_s passed)
+    sync_timeout_s: 0.2  # trigger=odometry: wall time to wait for same-stamp perception
     map_frame: "map"  # fixed frame of all inputs (REP 105)
     base_frame: "base_link"  # ego frame (rear axle)
     max_odometry_age_s: 0.5  # skip frames whose odometry is older than this

@@ -12,7 +12,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 import msg_adapters as ma
 from msg_adapters.diagnostics import OK, WARN, Health, diagnostics_to_health, health_to_diagnostics
-from msg_adapters.factory import _rclpy_class, deserialize_cdr
+from msg_adapters.factory import rclpy_class, deserialize_cdr
 from vtt_ros import examples
 from vtt_ros.bev.costmap import EgoGrid
 from vtt_ros.bev.states import POSE_NAMES, STATE_NAMES, EgoPose
@@ -110,7 +110,7 @@ def test_rosbags_cdr_deserializes_in_rclpy(key):
     msgtype = key.split(":")[0]
     original = BUILDERS[key](ROSBAGS)
     raw = TYPESTORE.serialize_cdr(original, msgtype)
-    decoded = deserialize_message(bytes(raw), _rclpy_class(msgtype))
+    decoded = deserialize_message(bytes(raw), rclpy_class(msgtype))
     assert to_plain(decoded) == to_plain(original)
 
 

@@ -65,6 +65,15 @@ class BevInputs:
         self.ego = ego
         return None
 
+    def inputs_caught_up(self) -> bool:
+        """True when every stream seen so far (perception, lights) has reached the newest odometry stamp."""
+        if self.ego is None:
+            return False
+        stamp = self.ego.stamp_ns
+        objects_ok = self.history.latest_stamp_ns is None or self.history.latest_stamp_ns >= stamp
+        lights_ok = self.lights is None or self.lights.stamp_ns >= stamp
+        return objects_ok and lights_ok
+
     def scene(self, now_ns: int) -> tuple[BevScene | None, str]:
         """The scene to draw at the newest odometry stamp, or (None, reason)."""
         if self.prepared_map is None:

@@ -7,10 +7,12 @@ and ``/planning/bev_states`` (sensor_msgs/JointState) with identical headers. Al
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
@@ -32,7 +34,9 @@ from vtt_ros.nodes.params import (
 PARAMETERS: ParameterTable = {
     **BEV_GEOMETRY,
     "rate_hz": (10.0, "raster rate when trigger=timer", float_range(0.1, 100.0)),
-    "trigger": ("timer", "'timer': draw at rate_hz; 'odometry': draw on every new odometry message", {}),
+    "trigger": ("timer", "'timer': draw at rate_hz; 'odometry': draw for every new odometry message, once the "
+                "perception and lights of the same stamp are in (or sync_timeout_s passed)", {}),
+    "sync_timeout_s": (0.2, "trigger=odometry: wall time to wait for same-stamp perception", float_range(0.0, 5.0)),
     "map_frame": ("map", "fixed frame of all inputs (REP 105)", {}),
     "base_frame": ("base_link", "ego frame (rear axle)", {}),
     "max_odometry_age_s": (0.5, "skip frames whose odometry is older than this", float_range(0.0, 60.0)),
@@ -60,7 +64,10 @@ class BevNode(Node):
         self.create_subscription(MarkerArray, "/perception/traffic_lights", self.on_lights, STREAM_QOS)
         self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
         self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
+        # wall-clock timer: with use_sim_time the ROS clock stands still while a replay waits for us
+        self.create_timer(0.02, self.on_sync_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.frames_published = 0
+        self._pending_since_ns: int | None = None
 
     # -- parameters ---------------------------------------------------------------------------------------
     def param(self, name: str) -> Any:
@@ -127,6 +134,7 @@ class BevNode(Node):
         for text in warnings[:5]:
             self._warn(f"/perception/objects: {text}")
         self._warn(self.inputs.update_objects(frame))
+        self._draw_if_synced()
 
     @guarded
     def on_lights(self, msg: MarkerArray) -> None:
@@ -134,6 +142,7 @@ class BevNode(Node):
             self._warn(self.inputs.update_lights(ma.lights_from_markers(msg, self.param("map_frame"))))
         except ma.AdapterError as err:
             self._warn(f"traffic lights rejected: {err}")
+        self._draw_if_synced()
 
     @guarded
     def on_odometry(self, msg: Odometry) -> None:
@@ -144,11 +153,26 @@ class BevNode(Node):
         warning = self.inputs.update_ego(ego)
         self._warn(warning)
         if warning is None and self.param("trigger") == "odometry":
+            self._pending_since_ns = time.monotonic_ns()
+            self._draw_if_synced()
+
+    def _draw_if_synced(self) -> None:
+        # Topics are not ordered against each other in DDS: on a bag replay the odometry of stamp t may arrive
+        # before the perception of stamp t. Wait for it (ExactTime-like), but never longer than sync_timeout_s.
+        if self._pending_since_ns is not None and self.inputs.inputs_caught_up():
+            self._pending_since_ns = None
             self.publish_frame()
 
     @guarded
     def on_timer(self) -> None:
         if self.param("trigger") == "timer":
+            self.publish_frame()
+
+    @guarded
+    def on_sync_timeout(self) -> None:
+        if self._pending_since_ns is not None and \
+                time.monotonic_ns() - self._pending_since_ns > self.param("sync_timeout_s") * 1e9:
+            self._pending_since_ns = None
             self.publish_frame()
 
     # -- output -------------------------------------------------------------------------------------------

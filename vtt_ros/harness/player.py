@@ -1,0 +1,57 @@
+"""Publish a rosbag2 log's recorded messages to the running stack, in bag order, with the topics' proper QoS.
+
+Messages go from the bag's CDR bytes straight into rclpy messages (``rclpy.serialization.deserialize_message``),
+so the nodes see exactly what was recorded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+
+from msg_adapters import jazzy_typestore
+from msg_adapters.factory import rclpy_class
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+
+LATCHED_TOPICS = frozenset({"/map/lanes", "/planning/route"})
+INPUT_TOPICS = ("/map/lanes", "/planning/route", "/clock", "/perception/objects", "/perception/traffic_lights",
+                "/localization/odometry")
+
+
+def read_raw(bag: Path, topics: tuple[str, ...] = INPUT_TOPICS) -> Iterator[tuple[str, str, int, bytes]]:
+    """Yield (topic, msgtype, bag_time_ns, raw CDR) for the selected topics, in bag order."""
+    with AnyReader([Path(bag)], default_typestore=jazzy_typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic in topics]
+        for connection, t_ns, raw in reader.messages(connections=connections):
+            yield connection.topic, connection.msgtype, t_ns, bytes(raw)
+
+
+class BagPlayer:
+    """Publishers for a bag's input topics on ``node``; :meth:`publish` sends one recorded message."""
+
+    def __init__(self, node: Node, topics: dict[str, str]) -> None:
+        """``topics``: topic -> ROS type name (e.g. from :func:`bag_topics`)."""
+        self.publishers = {
+            topic: node.create_publisher(rclpy_class(msgtype), topic,
+                                         LATCHED_QOS if topic in LATCHED_TOPICS else STREAM_QOS)
+            for topic, msgtype in topics.items()}
+        self._types = {topic: rclpy_class(msgtype) for topic, msgtype in topics.items()}
+        self.published: dict[str, int] = dict.fromkeys(topics, 0)
+
+    def publish(self, topic: str, raw: bytes) -> Any:
+        """Deserialize ``raw`` into the rclpy type and publish it; returns the message."""
+        msg = deserialize_message(raw, self._types[topic])
+        self.publishers[topic].publish(msg)
+        self.published[topic] += 1
+        return msg
+
+
+def bag_topics(bag: Path, topics: tuple[str, ...] = INPUT_TOPICS) -> dict[str, str]:
+    """topic -> msgtype of the selected topics present in ``bag``."""
+    with AnyReader([Path(bag)], default_typestore=jazzy_typestore()) as reader:
+        return {c.topic: c.msgtype for c in reader.connections if c.topic in topics}
