@@ -39,6 +39,7 @@ setup(
     entry_points={
         "console_scripts": [
             "bev_node = vtt_ros.nodes.bev_node:main",
+            "controller_node = vtt_ros.nodes.controller_node:main",
             "vtt = vtt_ros.cli:main",
             "vtt-data = vtt_ros.logs.cli:main",
         ],

@@ -10,7 +10,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 import msg_adapters as ma
 from msg_adapters.control import command_from_msgs, command_to_actuation, command_to_twist
-from msg_adapters.factory import _rclpy_class, deserialize_cdr
+from msg_adapters.factory import deserialize_cdr, rclpy_class
 from vtt_ros.control import ACTUATION_NAMES, ControlCommand
 
 RCLPY = ma.RclpyFactory()
@@ -37,7 +37,7 @@ def test_flavours_are_equal_and_cdr_interoperates(msgtype, build):
     from_rclpy, from_rosbags = build(CMD, RCLPY), build(CMD, ROSBAGS)
     assert to_plain(from_rclpy) == to_plain(from_rosbags)
     raw = TYPESTORE.serialize_cdr(from_rosbags, msgtype)
-    assert to_plain(deserialize_message(bytes(raw), _rclpy_class(msgtype))) == to_plain(from_rclpy)
+    assert to_plain(deserialize_message(bytes(raw), rclpy_class(msgtype))) == to_plain(from_rclpy)
     assert to_plain(deserialize_cdr(serialize_message(from_rclpy), msgtype)) == to_plain(from_rosbags)
 
 

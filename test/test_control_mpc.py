@@ -60,8 +60,11 @@ def lateral_error(curve, ego: EgoState, t_now: float) -> float:
 
 def closed_loop(curve, ego: EgoState, duration_s: float, config: MpcConfig | None = None,
                 control_dt_s: float = 0.1):
-    """Replan every 0.5 s from the ideal curve, control every ``control_dt_s``; returns (errors, commands, ctrl)."""
-    ctrl = MpcController(config)
+    """Replan every 0.5 s from the ideal curve, control every ``control_dt_s``; returns (errors, commands, ctrl).
+
+    No OSQP time limit here: results must not depend on how busy the test machine is.
+    """
+    ctrl = MpcController(config or MpcConfig(time_limit_s=0.0))
     sim = KinematicBicycle(max_steer_rad=ctrl.config.max_steer_rad)
     errors, commands = [], []
     traj = None
@@ -172,7 +175,8 @@ def test_problem_is_built_once_and_updated_in_place_with_a_shifted_warm_start():
 def test_weights_and_limits_change_in_place_horizon_rebuilds():
     ctrl = MpcController()
     problem = ctrl.problem
-    ctrl.configure(replace(ctrl.config, weight_lateral=50.0, max_accel_mps2=1.0, max_iter=300))
+    ctrl.configure(replace(ctrl.config, weight_lateral=50.0, max_accel_mps2=1.0, max_iter=300,
+                                   time_limit_s=0.0))
     assert ctrl.problem is problem and ctrl.setup_count == 1
     cmd = ctrl.control(EgoState(0, 0.0, 0.0, 0.0, 0.0), plan(straight, 0.0), 0)
     assert cmd.accel_mps2 == pytest.approx(1.0, abs=1e-3)  # wants 10 m/s now, the new limit holds
@@ -312,3 +316,18 @@ def test_linearisation_matches_finite_differences():
         du[j] = eps
         fd = (euler_step(z, u + du, 0.1, 2.8) - euler_step(z, u - du, 0.1, 2.8))[0] / (2 * eps)
         np.testing.assert_allclose(B[0, :, j], fd, atol=1e-6)
+
+
+def test_odometry_is_propagated_to_the_control_time():
+    from vtt_ros.control.bicycle import propagate
+
+    ego = EgoState(0, 0.0, 0.0, 0.0, 8.0, 8.0 / 25.0)  # on the circle
+    later = propagate(ego, S // 2)
+    truth = circle(np.array([0.5]))[0]
+    assert (later.x_m, later.y_m, later.yaw_rad) == pytest.approx(tuple(truth[:3]), abs=1e-9)
+    ctrl_fresh, ctrl_late = MpcController(), MpcController()
+    traj = plan(circle, 0.0)
+    fresh = ctrl_fresh.control(later, traj, S // 2)
+    late = ctrl_late.control(ego, traj, S // 2)  # the same vehicle, reported 0.5 s ago
+    assert late.accel_mps2 == pytest.approx(fresh.accel_mps2, abs=1e-3)
+    assert late.steering_rad == pytest.approx(fresh.steering_rad, abs=1e-3)

@@ -103,6 +103,16 @@ class KinematicBicycle:
                        yaw_rate_radps=float(z[3] * math.tan(steer) / self.wheelbase_m))
 
 
+def propagate(ego: EgoState, stamp_ns: int) -> EgoState:
+    """Constant speed and yaw rate (an exact arc) from ``ego.stamp_ns`` to ``stamp_ns`` (odometry latency)."""
+    dt_s = (stamp_ns - ego.stamp_ns) / NS_PER_S
+    turn_rad = ego.yaw_rate_radps * dt_s
+    heading = ego.yaw_rad + 0.5 * turn_rad  # the chord of an arc points along the midpoint heading
+    chord = ego.speed_mps * dt_s * (math.sin(0.5 * turn_rad) / (0.5 * turn_rad) if abs(turn_rad) > 1e-9 else 1.0)
+    return replace(ego, stamp_ns=stamp_ns, x_m=ego.x_m + chord * math.cos(heading),
+                   y_m=ego.y_m + chord * math.sin(heading), yaw_rad=ego.yaw_rad + turn_rad)
+
+
 def ego_to_array(ego: EgoState) -> np.ndarray:
     """EgoState -> ``[x_m, y_m, yaw_rad, speed_mps]``."""
     return np.array([ego.x_m, ego.y_m, ego.yaw_rad, ego.speed_mps], dtype=np.float64)

@@ -29,12 +29,22 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from vtt_ros.control.bicycle import NU, NX, curvature_from_steering, ego_to_array, euler_step, linearize
+from vtt_ros.control.bicycle import (
+    NU,
+    NX,
+    curvature_from_steering,
+    ego_to_array,
+    euler_step,
+    linearize,
+    propagate,
+)
 from vtt_ros.control.command import CommandMode, ControlCommand
 from vtt_ros.control.reference import NS_PER_S, Reference, resample
 from vtt_ros.scene import EgoState, Trajectory
 
 USABLE_STATUSES = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+MAX_PROPAGATION_S = 0.5  # odometry older than this is not extrapolated (the node brakes on stale odometry)
+NO_TIME_LIMIT_S = 1e10  # OSQP's own default: it rejects 0
 OSQP_RHO = 0.5  # initial ADMM step; 0.5 needed the fewest iterations on the closed-loop tests (default 0.1)
 _A_OFFDIAG = ((0, 2), (0, 3), (1, 2), (1, 3), (2, 3))  # (row, col) of the state Jacobian off the diagonal
 
@@ -170,7 +180,8 @@ class MpcController:
     def _settings(self) -> dict:
         c = self.config
         return {"verbose": False, "warm_starting": True, "rho": OSQP_RHO, "polishing": False, "eps_abs": c.eps,
-                "eps_rel": c.eps, "max_iter": int(c.max_iter), "time_limit": float(c.time_limit_s)}
+                "eps_rel": c.eps, "max_iter": int(c.max_iter),
+                "time_limit": float(c.time_limit_s) if c.time_limit_s > 0 else NO_TIME_LIMIT_S}
 
     def _build(self, n: int) -> None:
         self.layout = lay = _Layout(n)
@@ -262,8 +273,14 @@ class MpcController:
 
     # -- control ------------------------------------------------------------------------------------------
     def control(self, ego: EgoState, trajectory: Trajectory, now_ns: int) -> ControlCommand:
-        """Resample ``trajectory`` to the grid starting at ``now_ns`` and solve (or fall back / brake)."""
+        """Resample ``trajectory`` to the grid starting at ``now_ns`` and solve (or fall back / brake).
+
+        ``ego`` is first propagated from its stamp to ``now_ns`` at constant speed and yaw rate (odometry
+        latency), at most ``MAX_PROPAGATION_S``.
+        """
         c = self.config
+        if ego.is_finite() and 0 < now_ns - ego.stamp_ns <= MAX_PROPAGATION_S * NS_PER_S:
+            ego = propagate(ego, now_ns)
         ref = resample(trajectory, now_ns, c.dt_s, c.horizon_steps, c.wheelbase_m, c.max_steer_rad)
         return self.solve(ego, ref, now_ns)
 
