@@ -184,7 +184,10 @@ class ControllerNode(Node):
         """The command for ``now_ns``: MPC when the inputs are usable, otherwise a logged brake."""
         problem = input_problem(self.ego, self.trajectory, now_ns, self.limits)
         if problem is None:
-            cmd = self.controller.control(self.ego, self.trajectory, now_ns)
+            try:
+                cmd = self.controller.control(self.ego, self.trajectory, now_ns)
+            except (ValueError, ArithmeticError) as err:  # never leave the actuators without a command
+                cmd = self.controller.brake(self.ego, now_ns, f"controller error: {type(err).__name__}: {err}")
         else:
             cmd = self.controller.brake(self.ego, now_ns, problem)
         if cmd.mode is not CommandMode.TRACK:
