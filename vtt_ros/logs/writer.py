@@ -1,6 +1,7 @@
 """Record :class:`vtt_ros.sim.episode.LogFrames` (core dataclasses) into a rosbag2 log with the project's topics.
 
-Messages are built by the ``msg_adapters`` ``*_to_*`` functions with the rosbags factory and serialised with
+Messages are built by the ``msg_adapters`` ``*_to_*`` functions with a rosbags factory (sharing default
+sub-messages, :mod:`vtt_ros.logs.fast_factory`) and serialised with
 the Jazzy type store, so a log holds exactly what the nodes consume:
 
 =============================  ===============================  ======================================
@@ -32,9 +33,9 @@ from msg_adapters import (
     lane_map_to_markers,
     lights_to_markers,
     objects_to_markers,
-    rosbags_factory,
     route_to_path,
 )
+from vtt_ros.logs.fast_factory import write_factory
 from vtt_ros.sim.episode import LogFrames
 
 TOPIC_MAP = "/map/lanes"
@@ -69,7 +70,7 @@ def write_log(path: Path, frames: LogFrames, custom_data: dict[str, str] | None 
     path = Path(path)
     if not frames.ego:
         raise ValueError("a log needs at least one ego state")
-    ts, factory = jazzy_typestore(), rosbags_factory()
+    ts, factory = jazzy_typestore(), write_factory()
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     writer = Writer(path, version=9, storage_plugin=plugin)
     for key, value in (custom_data or {}).items():

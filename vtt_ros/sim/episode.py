@@ -28,7 +28,7 @@ from vtt_ros.sim.labels import label_scenarios
 from vtt_ros.sim.net import MapIndex
 from vtt_ros.sim.routes import EgoPlan, route_polyline
 from vtt_ros.sim.sumo_env import SimError
-from vtt_ros.sim.world import EGO_ID, StepRecord, SumoWorld
+from vtt_ros.sim.world import StepRecord, SumoWorld
 from vtt_ros.traj.feasible import FeasibilityLimits, Trajectory, feasible_trajectory
 
 NS_PER_S = 1_000_000_000
@@ -90,14 +90,14 @@ def drive_ego(world: SumoWorld, plan: EgoPlan, max_duration_s: float, state_path
             if records:
                 break
             if world.time_s - start > insert_timeout_s:
-                world.sumo.vehicle.remove(EGO_ID)
+                world.remove_ego()
                 raise SimError(f"ego could not be inserted within {insert_timeout_s:.0f} s on {plan.route_edges}")
             continue
         records.append(record)
         still_s = still_s + world.spec.step_length_s if record.ego_speed_mps < 0.1 else 0.0
         if len(records) * world.spec.step_length_s >= max_duration_s or still_s >= stall_s:
             reason = "max_duration" if still_s < stall_s else "stalled"
-            world.sumo.vehicle.remove(EGO_ID)
+            world.remove_ego()
             world.sumo.simulationStep()
             break
     return Episode(plan, records, start, reason)
@@ -185,9 +185,11 @@ def _lights_frame(stamp_ns: int, record: StepRecord, center: np.ndarray, links: 
                   next_edge: dict[str, str], range_m: float) -> TrafficLightsFrame:
     ego_edge = record.ego_lane.rpartition("_")[0]
     lights = []
-    for link in links:
-        if np.hypot(*(link.center_xy - center)) > range_m:
-            continue
+    if not links:
+        return TrafficLightsFrame(stamp_ns, lights)
+    centers = np.array([link.center_xy for link in links])
+    near = np.hypot(centers[:, 0] - center[0], centers[:, 1] - center[1]) <= range_m
+    for link in (link for link, close in zip(links, near, strict=True) if close):
         index = link.default_link
         if link.edge_id == ego_edge and next_edge.get(ego_edge) in link.link_by_next_edge:
             index = link.link_by_next_edge[next_edge[ego_edge]]

@@ -134,11 +134,12 @@ class SumoWorld:
     """One running SUMO simulation (libsumo). Use as a context manager."""
 
     def __init__(self, spec: WorldSpec, base_dir: Path | None = None, load_state: Path | None = None,
-                 leader_lookahead_m: float = 60.0) -> None:
+                 leader_lookahead_m: float = 60.0, context_range_m: float = 100.0) -> None:
         self.spec = spec
         self.base_dir = base_dir
         self.load_state = load_state
         self.leader_lookahead_m = leader_lookahead_m
+        self.context_range_m = context_range_m  # objects are sampled this far from SUMO's ego (sensor + margin)
         self.geometry = VehicleGeometry(length_m=spec.ego_type.length_m, width_m=spec.ego_type.width_m)
         self._track_ids: dict[str, int] = {}
         self._ego_count = 0
@@ -220,8 +221,18 @@ class SumoWorld:
         except Exception as err:
             raise SimError(f"cannot insert the ego on route {route_edges}: {err}") from err
         if not sumo.vehicle.isRouteValid(EGO_ID):
-            sumo.vehicle.remove(EGO_ID)
+            sumo.vehicle.remove(EGO_ID)  # not yet subscribed
             raise SimError(f"route cannot be driven (edges not connected): {route_edges}")
+        self._subscribe_context()
+
+    def remove_ego(self) -> None:
+        """Take the ego out of the simulation (ends its context subscription first)."""
+        tc = self.sumo.constants
+        try:
+            self.sumo.vehicle.unsubscribeContext(EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, self.context_range_m)
+        except Exception:  # already gone
+            pass
+        self.sumo.vehicle.remove(EGO_ID)
 
     def ego_present(self) -> bool:
         return EGO_ID in self.sumo.vehicle.getIDList()
@@ -249,19 +260,28 @@ class SumoWorld:
             ego_yaw_rad=yaw, ego_speed_mps=float(vehicle.getSpeed(EGO_ID)), ego_lane=vehicle.getLaneID(EGO_ID),
             ego_leader_gap_m=gap, others=others, other_classes=classes, tls_states=self._tls_states())
 
+    def _subscribe_context(self) -> None:
+        tc = self.sumo.constants
+        self.sumo.vehicle.subscribeContext(
+            EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, self.context_range_m,
+            [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH, tc.VAR_SPEED, tc.VAR_VEHICLECLASS])
+
     def _others(self) -> tuple[np.ndarray, list[str]]:
-        vehicle = self.sumo.vehicle
+        """Vehicles within ``context_range_m`` of the ego (one libsumo context subscription, no per-car calls)."""
+        tc = self.sumo.constants
+        results = self.sumo.vehicle.getContextSubscriptionResults(EGO_ID) or {}
         rows, classes = [], []
-        for vid in vehicle.getIDList():
+        for vid in sorted(results):
             if vid == EGO_ID:
                 continue
-            fx, fy = vehicle.getPosition(vid)
-            yaw = yaw_from_sumo_angle(vehicle.getAngle(vid))
-            length = vehicle.getLength(vid)
+            values = results[vid]
+            fx, fy = values[tc.VAR_POSITION]
+            yaw = yaw_from_sumo_angle(values[tc.VAR_ANGLE])
+            length = values[tc.VAR_LENGTH]
             track = self._track_ids.setdefault(vid, len(self._track_ids) + 1)
             rows.append((fx - 0.5 * length * math.cos(yaw), fy - 0.5 * length * math.sin(yaw), yaw, length,
-                         vehicle.getWidth(vid), vehicle.getSpeed(vid), track))
-            classes.append(_CLASS_NAMES.get(vehicle.getVehicleClass(vid), "car"))
+                         values[tc.VAR_WIDTH], values[tc.VAR_SPEED], track))
+            classes.append(_CLASS_NAMES.get(values[tc.VAR_VEHICLECLASS], "car"))
         return np.asarray(rows, dtype=float).reshape(-1, 7), classes
 
     def _tls_states(self) -> dict[str, str]:

@@ -1,0 +1,109 @@
+"""``vtt-dataset build``: expert logs (manifest) -> the training sample cache, in worker processes.
+
+Reads each bag with rosbags through msg_adapters (:func:`vtt_ros.logs.reader.read_log`) and runs the ROS-free
+:func:`vtt_ros.train.samples.build_samples` - the same preprocessing bev_node runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import multiprocessing as mp
+import sys
+import zlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from vtt_ros.bev import BevConfig, preset
+from vtt_ros.logs.reader import LogError, read_log
+from vtt_ros.train.augment import Augmentation
+from vtt_ros.train.cache import CacheEntry, data_hash, read_index, save_samples, write_index
+from vtt_ros.train.samples import SampleSpec, build_samples
+
+
+@dataclasses.dataclass
+class CacheSettings:
+    """Everything that changes the samples (part of the data hash)."""
+
+    bev: dict[str, Any]
+    spec: dict[str, Any]
+    augment_probability: float = 0.3
+    augment_seed: int = 0
+    augment_splits: tuple[str, ...] = ("train",)  # validation and test stay unperturbed
+
+
+def _job(args: tuple[Path, dict, CacheSettings, Path]) -> CacheEntry:
+    log_dir, entry, settings, out_dir = args
+    log = read_log(log_dir)
+    cfg = BevConfig.from_dict(settings.bev)
+    spec = SampleSpec(**settings.spec)
+    aug = None
+    if entry["split"] in settings.augment_splits and settings.augment_probability > 0:
+        seed = (settings.augment_seed, zlib.crc32(entry["log"].encode()))  # str hash() is salted per process
+        aug = Augmentation(probability=settings.augment_probability, rng=np.random.default_rng(seed))
+    samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, cfg, spec, aug)
+    name = entry["log"].replace("/", "__") + ".npz"
+    save_samples(out_dir / name, samples)
+    return CacheEntry(entry["log"], entry["map_id"], entry["split"], len(samples["stamp_ns"]), name,
+                      list(entry.get("scenario_types", [])))
+
+
+def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, workers: int = 2,
+                progress: bool = True) -> dict[str, Any]:
+    """Build (or reuse) the cache; returns the index. Deterministic for a given manifest and settings."""
+    manifest_text = Path(manifest_path).read_text()
+    settings_dict = dataclasses.asdict(settings)
+    hash_ = data_hash(manifest_text, settings_dict)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    existing = read_index(out_dir)
+    if existing is not None and existing.get("data_hash") == hash_:
+        return existing
+    entries = json.loads(manifest_text)["logs"]
+    root = Path(manifest_path).parent
+    jobs = [(root / e["log"], e, settings, out_dir) for e in entries]
+    results = []
+    with mp.get_context("spawn").Pool(max(1, workers)) as pool:
+        for result in tqdm(pool.imap(_job, jobs), total=len(jobs), desc="caching samples", unit="log",
+                           disable=not progress):
+            results.append(result)
+    write_index(out_dir, hash_, settings_dict, results)
+    return read_index(out_dir)
+
+
+def default_settings(bev_preset: str = "fast", augment_probability: float = 0.3) -> CacheSettings:
+    return CacheSettings(bev=preset(bev_preset).to_dict(), spec=dataclasses.asdict(SampleSpec()),
+                         augment_probability=augment_probability)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="vtt-dataset", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    build = sub.add_parser("build", help="build the sample cache from a manifest")
+    build.add_argument("--manifest", required=True, help="manifest.json written by vtt-data generate")
+    build.add_argument("--out", required=True, help="cache directory")
+    build.add_argument("--bev", default="fast", choices=["fast", "paper"], help="BEV geometry preset")
+    build.add_argument("--augment", type=float, default=0.3, help="probability of a perturbed copy per sample")
+    build.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args(argv)
+    if not Path(args.manifest).is_file():
+        print(f"vtt-dataset: error: no manifest at {args.manifest}", file=sys.stderr)
+        return 2
+    try:
+        index = build_cache(Path(args.manifest), Path(args.out), default_settings(args.bev, args.augment),
+                            args.workers)
+    except (LogError, ValueError, KeyError) as err:
+        print(f"vtt-dataset: error: {err}", file=sys.stderr)
+        return 1
+    counts: dict[str, int] = {}
+    for entry in index["logs"]:
+        counts[entry["split"]] = counts.get(entry["split"], 0) + entry["samples"]
+    print(f"cache {args.out}: hash {index['data_hash']}, samples per split {counts}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
