@@ -13,6 +13,7 @@ Arrays per sample (N samples per log):
 ``future_occ``     uint8 [N, T, H, W/8]    other objects' boxes at dt*(k+1), ego frame at the stamp, bit-packed
 ``stamp_ns``       int64 [N]
 ``pose``           float64 [N, 3]          ego (x, y, yaw) in map
+``perturbed``      bool [N]                a perturbation-augmented copy (recovery trajectory as target)
 =================  ======================  =============================================================
 """
 
@@ -23,9 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, InputLimits, state_vector
+from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, BevScene, InputLimits, state_vector
 from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
+from vtt_ros.train.augment import Augmentation, perturb_sample
 
 NS_PER_S = 1_000_000_000
 
@@ -51,8 +53,9 @@ def _events(lane_map: LaneMap, route: Route | None, ego: list[EgoState], objects
 
 def replay_rasters(lane_map: LaneMap, route: Route | None, ego: list[EgoState], objects: list[ObjectsFrame],
                    lights: list[TrafficLightsFrame], cfg: BevConfig,
-                   want_stamps: set[int] | None = None) -> Iterator[tuple[EgoState, np.ndarray, np.ndarray]]:
-    """Yield (ego, raster, states) for each odometry message, as bev_node (trigger=odometry) would draw them.
+                   want_stamps: set[int] | None = None
+                   ) -> Iterator[tuple[EgoState, np.ndarray, np.ndarray, BevScene]]:
+    """Yield (ego, raster, states, scene) for each odometry message, as bev_node (trigger=odometry) draws them.
 
     ``want_stamps`` limits the (expensive) drawing to those odometry stamps; all messages are still fed in order.
     """
@@ -71,7 +74,7 @@ def replay_rasters(lane_map: LaneMap, route: Route | None, ego: list[EgoState], 
             if scene is None:
                 continue
             inputs.mark_drawn(stamp)
-            yield item, rasterizer.rasterize(scene), state_vector(item, lane_map, scene.lights, cfg)
+            yield item, rasterizer.rasterize(scene), state_vector(item, lane_map, scene.lights, cfg), scene
 
 
 def expert_future(ego: list[EgoState], stamp_ns: int, spec: SampleSpec) -> np.ndarray | None:
@@ -111,26 +114,39 @@ def future_occupancy(objects: list[ObjectsFrame], now: EgoState, spec: SampleSpe
     return np.packbits(occ > 0, axis=-1)
 
 
+SAMPLE_KEYS = ("bev", "states", "future", "future_occ", "stamp_ns", "pose", "perturbed")
+
+
+def _append(rows: dict[str, list], raster: np.ndarray, states: np.ndarray, future: np.ndarray, occ: np.ndarray,
+            ego: EgoState, perturbed: bool) -> None:
+    for key, value in zip(SAMPLE_KEYS, (raster, states, future, occ, ego.stamp_ns, (ego.x_m, ego.y_m, ego.yaw_rad),
+                                        perturbed), strict=True):
+        rows[key].append(value)
+
+
 def build_samples(lane_map: LaneMap, route: Route | None, ego: list[EgoState], objects: list[ObjectsFrame],
-                  lights: list[TrafficLightsFrame], cfg: BevConfig, spec: SampleSpec) -> dict[str, np.ndarray]:
-    """All samples of one log (see the module docstring for the arrays)."""
+                  lights: list[TrafficLightsFrame], cfg: BevConfig, spec: SampleSpec,
+                  augment: Augmentation | None = None) -> dict[str, np.ndarray]:
+    """All samples of one log (see the module docstring); ``augment`` adds perturbed copies with recoveries."""
     if len(ego) < 2:
         return _empty(cfg, spec)
     start = ego[0].stamp_ns + int(spec.warmup_s * NS_PER_S)
     step = int(spec.sample_every_s * NS_PER_S)
     wanted = {e.stamp_ns for e in ego if e.stamp_ns >= start and (e.stamp_ns - start) % step < NS_PER_S // 20}
     rasterizer = BevRasterizer(cfg)
-    rows: dict[str, list] = {"bev": [], "states": [], "future": [], "future_occ": [], "stamp_ns": [], "pose": []}
-    for now, raster, states in replay_rasters(lane_map, route, ego, objects, lights, cfg, wanted):
+    rows: dict[str, list] = {key: [] for key in SAMPLE_KEYS}
+    for now, raster, states, scene in replay_rasters(lane_map, route, ego, objects, lights, cfg, wanted):
         future = expert_future(ego, now.stamp_ns, spec)
         if future is None:
             break
-        rows["bev"].append(raster)
-        rows["states"].append(states)
-        rows["future"].append(future)
-        rows["future_occ"].append(future_occupancy(objects, now, spec, rasterizer))
-        rows["stamp_ns"].append(now.stamp_ns)
-        rows["pose"].append((now.x_m, now.y_m, now.yaw_rad))
+        _append(rows, raster, states, future, future_occupancy(objects, now, spec, rasterizer), now, False)
+        if augment is not None and augment.rng.random() < augment.probability:
+            perturbed = perturb_sample(scene, ego, spec, augment, rasterizer)
+            if perturbed is not None:
+                p_ego, p_raster, p_future = perturbed
+                p_states = state_vector(p_ego, lane_map, scene.lights, cfg)
+                _append(rows, p_raster, p_states, p_future, future_occupancy(objects, p_ego, spec, rasterizer),
+                        p_ego, True)
     if not rows["bev"]:
         return _empty(cfg, spec)
     return {key: np.asarray(value) for key, value in rows.items()}
@@ -140,4 +156,4 @@ def _empty(cfg: BevConfig, spec: SampleSpec) -> dict[str, np.ndarray]:
     c, h, w, t = cfg.num_channels, cfg.height_px, cfg.width_px, spec.horizon_steps
     return {"bev": np.zeros((0, c, h, w), np.uint8), "states": np.zeros((0, 7), np.float32),
             "future": np.zeros((0, t, 4), np.float32), "future_occ": np.zeros((0, t, h, (w + 7) // 8), np.uint8),
-            "stamp_ns": np.zeros(0, np.int64), "pose": np.zeros((0, 3))}
+            "stamp_ns": np.zeros(0, np.int64), "pose": np.zeros((0, 3)), "perturbed": np.zeros(0, bool)}
