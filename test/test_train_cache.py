@@ -11,9 +11,9 @@ import pytest
 
 from vtt_ros.logs.dataset import build_cache, default_settings, main
 from vtt_ros.logs.reader import read_log
+from vtt_ros.scene import EgoState
 from vtt_ros.train.augment import Augmentation, recovery_trajectory
 from vtt_ros.train.cache import load_split, read_index
-from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import measure_motion
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
