@@ -103,7 +103,7 @@ class ModelConfig:
     accel_max_mps2: float = 4.0
     curvature_max_1pm: float = 0.2
     # --- losses ---
-    aux_raster_stride: int = 1
+    aux_raster_stride: int = 2  # default 64x64 @ 1.6 m for the fast BEV
     footprint_sigma_scale: float = 0.5  # Gaussian sigma = scale * half length / half width
     loss: LossWeights = field(default_factory=LossWeights)
 

@@ -71,7 +71,7 @@ def soft_value_iteration(reward: torch.Tensor, goal: torch.Tensor, horizon: int,
         for _ in range(horizon):
             q = (reward[:, None] + neighbour_values(value)).masked_fill(~valid, NEG_VALUE)
             value = torch.logsumexp(q, dim=1)
-            log_policies.append(q - value[:, None])
+            log_policies.append(torch.log_softmax(q, dim=1))  # = q - value, but exact for large |q|
         log_policies.reverse()
         return torch.stack(log_policies, dim=1), value
 

@@ -1,0 +1,120 @@
+"""Training targets from an expert future trajectory in the ego frame (numpy, ROS-free, per sample).
+
+The expert future is ``[T, 4]`` (x_m, y_m, yaw_rad, v_mps) at t = dt, 2 dt, ..., T dt in the ego frame of the
+current sample (REP 103, rear axle; the current pose is (0, 0, 0) with speed ``speed0_mps``).
+
+- ``grid_path``: the expert's cell sequence on the VI grid as (cell, action) pairs for the policy NLL.
+- ``footprint_targets``: the expert's future vehicle box per step on the cost-map grid (focal-loss target).
+- ``expert_controls``: (accel, curvature) that reproduce the expert's states under ``bicycle.rollout``.
+- ``build_targets``: all of the above as the batch entries ``compute_losses`` expects (one sample, no batch axis).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vtt_ros.model.config import ModelConfig
+from vtt_ros.model.grid import STAY_ACTION, GridGeometry, action_of
+
+
+def grid_path(expert_xy_m: np.ndarray, grid: GridGeometry, horizon: int,
+              stopped: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Expert grid path from the ego cell, as the K (cell, action) pairs of the time-varying policy.
+
+    The cells of consecutive waypoints are joined by 8-neighbour moves (diagonal while both row and column
+    differ, then straight), repeated cells are dropped, the path stops at the first waypoint off the grid and is
+    truncated to ``horizon`` actions. With ``stopped`` (the expert ends at rest) one STAY action marks where its
+    path ends. Remaining steps are invalid (the expert's 6 s do not say where it would go next).
+
+    Returns cells long ``[K, 2]`` (row, col where action k is taken), actions long ``[K]``, valid bool ``[K]``.
+    """
+    expert_xy_m = np.asarray(expert_xy_m, dtype=np.float64)
+    assert expert_xy_m.ndim == 2 and expert_xy_m.shape[1] == 2, expert_xy_m.shape
+    cells = np.zeros((horizon, 2), dtype=np.int64)
+    actions = np.full(horizon, STAY_ACTION, dtype=np.int64)
+    valid = np.zeros(horizon, dtype=bool)
+    rows, cols = grid.ego_to_cell(expert_xy_m[:, 0], expert_xy_m[:, 1])
+    inside = grid.inside(rows, cols)
+    current = grid.ego_cell
+    cells[:] = current
+    k = 0
+    for row, col, ok in zip(rows.tolist(), cols.tolist(), inside.tolist(), strict=True):
+        if not ok:
+            break
+        while current != (row, col) and k < horizon:
+            step = (int(np.sign(row - current[0])), int(np.sign(col - current[1])))
+            cells[k], actions[k], valid[k] = current, action_of(*step), True
+            current = (current[0] + step[0], current[1] + step[1])
+            k += 1
+    if stopped and k < horizon:
+        cells[k], actions[k], valid[k] = current, STAY_ACTION, True
+        k += 1
+    cells[k:] = current
+    return cells, actions, valid
+
+
+def footprint_targets(expert_waypoints: np.ndarray, grid: GridGeometry, length_m: float, width_m: float,
+                      rear_overhang_m: float, supersample: int = 3) -> np.ndarray:
+    """float32 ``[T, H, W]``: 1 where the expert's box at step t covers any of ``supersample^2`` sample points of
+    a cell (and always the cell holding the box centre), else 0."""
+    expert_waypoints = np.asarray(expert_waypoints, dtype=np.float64)
+    assert expert_waypoints.ndim == 2 and expert_waypoints.shape[1] >= 3, expert_waypoints.shape
+    n_steps = expert_waypoints.shape[0]
+    # sample points: sub-cell offsets in cell units, centred in each cell
+    offsets = (np.arange(supersample) + 0.5) / supersample
+    sub_rows = (np.arange(grid.height)[:, None] + offsets[None]).reshape(-1)  # fractional grid rows
+    sub_cols = (np.arange(grid.width)[:, None] + offsets[None]).reshape(-1)
+    x_m = (grid.ego_row + 0.5 - sub_rows * grid.stride_px) * grid.resolution_m  # [H * s]
+    y_m = (grid.ego_col + 0.5 - sub_cols * grid.stride_px) * grid.resolution_m  # [W * s]
+    x, y, yaw = expert_waypoints[:, 0], expert_waypoints[:, 1], expert_waypoints[:, 2]
+    centre = length_m / 2.0 - rear_overhang_m
+    cx, cy = x + centre * np.cos(yaw), y + centre * np.sin(yaw)
+    cos, sin = np.cos(yaw)[:, None, None], np.sin(yaw)[:, None, None]
+    dx = x_m[None, :, None] - cx[:, None, None]
+    dy = y_m[None, None, :] - cy[:, None, None]
+    lon, lat = dx * cos + dy * sin, dy * cos - dx * sin
+    covered = (np.abs(lon) <= length_m / 2.0) & (np.abs(lat) <= width_m / 2.0)  # [T, H*s, W*s]
+    covered = covered.reshape(n_steps, grid.height, supersample, grid.width, supersample).any(axis=(2, 4))
+    rows, cols = grid.ego_to_cell(cx, cy)
+    for t in np.flatnonzero(grid.inside(rows, cols)):
+        covered[t, rows[t], cols[t]] = True
+    return covered.astype(np.float32)
+
+
+def expert_controls(expert_waypoints: np.ndarray, speed0_mps: float, dt_s: float, accel_max_mps2: float,
+                    curvature_max_1pm: float, min_speed_mps: float = 0.5) -> np.ndarray:
+    """float32 ``[T, 2]`` (accel_mps2, curvature_1pm), inverse of ``bicycle.rollout`` on the speeds and yaws:
+    a_t = (v_{t+1} - v_t) / dt, kappa_t = wrap(yaw_{t+1} - yaw_t) / (v_t dt) (0 below ``min_speed_mps``),
+    with v_0 = speed0, yaw_0 = 0; clipped to the bounds."""
+    expert_waypoints = np.asarray(expert_waypoints, dtype=np.float64)
+    assert expert_waypoints.ndim == 2 and expert_waypoints.shape[1] == 4, expert_waypoints.shape
+    speeds = np.concatenate([[float(speed0_mps)], expert_waypoints[:, 3]])
+    yaws = np.concatenate([[0.0], expert_waypoints[:, 2]])
+    accel = np.diff(speeds) / dt_s
+    dyaw = np.angle(np.exp(1j * np.diff(yaws)))
+    v_prev = speeds[:-1]
+    curvature = np.where(v_prev >= min_speed_mps, dyaw / (np.maximum(v_prev, min_speed_mps) * dt_s), 0.0)
+    return np.stack([np.clip(accel, -accel_max_mps2, accel_max_mps2),
+                     np.clip(curvature, -curvature_max_1pm, curvature_max_1pm)], axis=-1).astype(np.float32)
+
+
+def build_targets(expert_waypoints: np.ndarray, speed0_mps: float, cfg: ModelConfig,
+                  stop_speed_mps: float = 0.5) -> dict[str, np.ndarray]:
+    """Per-sample target entries of a training batch (stack them along a new axis 0 to batch):
+    ``expert_waypoints [T, 4]``, ``expert_controls [T, 2]``, ``grid_cells [K, 2]``, ``grid_actions [K]``,
+    ``grid_valid [K]``, ``cost_targets [T, hc, wc]``. The grid path ends with STAY when the expert's last speed
+    is below ``stop_speed_mps``."""
+    expert_waypoints = np.asarray(expert_waypoints, dtype=np.float32)
+    assert expert_waypoints.shape == (cfg.num_waypoints, 4), expert_waypoints.shape
+    cells, actions, valid = grid_path(expert_waypoints[:, :2], cfg.vi_grid, cfg.vi_horizon,
+                                      stopped=bool(expert_waypoints[-1, 3] < stop_speed_mps))
+    return {
+        "expert_waypoints": expert_waypoints,
+        "expert_controls": expert_controls(expert_waypoints, speed0_mps, cfg.dt_s, cfg.accel_max_mps2,
+                                           cfg.curvature_max_1pm),
+        "grid_cells": cells,
+        "grid_actions": actions,
+        "grid_valid": valid,
+        "cost_targets": footprint_targets(expert_waypoints, cfg.cost_grid, cfg.vehicle_length_m,
+                                          cfg.vehicle_width_m, cfg.rear_overhang_m),
+    }
