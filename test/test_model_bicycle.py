@@ -24,7 +24,7 @@ def test_constant_curvature_stays_near_circle_and_turns_left():
     radius = 1.0 / kappa
     dist_to_centre = torch.hypot(wp[0, :, 0], wp[0, :, 1] - radius)
     assert (dist_to_centre - radius).abs().max() < 1.5  # forward Euler (paper eq. 5) drifts outward (~6 %)
-    assert (wp[0, :, 1] > 0).all() and wp[0, -1, 2] == torch.tensor(12 * v * kappa * 0.5)
+    assert (wp[0, 1:, 1] > 0).all() and wp[0, -1, 2] == torch.tensor(12 * v * kappa * 0.5)  # y lags one step
 
 
 def test_speed_never_negative_but_gradient_survives_the_floor():
