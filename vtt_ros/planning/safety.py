@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vtt_ros.bev.config import BevConfig
-from vtt_ros.bev.geometry import boxes_corners, ego_to_pixel
+from vtt_ros.bev.geometry import boxes_corners
+from vtt_ros.planning.footprint import footprint_pixels, lookup
 
 
 @dataclass
@@ -104,22 +105,9 @@ def _offroad_fractions(traj: np.ndarray, raster: np.ndarray, cfg: BevConfig, sam
 
     Points outside the raster count as off-road (unknown is not drivable).
     """
-    drivable = raster[cfg.channel_index("drivable_area")] > 0
-    u = (np.arange(samples) + 0.5) / samples - 0.5  # -0.5..0.5 across the box
-    out = np.zeros(len(traj))
-    v = cfg.vehicle
-    for k, (x, y, yaw, _speed) in enumerate(traj):
-        c, s = np.cos(yaw), np.sin(yaw)
-        along = v.center_offset_m + u[:, None] * v.length_m
-        across = u[None, :] * v.width_m
-        px = x + c * along - s * across
-        py = y + s * along + c * across
-        pix = np.rint(ego_to_pixel(np.stack([px.ravel(), py.ravel()], 1), cfg)).astype(int)
-        inside = (pix[:, 0] >= 0) & (pix[:, 0] < cfg.width_px) & (pix[:, 1] >= 0) & (pix[:, 1] < cfg.height_px)
-        on_road = np.zeros(len(pix), dtype=bool)
-        on_road[inside] = drivable[pix[inside, 1], pix[inside, 0]]
-        out[k] = 1.0 - on_road.mean()
-    return out
+    pix, inside = footprint_pixels(traj, cfg, samples)
+    on_road = lookup(raster[cfg.channel_index("drivable_area")], pix, inside, outside_value=False)
+    return 1.0 - on_road.mean(axis=-1)
 
 
 def _overlaps_any(box: np.ndarray, others: np.ndarray) -> bool:

@@ -1,0 +1,1 @@
+"""Evaluation core (ROS-free): open-loop and closed-loop metrics, driving score."""
