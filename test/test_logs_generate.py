@@ -11,6 +11,7 @@ from msg_adapters import jazzy_typestore
 from vtt_ros.logs.cli import main
 from vtt_ros.logs.reader import LogError, read_log
 from vtt_ros.logs.writer import TOPIC_MAP, TOPIC_TYPES
+from vtt_ros.sim.drivable import on_road_mask
 from vtt_ros.sim.net import file_sha256, lane_map_from_net, read_net
 from vtt_ros.sim.routes import SCENARIO_TYPES
 from vtt_ros.sim.world import SumoWorld, WorldSpec
@@ -105,7 +106,10 @@ def test_map_message_is_first_and_matches_the_net(dataset):
 def test_expert_motion_is_drivable_in_generated_logs(dataset):
     out, manifest = dataset
     for entry in manifest["logs"]:
-        assert_drivable(read_log(out / entry["log"]))
+        log = read_log(out / entry["log"])
+        assert_drivable(log)
+        center = np.array([(e.x_m + 1.4 * np.cos(e.yaw_rad), e.y_m + 1.4 * np.sin(e.yaw_rad)) for e in log.ego])
+        assert on_road_mask(log.lane_map, center).all()  # the expert's box centre stays on the road
 
 
 def test_same_seed_gives_identical_logs(dataset, tmp_path):

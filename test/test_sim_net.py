@@ -108,8 +108,8 @@ def test_generation_is_deterministic(tmp_path):
     spec = sample_net_spec(np.random.default_rng(2), "grid")
     a = generate_net(spec, tmp_path / "a.net.xml").read_text()
     b = generate_net(spec, tmp_path / "b.net.xml").read_text()
-    strip = [line for line in a.splitlines() if "generated on" not in line and "output-file" not in line]
-    assert strip == [line for line in b.splitlines() if "generated on" not in line and "output-file" not in line]
+    strip = [line for line in a.splitlines() if "output-file" not in line]
+    assert strip == [line for line in b.splitlines() if "output-file" not in line]
 
 
 def test_missing_net_file_is_a_clear_error(tmp_path):

@@ -154,7 +154,7 @@ def run_jobs(jobs: list[MapJob], workers: int, on_progress: Callable[[float], No
         return entries
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(queue,), maxtasksperchild=1) as pool:
+    with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(queue,)) as pool:
         pending = pool.map_async(_worker, jobs, chunksize=1)
         while not pending.ready() or not queue.empty():
             try:

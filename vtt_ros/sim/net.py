@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from vtt_ros.scene import Lane, LaneMap, Polygon, Polyline, StopLine
-from vtt_ros.sim.sumo_env import SimError, sumo_binary, sumo_home
+from vtt_ros.sim.sumo_env import SimError, strip_generation_date, sumo_binary, sumo_home
 
 LAYOUTS = ("grid", "spider", "rand")
 
@@ -97,6 +97,7 @@ def generate_net(spec: NetSpec, out_path: Path) -> Path:
         _run_tool([sumo_binary("netconvert"), "-s", str(out_path), "--sidewalks.guess", "--crossings.guess",
                    "--junctions.internal-link-detail", str(spec.internal_link_detail), "--no-warnings",
                    "-o", str(out_path)], "netconvert")
+    strip_generation_date(out_path)
     return out_path
 
 

@@ -65,7 +65,8 @@ def _walk(start: object, rng: np.random.Generator, want: str | None, min_length_
         options = _successors(edges[-1])
         if not options:
             break
-        wanted = [o for o in options if TURN_TYPES.get(o[1]) == want] if not done else []
+        wanted = [o for o in options if TURN_TYPES.get(o[1]) == want and (o[1] != "t" or _wide_turnaround(
+            edges[-1], o[0]))] if not done else []
         straight = [o for o in options if o[1] == "s"]
         non_uturn = [o for o in options if o[1] != "t"] or options
         if wanted:
@@ -81,11 +82,17 @@ def _walk(start: object, rng: np.random.Generator, want: str | None, min_length_
     return edges, dirs
 
 
+def _wide_turnaround(edge: object, back: object, min_lanes: int = 2) -> bool:
+    """A U-turn fits a kinematic bicycle (radius >= 5 m) only on roads with >= 2 lanes each way."""
+    return min(len(edge.getLanes()), len(back.getLanes())) >= min_lanes
+
+
 def plan_route(net: object, rng: np.random.Generator, target: str, min_length_m: float = 250.0,
                tries: int = 60) -> EgoPlan | None:
     """A route of at least ``min_length_m`` whose connections include ``target`` (None if the net has none).
 
-    Targets: 'left_turn', 'right_turn', 'u_turn' (a turnaround connection), 'lane_change' (departs on a lane
+    Targets: 'left_turn', 'right_turn', 'u_turn' (a turnaround between roads of >= 2 lanes each way, wide
+    enough for the 5 m turning radius), 'lane_change' (departs on a lane
     that cannot take the first turn, so the ego must change lanes), 'straight' (no turns required).
     """
     edges = drivable_edges(net)

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vtt_ros.scene import LaneMap, VehicleGeometry
 from vtt_ros.sim.demand import generate_trips, write_vehicle_types
+from vtt_ros.sim.drivable import on_road_mask
 from vtt_ros.sim.episode import (
     Episode,
     LogFrames,
@@ -28,7 +30,7 @@ from vtt_ros.sim.net import NetSpec, file_sha256, generate_net, lane_map_from_ne
 from vtt_ros.sim.routes import TARGETS, EgoPlan, plan_route
 from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import SumoWorld, WorldSpec, spec_from_sumocfg
-from vtt_ros.traj.feasible import measure_motion
+from vtt_ros.traj.feasible import Trajectory, measure_motion
 
 WORLD_JSON = "world.json"
 TARGET_LABEL = {"left_turn": "left_turn", "right_turn": "right_turn", "u_turn": "u_turn",
@@ -45,6 +47,7 @@ class RecordingOptions:
     demand_period_s: float = 2.0
     route_min_length_m: float = 250.0
     max_deviation_m: float = 20.0  # reject logs whose feasible expert strays further from SUMO's ego
+    # logs whose expert box centre leaves the road (lanes + junction areas) are rejected as well
     sensor: SensorModel = field(default_factory=SensorModel)
 
 
@@ -175,6 +178,14 @@ def _next_plan(net: object, rng: np.random.Generator, balancer: ScenarioBalancer
     return None
 
 
+def offroad_frames(lane_map: LaneMap, trajectory: Trajectory, geometry: VehicleGeometry | None = None) -> int:
+    """Number of samples whose ego box centre is off the road (lanes and junction areas)."""
+    geometry = geometry or VehicleGeometry()
+    offset = geometry.center_offset_m
+    center = trajectory.xy + offset * np.stack([np.cos(trajectory.yaw_rad), np.sin(trajectory.yaw_rad)], axis=1)
+    return int(np.sum(~on_road_mask(lane_map, center)))
+
+
 def finish_episode(episode: Episode, net: object, lane_map: object, links: list, dt_s: float,
                     options: RecordingOptions, rng: np.random.Generator, state_file: Path) -> RecordedEpisode | None:
     if len(episode.records) * dt_s < options.min_log_s:
@@ -182,7 +193,7 @@ def finish_episode(episode: Episode, net: object, lane_map: object, links: list,
     trajectory = expert_trajectory(episode.records, dt_s)
     raw_xy = np.array([(r.ego_x_m, r.ego_y_m) for r in episode.records])
     deviation = float(np.max(np.hypot(*(trajectory.xy - raw_xy).T)))
-    if deviation > options.max_deviation_m:
+    if deviation > options.max_deviation_m or offroad_frames(lane_map, trajectory) > 0:
         return None
     sensor = SensorModel(**{**options.sensor.__dict__, "seed": int(rng.integers(2**31 - 1))})
     frames = build_frames(episode, trajectory, lane_map, links, net, sensor)

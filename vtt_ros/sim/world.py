@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from vtt_ros.scene import VehicleGeometry
-from vtt_ros.sim.sumo_env import SimError, sumo_home
+from vtt_ros.sim.sumo_env import SimError, strip_generation_date, sumo_home
 
 EGO_ID = "ego"
 EGO_TYPE = "ego_type"
@@ -205,6 +205,7 @@ class SumoWorld:
     def save_state(self, path: Path) -> None:
         """Save the full simulation state (``.xml.gz``) so the world can be restarted exactly here."""
         self.sumo.simulation.saveState(str(path))
+        strip_generation_date(Path(path))
 
     def add_ego(self, route_edges: list[str], depart_lane: str = "best") -> None:
         """Insert the expert on ``route_edges`` now; raises SimError when the route cannot be driven."""
