@@ -218,3 +218,34 @@ def test_sample_left_turn_is_at_a_signal():
              if net.getEdge(a).getOutgoing()[net.getEdge(b)][0].getDirection() in "lL"]
     assert turns and all(net.getEdge(a).getOutgoing()[net.getEdge(b)][0].getTLSID() for a, b in turns)
     assert any(light.state.name != "UNKNOWN" for frame in log.lights for light in frame.lights)
+
+
+def test_user_net_and_pedestrians(dataset, tmp_path):
+    out, _ = dataset
+    user_net = out / "maps" / "map_000" / "net.net.xml"
+    result = tmp_path / "net_out"
+    assert main(["generate", "--out", str(result), "--net", str(user_net), "--minutes", "0.2", "--seed", "2",
+                 "--no-progress"]) == 0
+    logs = json.loads((result / "manifest.json").read_text())["logs"]
+    assert logs and (result / "maps" / "map_000" / "net.net.xml").read_bytes() == user_net.read_bytes()
+    walkers = tmp_path / "ped_out"
+    assert main(["generate", "--out", str(walkers), "--maps", "1", "--minutes", "0.3", "--seed", "2",
+                 "--pedestrians", "--no-progress"]) == 0
+    manifest = json.loads((walkers / "manifest.json").read_text())
+    logs = [read_log(walkers / e["log"]) for e in manifest["logs"]]
+    assert logs[0].lane_map.crosswalks
+    assert any(o.object_class == "pedestrian" for log in logs for frame in log.objects for o in frame.objects)
+
+
+def test_sensor_range_noise_and_dropout(tmp_path):
+    from vtt_ros.sim.episode import SensorModel, _objects_frame
+    from vtt_ros.sim.world import StepRecord
+
+    others = np.array([[10.0, 0, 0, 4.6, 1.8, 5.0, 1], [100.0, 0, 0, 4.6, 1.8, 5.0, 2]] * 50)
+    record = StepRecord(0.0, 0, 0, 0, 0, "", np.inf, others, ["car"] * 100, {})
+    exact = _objects_frame(1, record, np.zeros(2), SensorModel(range_m=60.0), np.random.default_rng(0))
+    assert len(exact.objects) == 50 and all(o.x_m == 10.0 for o in exact.objects)
+    noisy = _objects_frame(1, record, np.zeros(2), SensorModel(range_m=60.0, position_noise_m=0.5, dropout_prob=0.5),
+                           np.random.default_rng(0))
+    assert 10 < len(noisy.objects) < 40
+    assert 0.1 < np.std([o.x_m for o in noisy.objects]) < 1.5

@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--sensor-range-m", type=float, default=60.0)
     gen.add_argument("--position-noise-m", type=float, default=0.0)
     gen.add_argument("--dropout", type=float, default=0.0, help="probability that an object is missed per frame")
+    gen.add_argument("--pedestrians", action="store_true",
+                     help="generated maps get sidewalks + crosswalks and walking persons")
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     samples = sub.add_parser("samples", help="re-create the small sample logs (bags/)")
     samples.add_argument("--out", type=Path, default=Path("bags"))
@@ -63,17 +65,27 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     _check_generate(args)
     maps = 1 if (args.net or args.sumocfg) else args.maps
-    options = RecordingOptions(max_log_s=args.log_seconds, sensor=SensorModel(
+    options = RecordingOptions(max_log_s=args.log_seconds, pedestrian_period_s=4.0 if args.pedestrians else None,
+                               sensor=SensorModel(
         range_m=args.sensor_range_m, position_noise_m=args.position_noise_m, dropout_prob=args.dropout))
     args.out.mkdir(parents=True, exist_ok=True)
     jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg)
+    for job in jobs:
+        if job.net_spec is not None and args.pedestrians:
+            job.net_spec.sidewalks_and_crossings = True
     start = time.perf_counter()
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
 
         bar = tqdm(total=round(maps * args.minutes * 60.0), unit="sim-s", desc="recording")
-    entries = run_jobs(jobs, args.workers, on_progress=(lambda s: bar.update(round(s))) if bar else None)
+
+    def progress(seconds: float) -> None:
+        if bar is not None:
+            bar.total = max(bar.total, bar.n + round(seconds))  # the last log of a map may overshoot
+            bar.update(round(seconds))
+
+    entries = run_jobs(jobs, args.workers, on_progress=progress)
     if bar is not None:
         bar.close()
     manifest = write_manifest(args.out, jobs, entries, args.seed)

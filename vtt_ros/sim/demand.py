@@ -55,3 +55,16 @@ def generate_trips(net_path: Path, out_path: Path, vtypes_path: Path, seed: int,
     Path(out_path).write_text(text)
     Path(out_path).with_suffix(".validated.tmp").unlink(missing_ok=True)
     return Path(out_path)
+
+
+def generate_pedestrians(net_path: Path, out_path: Path, seed: int, end_s: float, period_s: float) -> Path:
+    """randomTrips walking persons (ids ``ped*``) on a net with sidewalks, one every ``period_s`` seconds."""
+    sumo_home()
+    cmd = [sys.executable, str(random_trips_script()), "-n", str(net_path), "-o", str(out_path),
+           "--seed", str(int(seed) + 1), "-b", "0", "-e", f"{end_s:.1f}", "-p", f"{period_s:.3f}",
+           "--pedestrians", "--prefix", "ped", "--min-distance", "50", "--max-distance", "600"]
+    result = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if result.returncode != 0 or not Path(out_path).exists():
+        raise SimError(f"randomTrips (pedestrians) failed: {(result.stderr or result.stdout).strip()[-800:]}")
+    Path(out_path).write_text(re.sub(r"<!--.*?-->", "", Path(out_path).read_text(), flags=re.S))
+    return Path(out_path)

@@ -58,7 +58,7 @@ class NetSpec:
 
 def sample_net_spec(rng: np.random.Generator, layout: str | None = None) -> NetSpec:
     """A random but drivable network spec: 1-3 lanes, 80-200 m blocks, 8.3-16.7 m/s, mixed junction control."""
-    lanes = int(rng.integers(1, 4))
+    lanes = int(rng.choice([1, 2, 3], p=[0.2, 0.45, 0.35]))  # lane changes and U-turns need >= 2 lanes
     return NetSpec(
         layout=layout or str(rng.choice(LAYOUTS, p=[0.6, 0.2, 0.2])),
         seed=int(rng.integers(0, 2**31 - 1)),

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from vtt_ros.scene import LaneMap, VehicleGeometry
-from vtt_ros.sim.demand import generate_trips, write_vehicle_types
+from vtt_ros.sim.demand import generate_pedestrians, generate_trips, write_vehicle_types
 from vtt_ros.sim.drivable import on_road_mask
 from vtt_ros.sim.episode import (
     Episode,
@@ -45,6 +45,7 @@ class RecordingOptions:
     max_log_s: float = 60.0
     min_log_s: float = 5.0
     demand_period_s: float = 2.0
+    pedestrian_period_s: float | None = None  # walking persons on sidewalks (needs a net with sidewalks)
     route_min_length_m: float = 250.0
     max_deviation_m: float = 20.0  # reject logs whose feasible expert strays further from SUMO's ego
     # logs whose expert box centre leaves the road (lanes + junction areas) are rejected as well
@@ -83,7 +84,12 @@ def _finish_world(world_dir: Path, net_name: str, seed: int, duration_s: float, 
     write_vehicle_types(world_dir / "vtypes.add.xml")
     generate_trips(world_dir / net_name, world_dir / "background.rou.xml", world_dir / "vtypes.add.xml", seed,
                    duration_s, options.demand_period_s)
-    spec = WorldSpec(net_file=net_name, route_files=["vtypes.add.xml", "background.rou.xml"], seed=seed)
+    route_files = ["vtypes.add.xml", "background.rou.xml"]
+    if options.pedestrian_period_s:
+        generate_pedestrians(world_dir / net_name, world_dir / "pedestrians.rou.xml", seed, duration_s,
+                             options.pedestrian_period_s)
+        route_files.append("pedestrians.rou.xml")
+    spec = WorldSpec(net_file=net_name, route_files=route_files, seed=seed)
     info = {"world": spec.to_dict(), "net_sha256": file_sha256(world_dir / net_name), **extra}
     (world_dir / WORLD_JSON).write_text(json.dumps(info, indent=2, sort_keys=True))
     return spec

@@ -143,6 +143,7 @@ class SumoWorld:
         self.geometry = VehicleGeometry(length_m=spec.ego_type.length_m, width_m=spec.ego_type.width_m)
         self._track_ids: dict[str, int] = {}
         self._ego_count = 0
+        self._with_persons = False
         self._sumo = None
 
     def __enter__(self) -> SumoWorld:
@@ -163,6 +164,7 @@ class SumoWorld:
             raise SimError(f"SUMO failed to start: {err}") from err
         self._sumo = libsumo
         self._ensure_ego_type()
+        self._with_persons = any("pedestrian" in Path(p).name for p in self.spec.route_files)
 
     def close(self) -> None:
         """Stop the simulation (safe to call twice)."""
@@ -267,6 +269,18 @@ class SumoWorld:
             EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, self.context_range_m,
             [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH, tc.VAR_SPEED, tc.VAR_VEHICLECLASS])
 
+    def _pedestrians(self, ego_x_m: float, ego_y_m: float) -> tuple[list[tuple], list[str]]:
+        """Walking persons within ``context_range_m`` (0.5 m boxes centred on their position)."""
+        person = self.sumo.person
+        rows = []
+        for pid in sorted(person.getIDList()):
+            x, y = person.getPosition(pid)
+            if math.hypot(x - ego_x_m, y - ego_y_m) > self.context_range_m:
+                continue
+            track = self._track_ids.setdefault(pid, len(self._track_ids) + 1)
+            rows.append((x, y, yaw_from_sumo_angle(person.getAngle(pid)), 0.5, 0.5, person.getSpeed(pid), track))
+        return rows, ["pedestrian"] * len(rows)
+
     def _others(self) -> tuple[np.ndarray, list[str]]:
         """Vehicles within ``context_range_m`` of the ego (one libsumo context subscription, no per-car calls)."""
         tc = self.sumo.constants
@@ -283,6 +297,11 @@ class SumoWorld:
             rows.append((fx - 0.5 * length * math.cos(yaw), fy - 0.5 * length * math.sin(yaw), yaw, length,
                          values[tc.VAR_WIDTH], values[tc.VAR_SPEED], track))
             classes.append(_CLASS_NAMES.get(values[tc.VAR_VEHICLECLASS], "car"))
+        if self._with_persons:
+            ego_x, ego_y = self.sumo.vehicle.getPosition(EGO_ID)
+            walkers, walker_classes = self._pedestrians(ego_x, ego_y)
+            rows += walkers
+            classes += walker_classes
         return np.asarray(rows, dtype=float).reshape(-1, 7), classes
 
     def _tls_states(self) -> dict[str, str]:
