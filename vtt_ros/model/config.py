@@ -218,8 +218,7 @@ PRESETS: dict[str, dict[str, Any]] = {
               "reward_upsample": 1, "decoder_channels": 64, "cost_upsample": 4, "rnn_hidden": 256,
               "aux_raster_stride": 4},
     # Unit tests: default geometry, minimal widths.
-    "tiny": {"embed_dim": 32, "depth": 1, "num_heads": 2, "decoder_channels": 16, "rnn_hidden": 32,
-             "vi_horizon": 16},
+    "tiny": {"embed_dim": 32, "depth": 1, "num_heads": 2, "decoder_channels": 16, "rnn_hidden": 32},
 }
 
 

@@ -17,14 +17,24 @@ from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.grid import STAY_ACTION, GridGeometry, action_of
 
 
+def _densify(polyline: np.ndarray, step_m: float) -> np.ndarray:
+    """``[N, 2]`` -> points at most ``step_m`` apart along the same polyline (vertices kept)."""
+    pieces = [polyline[:1]]
+    for a, b in zip(polyline[:-1], polyline[1:], strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step_m)))
+        pieces.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return np.concatenate(pieces)
+
+
 def grid_path(expert_xy_m: np.ndarray, grid: GridGeometry, horizon: int,
               stopped: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Expert grid path from the ego cell, as the K (cell, action) pairs of the time-varying policy.
 
-    The cells of consecutive waypoints are joined by 8-neighbour moves (diagonal while both row and column
-    differ, then straight), repeated cells are dropped, the path stops at the first waypoint off the grid and is
-    truncated to ``horizon`` actions. With ``stopped`` (the expert ends at rest) one STAY action marks where its
-    path ends. Remaining steps are invalid (the expert's 6 s do not say where it would go next).
+    The polyline (0, 0) -> waypoints is sampled every quarter cell into a chain of 8-connected cells (repeats
+    dropped), then walked with the longest neighbour jumps (a staircase becomes diagonal moves);
+    the path stops where the polyline leaves the grid and is truncated to ``horizon`` actions. With ``stopped``
+    (the expert ends at rest) one STAY action marks where its path ends. Remaining steps are invalid (the
+    expert's 6 s do not say where it would go next).
 
     Returns cells long ``[K, 2]`` (row, col where action k is taken), actions long ``[K]``, valid bool ``[K]``.
     """
@@ -33,19 +43,27 @@ def grid_path(expert_xy_m: np.ndarray, grid: GridGeometry, horizon: int,
     cells = np.zeros((horizon, 2), dtype=np.int64)
     actions = np.full(horizon, STAY_ACTION, dtype=np.int64)
     valid = np.zeros(horizon, dtype=bool)
-    rows, cols = grid.ego_to_cell(expert_xy_m[:, 0], expert_xy_m[:, 1])
+    dense = _densify(np.concatenate([np.zeros((1, 2)), expert_xy_m]), grid.cell_m / 4.0)
+    rows, cols = grid.ego_to_cell(dense[:, 0], dense[:, 1])
     inside = grid.inside(rows, cols)
-    current = grid.ego_cell
-    cells[:] = current
-    k = 0
+    # cell chain of the dense samples, 8-connected (fill gaps, drop repeats)
+    chain = [grid.ego_cell]
     for row, col, ok in zip(rows.tolist(), cols.tolist(), inside.tolist(), strict=True):
         if not ok:
             break
-        while current != (row, col) and k < horizon:
-            step = (int(np.sign(row - current[0])), int(np.sign(col - current[1])))
-            cells[k], actions[k], valid[k] = current, action_of(*step), True
-            current = (current[0] + step[0], current[1] + step[1])
-            k += 1
+        while chain[-1] != (row, col):
+            last = chain[-1]
+            chain.append((last[0] + int(np.sign(row - last[0])), last[1] + int(np.sign(col - last[1]))))
+    # king moves: from each cell jump to the farthest following chain cell that is still a neighbour, so a
+    # staircase (up, left, up, left) becomes diagonals
+    current, i, k = chain[0], 0, 0
+    while i < len(chain) - 1 and k < horizon:
+        j = i + 1
+        while j + 1 < len(chain) and max(abs(chain[j + 1][0] - current[0]), abs(chain[j + 1][1] - current[1])) <= 1:
+            j += 1
+        nxt = chain[j]
+        cells[k], actions[k], valid[k] = current, action_of(nxt[0] - current[0], nxt[1] - current[1]), True
+        current, i, k = nxt, j, k + 1
     if stopped and k < horizon:
         cells[k], actions[k], valid[k] = current, STAY_ACTION, True
         k += 1
