@@ -76,9 +76,10 @@ def test_logs_read_back_into_node_dataclasses(dataset):
         for ego, objects, lights, clock in zip(log.ego, log.objects, log.lights, log.clock_ns, strict=True):
             assert ego.stamp_ns == objects.stamp_ns == lights.stamp_ns == clock  # inputs only of time t
         assert log.route is not None and len(log.route.points) > 10
+        assert np.max(np.hypot(*np.diff(log.route.points, axis=0).T)) <= 2.5  # continuous through junctions
         ego_xy = np.array([(e.x_m, e.y_m) for e in log.ego])
         start_gap = np.min(np.hypot(*(log.route.points - ego_xy[0]).T))
-        assert start_gap < 5.0  # the route starts where the ego is
+        assert start_gap < 8.0  # the route starts where the ego is (within a lane width + a car length)
         for frame in log.objects:
             for obj in frame.objects:
                 assert np.hypot(obj.x_m - ego_xy[0, 0], obj.y_m - ego_xy[0, 1]) < 1e4

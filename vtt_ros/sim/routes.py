@@ -129,8 +129,9 @@ def _wrong_lane(edge: object, next_edge: object) -> int | None:
     return farthest
 
 
-def route_polyline(net: object, route_edges: list[str]) -> np.ndarray:
-    """Centerline points [N, 2] m along the route: one lane per edge plus the junction lane between edges."""
+def route_polyline(net: object, route_edges: list[str], spacing_m: float = 2.0) -> np.ndarray:
+    """Centerline points [N, 2] m along the route, at most ``spacing_m`` apart: one lane per edge plus the
+    junction-internal lanes between edges (so the polyline is continuous)."""
     points: list[np.ndarray] = []
     for i, edge_id in enumerate(route_edges):
         edge = net.getEdge(edge_id)
@@ -138,12 +139,30 @@ def route_polyline(net: object, route_edges: list[str]) -> np.ndarray:
         connections = edge.getOutgoing().get(next_edge, []) if next_edge is not None else []
         lane = connections[0].getFromLane() if connections else edge.getLanes()[0]
         points.append(np.asarray(lane.getShape(), dtype=float)[:, :2])
-        via = connections[0].getViaLaneID() if connections else ""
-        if via and net.hasInternal:
-            try:
-                points.append(np.asarray(net.getLane(via).getShape(), dtype=float)[:, :2])
-            except KeyError:
-                pass
+        if connections:
+            points += _internal_chain(net, connections[0].getViaLaneID())
     xy = np.vstack(points)
     keep = np.concatenate([[True], np.hypot(*np.diff(xy, axis=0).T) > 0.05])
-    return xy[keep]
+    return densify(xy[keep], spacing_m)
+
+
+def _internal_chain(net: object, via_lane_id: str, max_depth: int = 4) -> list[np.ndarray]:
+    shapes = []
+    while via_lane_id and len(shapes) < max_depth:
+        try:
+            lane = net.getLane(via_lane_id)
+        except KeyError:
+            break
+        shapes.append(np.asarray(lane.getShape(), dtype=float)[:, :2])
+        onward = [c for c in lane.getOutgoing() if c.getToLane().getEdge().getFunction() == "internal"]
+        via_lane_id = onward[0].getToLane().getID() if onward else ""
+    return shapes
+
+
+def densify(xy: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Insert points so that consecutive points of polyline ``xy`` [N, 2] are at most ``spacing_m`` apart."""
+    pieces = [xy[:1]]
+    for a, b in zip(xy[:-1], xy[1:], strict=True):
+        count = max(1, int(np.ceil(np.hypot(*(b - a)) / spacing_m)))
+        pieces.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
+    return np.vstack(pieces)
