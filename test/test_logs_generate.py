@@ -250,3 +250,20 @@ def test_sensor_range_noise_and_dropout(tmp_path):
                            np.random.default_rng(0))
     assert 10 < len(noisy.objects) < 40
     assert 0.1 < np.std([o.x_m for o in noisy.objects]) < 1.5
+
+
+def test_given_ego_route_and_undrivable_route(tmp_path, capsys):
+    from vtt_ros.sim.net import NetSpec, generate_net
+
+    net = generate_net(NetSpec(lanes_per_direction=2, seed=3), tmp_path / "grid.net.xml")
+    base = ["generate", "--net", str(net), "--minutes", "0.3", "--seed", "1", "--no-progress"]
+    assert main([*base, "--out", str(tmp_path / "bad"), "--ego-route", "A0B0,C2C1"]) == 2
+    err = capsys.readouterr().err
+    assert "route cannot be driven" in err and "Traceback" not in err
+    assert main([*base, "--out", str(tmp_path / "bad2"), "--ego-route", "A0B0,nowhere"]) == 2
+    assert "not in the network" in capsys.readouterr().err
+    assert main([*base, "--out", str(tmp_path / "ok"), "--ego-route", "A0B0,B0B1,B1B2"]) == 0
+    logs = json.loads((tmp_path / "ok" / "manifest.json").read_text())["logs"]
+    assert logs and all("left_turn" in e["scenario_types"] for e in logs)
+    assert all(read_log(tmp_path / "ok" / e["log"]).world["ego_plan"]["route_edges"] == ["A0B0", "B0B1", "B1B2"]
+               for e in logs)

@@ -11,11 +11,13 @@ Subcommands::
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
 
 from vtt_ros.sim.episode import SensorModel
+from vtt_ros.sim.routes import EgoPlan
 from vtt_ros.sim.scenario import RecordingOptions
 from vtt_ros.sim.sumo_env import SimError
 
@@ -34,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument("--net", type=Path, help="record on this .net.xml instead of generated maps")
     source.add_argument("--sumocfg", type=Path, help="record in this SUMO scenario (its own net and demand)")
     gen.add_argument("--log-seconds", type=float, default=60.0, help="maximum duration of one log")
+    gen.add_argument("--ego-route", help="drive the ego only on this route (comma-separated SUMO edge ids), "
+                                         "repeatedly until --minutes are recorded; default: balanced random routes")
     gen.add_argument("--sensor-range-m", type=float, default=60.0)
     gen.add_argument("--position-noise-m", type=float, default=0.0)
     gen.add_argument("--dropout", type=float, default=0.0, help="probability that an object is missed per frame")
@@ -73,6 +77,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
     for job in jobs:
         if job.net_spec is not None and args.pedestrians:
             job.net_spec.sidewalks_and_crossings = True
+        if args.ego_route:
+            edges = [e.strip() for e in args.ego_route.split(",") if e.strip()]
+            repeats = int(math.ceil(args.minutes * 60.0 / min(args.log_seconds, 10.0)))
+            job.fixed_plans = [EgoPlan(edges, "best", "given") for _ in range(repeats)]
     start = time.perf_counter()
     bar = None
     if not args.no_progress:

@@ -27,7 +27,7 @@ from vtt_ros.sim.episode import (
     light_links,
 )
 from vtt_ros.sim.net import NetSpec, file_sha256, generate_net, lane_map_from_net, read_net, spec_dict
-from vtt_ros.sim.routes import TARGETS, EgoPlan, plan_route
+from vtt_ros.sim.routes import TARGETS, EgoPlan, check_route, plan_route
 from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import SumoWorld, WorldSpec, spec_from_sumocfg
 from vtt_ros.traj.feasible import Trajectory, measure_motion
@@ -143,6 +143,8 @@ def record_episodes(world_dir: Path, spec: WorldSpec, total_s: float, seed: int,
     state_dir.mkdir(parents=True, exist_ok=True)
     recorded_s, count, failures = 0.0, 0, 0
     plans = list(fixed_plans) if fixed_plans is not None else None
+    for plan in plans or []:
+        check_route(net, plan.route_edges)  # clear error before any simulation
     with SumoWorld(spec, base_dir=world_dir) as world:
         world.advance(options.warmup_s)
         while recorded_s < total_s:
