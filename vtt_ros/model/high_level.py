@@ -35,7 +35,8 @@ class RewardHead(nn.Module):
 
 
 class CostMapDecoder(nn.Module):
-    """SVF ``[B, K, h, w]`` -> cost-map logits ``[B, T, hc, wc]`` (small conv net, transposed-conv upsampling).
+    """SVF ``[B, K, h, w]`` -> cost-map logits ``[B, T, hc, wc]``: two 3x3 convs on the VI grid, a transposed
+    conv (kernel = stride = cost_upsample) to the cost-map grid, a 1x1 conv to the T maps.
 
     The output bias starts at -4 (p ~ 0.02) as is usual for focal-loss heads.
     """
@@ -50,7 +51,7 @@ class CostMapDecoder(nn.Module):
         if u > 1:
             layers += [nn.ConvTranspose2d(c, c, u, stride=u), nn.GroupNorm(min(8, c), c), nn.GELU()]
         self.body = nn.Sequential(*layers)
-        self.out = nn.Conv2d(c, cfg.num_waypoints, 3, padding=1)
+        self.out = nn.Conv2d(c, cfg.num_waypoints, 1)  # spatial mixing happens at the coarse resolution
         nn.init.constant_(self.out.bias, -4.0)
 
     def forward(self, svf: torch.Tensor) -> torch.Tensor:

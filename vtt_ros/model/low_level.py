@@ -29,9 +29,10 @@ class CostMapTokenizer(nn.Module):
         super().__init__()
         d = cfg.embed_dim
         self.num_steps = cfg.num_waypoints
-        self.conv = nn.Sequential(nn.Conv2d(1, 16, 3, stride=2, padding=1), nn.GELU(),
-                                  nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.GELU(), nn.AdaptiveAvgPool2d(4))
-        self.shape_proj = nn.Linear(32 * 16, d)
+        # maps of any size -> 32x32 -> two stride-2 convs -> 4x4 x 16 channels (shape descriptor of each map)
+        self.conv = nn.Sequential(nn.AdaptiveAvgPool2d(32), nn.Conv2d(1, 8, 3, stride=2, padding=1), nn.GELU(),
+                                  nn.Conv2d(8, 16, 3, stride=2, padding=1), nn.GELU(), nn.AdaptiveAvgPool2d(4))
+        self.shape_proj = nn.Linear(16 * 16, d)
         self.position_proj = nn.Linear(2, d)
         self.time_embed = nn.Parameter(torch.zeros(1, cfg.num_waypoints, d))
         nn.init.trunc_normal_(self.time_embed, std=0.02)

@@ -26,7 +26,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from vtt_ros.model.grid import NUM_ACTIONS
+from vtt_ros.model.grid import NUM_ACTIONS, STAY_ACTION
 
 NEG_VALUE = -1.0e30  # log-probability / value of invalid moves (exp() == 0 in float32, finite)
 
@@ -70,8 +70,9 @@ def soft_value_iteration(reward: torch.Tensor, goal: torch.Tensor, horizon: int,
         log_policies = []
         for _ in range(horizon):
             q = (reward[:, None] + neighbour_values(value)).masked_fill(~valid, NEG_VALUE)
-            value = torch.logsumexp(q, dim=1)
-            log_policies.append(torch.log_softmax(q, dim=1))  # = q - value, but exact for large |q|
+            log_policy = torch.log_softmax(q, dim=1)  # = q - logsumexp(q), exact also for large |q|
+            value = q[:, STAY_ACTION] - log_policy[:, STAY_ACTION]  # = logsumexp_a q (stay is always valid)
+            log_policies.append(log_policy)
         log_policies.reverse()
         return torch.stack(log_policies, dim=1), value
 
@@ -89,13 +90,14 @@ def propagate_svf(log_policy: torch.Tensor, start_cell: torch.Tensor) -> torch.T
     b, k_steps, n_actions, h, w = log_policy.shape
     assert n_actions == NUM_ACTIONS and start_cell.shape == (b, 2), (log_policy.shape, start_cell.shape)
     with torch.autocast(device_type=log_policy.device.type, enabled=False):
-        policy = log_policy.float().exp()
-        occupancy = torch.zeros(b, h * w, dtype=policy.dtype, device=policy.device)
+        # unbind (not policy[:, k]): its backward stacks the K gradients once instead of K full-size zero fills
+        step_log_policies = log_policy.float().unbind(dim=1)
+        occupancy = torch.zeros(b, h * w, dtype=torch.float32, device=log_policy.device)
         occupancy.scatter_(1, (start_cell[:, 0] * w + start_cell[:, 1]).long()[:, None], 1.0)
         occupancy = occupancy.view(b, h, w)
         svf = []
-        for k in range(k_steps):
-            moved = (policy[:, k] * occupancy[:, None]).view(b, NUM_ACTIONS, h * w)
+        for step_log_policy in step_log_policies:
+            moved = (step_log_policy.exp() * occupancy[:, None]).view(b, NUM_ACTIONS, h * w)
             occupancy = F.fold(moved, output_size=(h + 2, w + 2), kernel_size=3)[:, 0, 1:-1, 1:-1]
             svf.append(occupancy)
         return torch.stack(svf, dim=1)
