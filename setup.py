@@ -22,7 +22,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["vtt_ros", "vtt_ros.*", "msg_adapters", "msg_adapters.*"]),
-    package_data={PACKAGE: ["resources/*.xml", "resources/*.yaml"]},
+    package_data={PACKAGE: ["resources/*.xml", "resources/*.yaml", "resources/*.pt", "resources/*.md"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -43,6 +43,7 @@ setup(
             "vtt = vtt_ros.cli:main",
             "vtt-data = vtt_ros.logs.cli:main",
             "vtt-dataset = vtt_ros.logs.dataset:main",
+            "vtt-train = vtt_ros.train_cli:main",
         ],
     },
 )

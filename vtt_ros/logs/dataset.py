@@ -65,11 +65,12 @@ def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, wor
     entries = json.loads(manifest_text)["logs"]
     root = Path(manifest_path).parent
     jobs = [(root / e["log"], e, settings, out_dir) for e in entries]
-    results = []
-    with mp.get_context("spawn").Pool(max(1, workers)) as pool:
-        for result in tqdm(pool.imap(_job, jobs), total=len(jobs), desc="caching samples", unit="log",
-                           disable=not progress):
-            results.append(result)
+    bar = {"total": len(jobs), "desc": "caching samples", "unit": "log", "disable": not progress}
+    if workers <= 1:
+        results = [_job(job) for job in tqdm(jobs, **bar)]
+    else:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            results = list(tqdm(pool.imap(_job, jobs), **bar))
     write_index(out_dir, hash_, settings_dict, results)
     return read_index(out_dir)
 

@@ -1,0 +1,108 @@
+"""Training pipeline on the sample bags with a tiny model: runs, checkpoints, resumes, ships, DDP."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from vtt_ros.train.checkpoint import CheckpointError, export_checkpoint, load_model, read_checkpoint
+from vtt_ros.train_cli import main
+
+BAGS = Path(__file__).resolve().parents[1] / "bags"
+SPLITS = {"car_following": "train", "lane_change": "train", "signalised_left_turn": "val"}
+
+
+@pytest.fixture(scope="module")
+def data_root(tmp_path_factory):
+    """The sample bags with a train/val split (they are all 'test' in bags/manifest.json)."""
+    root = tmp_path_factory.mktemp("data")
+    shutil.copytree(BAGS, root / "bags")
+    manifest = json.loads((root / "bags" / "manifest.json").read_text())
+    for entry in manifest["logs"]:
+        entry["split"] = SPLITS[entry["log"]]
+    (root / "bags" / "manifest.json").write_text(json.dumps(manifest))
+    return root
+
+
+def write_config(root: Path, name: str, **optim) -> Path:
+    cfg = {"model_preset": "tiny", "model_kind": "vtt",
+           "data": {"manifest": str(root / "bags" / "manifest.json"), "cache_dir": str(root / "cache"),
+                    "bev_preset": "fast", "augment_probability": 0.0},
+           "optim": {"batch_size": 4, "epochs": 1, "warmup_steps": 2, **optim},
+           "out_dir": str(root / "runs" / name), "log_every": 1, "checkpoint_every": 2, "num_threads": 1,
+           "val_batches": 2}
+    import yaml
+
+    path = root / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_train_writes_checkpoints_with_config_and_hash(data_root):
+    config = write_config(data_root, "run", max_steps=4)
+    assert main(["--config", str(config)]) == 0
+    out = data_root / "runs" / "run"
+    payload = read_checkpoint(out / "last.pt")
+    assert payload["step"] == 4 and payload["train_config"]["model_preset"] == "tiny"
+    assert len(payload["data_hash"]) == 16 and "fde_6s_m" in payload["metrics"]
+    assert (out / "best.pt").is_file() and any((out / "tb").iterdir())
+    model, model_cfg, bev_cfg, meta = load_model(out / "best.pt")
+    assert model_cfg.kind == "vtt" and bev_cfg.height_px == 128
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["step"] == 4
+
+
+def test_resume_continues_from_the_saved_step(data_root):
+    config = write_config(data_root, "resume", max_steps=2)
+    assert main(["--config", str(config)]) == 0
+    first = read_checkpoint(data_root / "runs" / "resume" / "last.pt")
+    assert first["step"] == 2
+    assert main(["--config", str(config), "--set", "optim.max_steps=5"]) == 0
+    second = read_checkpoint(data_root / "runs" / "resume" / "last.pt")
+    assert second["step"] == 5  # 2 done + 3 more, not 5 from scratch
+    assert not torch.equal(first["state_dict"][next(iter(first["state_dict"]))],
+                           second["state_dict"][next(iter(second["state_dict"]))])
+
+
+def test_baseline_kinds_train_through_the_same_pipeline(data_root):
+    for kind in ("vtn", "p2t", "bc"):
+        config = write_config(data_root, f"kind_{kind}", max_steps=1)
+        assert main(["--config", str(config), "--set", f"model_kind={kind}"]) == 0
+        assert read_checkpoint(data_root / "runs" / f"kind_{kind}" / "last.pt")["model_config"]["kind"] == kind
+
+
+def test_exported_checkpoint_drops_the_optimiser(data_root, tmp_path):
+    src = data_root / "runs" / "run" / "best.pt"
+    size = export_checkpoint(src, tmp_path / "ship.pt")
+    shipped = read_checkpoint(tmp_path / "ship.pt")
+    assert "optimizer" not in shipped and size < src.stat().st_size
+    with pytest.raises(CheckpointError):
+        read_checkpoint(tmp_path / "missing.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError):
+        read_checkpoint(tmp_path / "junk.pt")
+
+
+def test_bad_config_is_a_clear_error(data_root, capsys):
+    config = write_config(data_root, "bad")
+    assert main(["--config", str(config), "--set", "optim.epoch=3"]) == 1
+    assert "unknown optim keys" in capsys.readouterr().err
+    assert main(["--config", str(config), "--set", "data.manifest=/nope.json"]) == 1
+
+
+def test_torchrun_ddp_two_processes(data_root):
+    config = write_config(data_root, "ddp", max_steps=2)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
+                          "--master-port", "29533", "-m", "vtt_ros.train_cli", "--config", str(config)],
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    payload = read_checkpoint(data_root / "runs" / "ddp" / "last.pt")
+    assert payload["step"] == 2

@@ -1,0 +1,257 @@
+"""The training loop: tqdm, TensorBoard, checkpoints with resume, validation with the open-loop metrics, and
+torchrun DDP (gloo on CPU). ROS-free; ``vtt-train`` (vtt_ros/train_cli.py) wires it to the logs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
+from torch.utils.tensorboard import SummaryWriter
+from tqdm import tqdm
+
+from vtt_ros.bev import BevConfig, preset
+from vtt_ros.bev.render import render_rgb
+from vtt_ros.model.config import ModelConfig
+from vtt_ros.model.factory import build_model, count_parameters
+from vtt_ros.model.losses import compute_losses
+from vtt_ros.replay.open_loop import open_loop_metrics
+from vtt_ros.train.checkpoint import read_checkpoint, save_checkpoint
+from vtt_ros.train.config import TrainConfig
+from vtt_ros.train.dataset import SampleDataset
+
+BEST_METRIC = "fde_6s_m"
+
+
+@dataclass
+class Distributed:
+    rank: int = 0
+    world_size: int = 1
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+
+def setup_distributed() -> Distributed:
+    """torchrun sets WORLD_SIZE / RANK / MASTER_ADDR; gloo works on CPU. Single process otherwise."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return Distributed()
+    if not dist.is_initialized():
+        dist.init_process_group("gloo")
+    return Distributed(dist.get_rank(), dist.get_world_size())
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def model_config(cfg: TrainConfig, bev_cfg: BevConfig) -> ModelConfig:
+    return ModelConfig.from_bev_config(bev_cfg, cfg.model_preset, kind=cfg.model_kind, **cfg.model_overrides)
+
+
+def lr_factor(step: int, total_steps: int, warmup_steps: int) -> float:
+    """Linear warm-up, then cosine decay to 5 % of the base rate."""
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    progress = min(1.0, (step - warmup_steps) / max(1, total_steps - warmup_steps))
+    return 0.05 + 0.95 * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+class Trainer:
+    """Holds the run's state so that it can be checkpointed and resumed at any step."""
+
+    def __init__(self, cfg: TrainConfig, data_hash: str, resume: bool = True) -> None:
+        self.cfg = cfg
+        self.data_hash = data_hash
+        self.ddp = setup_distributed()
+        seed_everything(cfg.seed)
+        torch.set_num_threads(max(1, cfg.num_threads))
+        self.bev_cfg = preset(cfg.data.bev_preset)
+        self.model_cfg = model_config(cfg, self.bev_cfg)
+        self.out_dir = Path(cfg.out_dir)
+        cache = Path(cfg.data.cache_dir)
+        self.train_set = SampleDataset(cache, "train", self.model_cfg, cfg.data.train_limit)
+        self.val_set = SampleDataset(cache, "val", self.model_cfg, cfg.data.val_limit)
+        self.model = build_model(self.model_cfg)
+        self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=cfg.optim.lr,
+                                           weight_decay=cfg.optim.weight_decay)
+        self.steps_per_epoch = math.ceil(len(self.train_set) / (cfg.optim.batch_size * self.ddp.world_size))
+        self.total_steps = cfg.optim.max_steps or cfg.optim.epochs * self.steps_per_epoch
+        self.scheduler = torch.optim.lr_scheduler.LambdaLR(
+            self.optimizer, lambda s: lr_factor(s, self.total_steps, cfg.optim.warmup_steps))
+        self.epoch, self.step, self.batch_in_epoch = 0, 0, 0
+        self.best = math.inf
+        self.history: list[dict[str, Any]] = []
+        self.train_seconds = 0.0
+        if resume and (self.out_dir / "last.pt").is_file():
+            self._restore(self.out_dir / "last.pt")
+        self.net = DistributedDataParallel(self.model) if self.ddp.world_size > 1 else self.model
+        self.writer = SummaryWriter(str(self.out_dir / "tb")) if self.ddp.is_main else None
+
+    # -- checkpoints --------------------------------------------------------------------------------------
+    def _restore(self, path: Path) -> None:
+        payload = read_checkpoint(path)
+        if payload.get("data_hash") != self.data_hash:
+            raise ValueError(f"{path} was trained on data {payload.get('data_hash')}, the cache is "
+                             f"{self.data_hash}: use another out_dir or --no-resume")
+        self.model.load_state_dict(payload["state_dict"])
+        self.optimizer.load_state_dict(payload["optimizer"])
+        self.scheduler.load_state_dict(payload["scheduler"])
+        self.epoch, self.step = payload["epoch"], payload["step"]
+        self.batch_in_epoch = payload["batch_in_epoch"]
+        self.best = payload.get("best", math.inf)
+        self.history = payload.get("history", [])
+        self.train_seconds = payload.get("train_seconds", 0.0)
+
+    def save(self, name: str, metrics: dict[str, float] | None = None) -> None:
+        if hasattr(self, "_segment_start"):
+            self._tick()
+        if not self.ddp.is_main:
+            return
+        extra = {"train_config": self.cfg.to_dict(), "data_hash": self.data_hash, "epoch": self.epoch,
+                 "step": self.step, "batch_in_epoch": self.batch_in_epoch, "best": self.best,
+                 "history": self.history, "metrics": metrics or {}, "train_seconds": self.train_seconds,
+                 "parameters": count_parameters(self.model), "optimizer": self.optimizer.state_dict(),
+                 "scheduler": self.scheduler.state_dict()}
+        save_checkpoint(self.out_dir / name, self.model, self.model_cfg, self.bev_cfg, extra)
+
+    # -- training -----------------------------------------------------------------------------------------
+    def _loader(self, epoch: int) -> DataLoader:
+        generator = torch.Generator().manual_seed(self.cfg.seed * 1000 + epoch)  # same order after a resume
+        if self.ddp.world_size > 1:
+            sampler = DistributedSampler(self.train_set, self.ddp.world_size, self.ddp.rank, shuffle=True,
+                                         seed=self.cfg.seed)
+            sampler.set_epoch(epoch)
+        else:
+            sampler = RandomSampler(self.train_set, generator=generator)
+        return DataLoader(self.train_set, batch_size=self.cfg.optim.batch_size, sampler=sampler, drop_last=False)
+
+    def _tick(self) -> None:
+        """Fold the time since the last tick into ``train_seconds`` (saved, so budgets survive a resume)."""
+        now = time.monotonic()
+        self.train_seconds += now - self._segment_start
+        self._segment_start = now
+
+    def _out_of_time(self) -> bool:
+        self._tick()
+        budget = self.cfg.optim.time_budget_s
+        return budget is not None and self.train_seconds >= budget
+
+    def train(self) -> dict[str, Any]:
+        """Run until the epochs, max_steps or time budget are spent; returns the final summary."""
+        cfg = self.cfg
+        self._segment_start = time.monotonic()
+        stop = False
+        while self.epoch < cfg.optim.epochs and not stop:
+            loader = self._loader(self.epoch)
+            bar = tqdm(total=len(loader), initial=self.batch_in_epoch, desc=f"epoch {self.epoch + 1}/"
+                       f"{cfg.optim.epochs}", unit="batch", disable=not self.ddp.is_main)
+            for i, batch in enumerate(loader):
+                if i < self.batch_in_epoch:
+                    continue  # resumed mid-epoch: skip what was already trained (same order by seed)
+                losses = self._train_step(batch)
+                self.batch_in_epoch = i + 1
+                bar.update(1)
+                if self.step % cfg.log_every == 0:
+                    bar.set_postfix(loss=f"{losses['total']:.3f}")
+                    self._log_scalars("train", losses)
+                if self.step % cfg.checkpoint_every == 0:
+                    self.save("last.pt")
+                if (cfg.optim.max_steps and self.step >= cfg.optim.max_steps) or self._out_of_time():
+                    stop = True
+                    break
+            bar.close()
+            if not stop:
+                self.epoch += 1
+                self.batch_in_epoch = 0
+            metrics = self.validate()
+            self.history.append({"epoch": self.epoch, "step": self.step, **metrics})
+            if metrics.get(BEST_METRIC, math.inf) < self.best:
+                self.best = metrics[BEST_METRIC]
+                self.save("best.pt", metrics)
+            self.save("last.pt", metrics)
+        if self.writer:
+            self.writer.close()
+        return {"epoch": self.epoch, "step": self.step, "best_" + BEST_METRIC: self.best,
+                "history": self.history, "train_seconds": self.train_seconds}
+
+    def _train_step(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        self.net.train()
+        output = self.net(batch["bev"], batch["states"])
+        losses = compute_losses(output, batch, self.model_cfg)
+        self.optimizer.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.optim.grad_clip)
+        self.optimizer.step()
+        self.scheduler.step()
+        self.step += 1
+        return {k: float(v.detach()) for k, v in losses.items()}
+
+    # -- validation ---------------------------------------------------------------------------------------
+    @torch.no_grad()
+    def validate(self) -> dict[str, float]:
+        """Validation loss and the open-loop metrics on the val split (main process only)."""
+        if not self.ddp.is_main or len(self.val_set) == 0:
+            return {}
+        self.model.eval()
+        loader = DataLoader(self.val_set, batch_size=self.cfg.optim.batch_size, shuffle=False)
+        preds, experts, bevs, occs, costs, targets, totals = [], [], [], [], [], [], []
+        for k, batch in enumerate(loader):
+            if self.cfg.val_batches is not None and k >= self.cfg.val_batches:
+                break
+            out = self.model(batch["bev"], batch["states"])
+            totals.append(float(compute_losses(out, batch, self.model_cfg)["total"]))
+            preds.append(out.waypoints.numpy())
+            experts.append(batch["expert_waypoints"].numpy())
+            bevs.append(batch["bev"].numpy())
+            occs.append(batch["future_obstacles"].numpy())
+            if out.cost_maps is not None:
+                costs.append(out.cost_maps.numpy())
+                targets.append(batch["cost_targets"].numpy())
+        metrics = open_loop_metrics(np.concatenate(preds), np.concatenate(experts), np.concatenate(bevs),
+                                    np.concatenate(occs), self.bev_cfg, self.model_cfg.dt_s,
+                                    np.concatenate(costs) if costs else None,
+                                    np.concatenate(targets) if targets else None)
+        metrics["val_loss"] = float(np.mean(totals))
+        self._log_scalars("val", metrics)
+        self._log_images(bevs[0][0], costs[0][0] if costs else None)
+        return metrics
+
+    def _log_scalars(self, prefix: str, values: dict[str, float]) -> None:
+        if self.writer is None:
+            return
+        for key, value in values.items():
+            self.writer.add_scalar(f"{prefix}/{key}", value, self.step)
+        self.writer.add_scalar("lr", self.scheduler.get_last_lr()[0], self.step)
+
+    def _log_images(self, bev: np.ndarray, cost_maps: np.ndarray | None) -> None:
+        if self.writer is None:
+            return
+        self.writer.add_image("val/bev", render_rgb(bev, self.bev_cfg), self.step, dataformats="HWC")
+        if cost_maps is not None:
+            self.writer.add_image("val/cost_maps", np.concatenate(list(cost_maps), axis=1)[None], self.step,
+                                  dataformats="CHW")
+
+
+def train(cfg: TrainConfig, data_hash: str, resume: bool = True) -> dict[str, Any]:
+    """Train (or resume) one run; returns the summary."""
+    trainer = Trainer(cfg, data_hash, resume)
+    try:
+        return trainer.train()
+    finally:
+        if dist.is_initialized():
+            dist.destroy_process_group()
