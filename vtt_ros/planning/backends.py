@@ -19,14 +19,16 @@ class BackendOutput:
     trajectory_ego: ``[T, 4]`` (x m, y m, yaw rad, v m/s) at ``dt_s * (k + 1)``.
     cost_maps: ``[T, h, w]`` in 0..1 on the coarse grid (BEV layout: row 0 ahead), or None.
     route_svf: ``[h, w]`` state-visitation frequency summed over the horizon, or None.
-    grid_stride_px: BEV pixels per coarse cell (the cost-map resolution is ``stride * bev resolution``).
+    grid_stride_px: BEV pixels per cost-map cell (the cost-map resolution is ``stride * bev resolution``).
+    svf_stride_px: BEV pixels per cell of ``route_svf`` (the value-iteration grid).
     timings_ms: per-stage processing time.
     """
 
     trajectory_ego: np.ndarray
     cost_maps: np.ndarray | None = None
     route_svf: np.ndarray | None = None
-    grid_stride_px: int = 1
+    grid_stride_px: float = 1.0
+    svf_stride_px: float = 1.0
     timings_ms: dict[str, float] = field(default_factory=dict)
 
 

@@ -28,6 +28,7 @@ class PlanResult:
     gate: GateResult
     safe_stop_used: bool
     grid: EgoGrid | None  # geometry of the cost maps (None when the backend has none)
+    svf_grid: EgoGrid | None  # geometry of the route SVF
     timings_ms: dict[str, float] = field(default_factory=dict)
 
 
@@ -68,14 +69,16 @@ class PlanningPipeline:
         t2 = time.perf_counter()
         xy = ego_to_world(plan[:, :2], pose.x_m, pose.y_m, pose.yaw_rad)
         traj = Trajectory(stamp_ns, times, xy, plan[:, 2] + pose.yaw_rad, plan[:, 3])
-        grid = None
-        if out.cost_maps is not None:
-            stride = out.grid_stride_px
-            grid = EgoGrid(out.cost_maps.shape[1], out.cost_maps.shape[2], self.bev_cfg.resolution_m * stride,
-                           (self.bev_cfg.ego_row + 0.5) / stride - 0.5, (self.bev_cfg.ego_col + 0.5) / stride - 0.5,
-                           ego)
+        grid = self._grid(out.cost_maps.shape[-2:], out.grid_stride_px, ego) if out.cost_maps is not None else None
+        svf_grid = self._grid(out.route_svf.shape, out.svf_stride_px, ego) if out.route_svf is not None else None
         timings = {**out.timings_ms, "backend_ms": (t1 - t0) * 1e3, "safety_ms": (t2 - t1) * 1e3}
-        return PlanResult(stamp_ns, plan, traj, out, gate, used_stop, grid, timings)
+        return PlanResult(stamp_ns, plan, traj, out, gate, used_stop, grid, svf_grid, timings)
+
+    def _grid(self, shape: tuple[int, int], stride: float, ego: EgoState) -> EgoGrid:
+        """A coarse grid whose cells each cover ``stride x stride`` BEV pixels, aligned with the raster."""
+        cfg = self.bev_cfg
+        return EgoGrid(int(shape[0]), int(shape[1]), cfg.resolution_m * stride, (cfg.ego_row + 0.5) / stride - 0.5,
+                       (cfg.ego_col + 0.5) / stride - 0.5, ego)
 
     def _last_valid_path_in(self, ego: EgoState) -> np.ndarray | None:
         """The last valid plan, re-expressed in the current ego frame (the stop follows its geometry)."""

@@ -1,0 +1,47 @@
+"""The learned planner backend: a vtt_ros checkpoint (VTT or a baseline kind) run with torch on the CPU."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from vtt_ros.bev import BevConfig
+from vtt_ros.planning.backends import BackendOutput
+from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model
+
+
+class TorchBackend:
+    """Loads a checkpoint once; ``infer`` runs one frame (batch 1) under ``torch.inference_mode``."""
+
+    def __init__(self, checkpoint: Path | str | None = None, num_threads: int = 2) -> None:
+        path = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
+        self.model, self.model_cfg, self.bev_cfg, self.meta = load_model(path)
+        self.checkpoint = path
+        self.name = f"torch:{self.model_cfg.kind}"
+        self.set_threads(num_threads)
+
+    def set_threads(self, num_threads: int) -> None:
+        torch.set_num_threads(max(1, int(num_threads)))
+
+    def check_bev(self, cfg: BevConfig) -> None:
+        """Raise ValueError when the node's BEV geometry is not the one the checkpoint was trained on."""
+        mine, theirs = self.bev_cfg.to_dict(), cfg.to_dict()
+        diff = {k: (mine[k], theirs[k]) for k in mine if mine[k] != theirs[k]}
+        if diff:
+            raise ValueError(f"checkpoint {self.checkpoint} expects another BEV geometry: "
+                             + ", ".join(f"{k}: trained {a}, node {b}" for k, (a, b) in diff.items()))
+
+    def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            out = self.model(torch.from_numpy(np.ascontiguousarray(bev))[None],
+                             torch.from_numpy(np.asarray(states, dtype=np.float32))[None])
+        t1 = time.perf_counter()
+        cost_maps = out.cost_maps[0].numpy() if out.cost_maps is not None else None
+        route_svf = out.svf[0].sum(dim=0).clamp(max=1.0).numpy() if out.svf is not None else None
+        stride = self.model_cfg.cost_grid.stride_px if cost_maps is not None else 1
+        return BackendOutput(out.waypoints[0].numpy().astype(np.float64), cost_maps, route_svf, stride,
+                             self.model_cfg.vi_grid.stride_px, {"model_ms": (t1 - t0) * 1e3})
