@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from vtt_ros.bev.config import preset as bev_preset
 from vtt_ros.model import MODEL_KINDS, LossWeights, ModelConfig, build_model, preset
 
 
-def test_round_trip_and_nested_loss_dict():
+def test_round_trip_through_json_and_nested_loss_dict():
     cfg = preset("default", kind="p2t", loss={"offroad": 2.0})
-    again = ModelConfig.from_dict(cfg.to_dict())
+    again = ModelConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
     assert again == cfg and again.loss.offroad == 2.0 and isinstance(again.loss, LossWeights)
+    assert isinstance(again.state_scale, tuple) and isinstance(again.loss.state_weights, tuple)
 
 
 @pytest.mark.parametrize("values", [{"embed_dims": 64}, {"loss": {"focal": 1.0}}])

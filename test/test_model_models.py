@@ -110,3 +110,14 @@ def test_paper_preset_runs_on_a_512_bev():
     assert out.waypoints.shape == (1, 12, 4) and out.cost_logits.shape == (1, 12, 128, 128)
     assert out.svf.shape == (1, 24, 32, 32) and torch.isfinite(out.waypoints).all()
     assert out.svf[0, -1, 0:2].sum() > 0.5  # flat-ish initial reward: most mass reaches the goal rows
+
+
+@pytest.mark.parametrize("kind", MODEL_KINDS)
+def test_every_parameter_gets_a_gradient(kind, default_batch):
+    """No unused parameters: DDP works without find_unused_parameters."""
+    torch.manual_seed(0)
+    cfg = preset("tiny", kind=kind)
+    model = build_model(cfg)
+    compute_losses(model(default_batch["bev"], default_batch["states"]), default_batch, cfg)["total"].backward()
+    missing = [name for name, p in model.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all()]
+    assert not missing

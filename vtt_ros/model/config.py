@@ -54,7 +54,8 @@ class LossWeights:
             raise ValueError(f"loss weights must be >= 0: {negative}")
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain JSON / YAML types (tuples become lists)."""
+        return _plain(asdict(self))
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> LossWeights:
@@ -177,7 +178,8 @@ class ModelConfig:
 
     # --- dict round-trip ---
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain JSON / YAML types (tuples become lists, ``loss`` a nested dict)."""
+        return _plain(asdict(self))
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ModelConfig:
@@ -201,6 +203,11 @@ class ModelConfig:
     def with_kind(self, kind: str) -> ModelConfig:
         """A copy with another model kind (validated)."""
         return replace(self, kind=kind)
+
+
+def _plain(values: dict[str, Any]) -> dict[str, Any]:
+    return {k: _plain(v) if isinstance(v, dict) else list(v) if isinstance(v, tuple) else v
+            for k, v in values.items()}
 
 
 def _reject_unknown(cls: type, values: dict[str, Any], what: str) -> None:

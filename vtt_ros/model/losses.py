@@ -52,8 +52,10 @@ def policy_nll(log_policy: torch.Tensor, cells: torch.Tensor, actions: torch.Ten
     b, k, n_actions, h, w = log_policy.shape
     assert cells.shape == (b, k, 2) and actions.shape == (b, k) and valid.shape == (b, k), (
         log_policy.shape, cells.shape, actions.shape, valid.shape)
-    rows, cols = cells[..., 0].clamp(0, h - 1), cells[..., 1].clamp(0, w - 1)
-    index = (actions.clamp(0, n_actions - 1) * h + rows) * w + cols
+    rows, cols = cells[..., 0], cells[..., 1]
+    in_range = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w) & (actions >= 0) & (actions < n_actions)
+    assert bool(in_range.all()), "grid_cells / grid_actions outside the VI grid (see targets.grid_path)"
+    index = (actions * h + rows) * w + cols
     picked = log_policy.reshape(b, k, -1).gather(2, index[..., None].long())[..., 0]
     return _masked_mean(-picked, valid)
 
