@@ -10,6 +10,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+
 from vtt_ros.dds import confined_env
 
 _SOCKET_LINK = re.compile(r"socket:\[(\d+)\]")
@@ -86,3 +89,16 @@ def stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
             proc.kill()
             proc.wait()
     return proc.returncode
+
+
+def param_msg(name: str, value: Any) -> ParameterMsg:
+    """rcl_interfaces/Parameter for a bool / int / float / str value (for the set_parameters services)."""
+    if isinstance(value, bool):
+        pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    elif isinstance(value, int):
+        pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    elif isinstance(value, float):
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    else:
+        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    return ParameterMsg(name=name, value=pv)

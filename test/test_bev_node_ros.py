@@ -10,11 +10,9 @@ from pathlib import Path as FsPath
 import pytest
 import rclpy
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import spin_until, start_node, stop, udp_sockets_held
+from ros_helpers import param_msg, spin_until, start_node, stop, udp_sockets_held
 from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -87,18 +85,6 @@ class Harness:
         rclpy.shutdown(context=self.context)
 
 
-def _param(name: str, value) -> ParameterMsg:
-    if isinstance(value, bool):
-        pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
-    elif isinstance(value, int):
-        pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
-    elif isinstance(value, float):
-        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-    else:
-        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
-    return ParameterMsg(name=name, value=pv)
-
-
 @pytest.fixture(scope="module")
 def running(tmp_path_factory):
     log = tmp_path_factory.mktemp("bev_node") / "bev_node.log"
@@ -169,9 +155,9 @@ def test_bad_inputs_are_skipped_and_the_node_survives(running):
 
 def test_invalid_parameter_is_rejected_with_reason(running):
     _, harness, _ = running
-    result = harness.call(harness.set_params, SetParameters.Request(parameters=[_param("ego_row", 4000)]))
+    result = harness.call(harness.set_params, SetParameters.Request(parameters=[param_msg("ego_row", 4000)]))
     assert not result.results[0].successful and "ego pixel" in result.results[0].reason
-    result = harness.call(harness.set_params, SetParameters.Request(parameters=[_param("trigger", "sometimes")]))
+    result = harness.call(harness.set_params, SetParameters.Request(parameters=[param_msg("trigger", "sometimes")]))
     assert not result.results[0].successful
 
 
@@ -179,7 +165,7 @@ def test_geometry_change_at_run_time_takes_effect(running):
     _, harness, _ = running
     fast = {"height_px": 128, "width_px": 128, "resolution_m": 0.8, "ego_row": 90, "ego_col": 64,
             "goal_block_px": 2}
-    request = SetParametersAtomically.Request(parameters=[_param(k, v) for k, v in fast.items()])
+    request = SetParametersAtomically.Request(parameters=[param_msg(k, v) for k, v in fast.items()])
     assert harness.call(harness.set_params_atomic, request).result.successful
     harness.images.clear()
     harness.drive(2)

@@ -14,11 +14,9 @@ import rclpy
 import yaml
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import spin_until, start_node, stop, udp_sockets_held
+from ros_helpers import param_msg, spin_until, start_node, stop, udp_sockets_held
 from sensor_msgs.msg import JointState
 
 import msg_adapters as ma
@@ -96,14 +94,6 @@ class Harness:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
-
-
-def _param(name: str, value) -> ParameterMsg:
-    if isinstance(value, int):
-        pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
-    else:
-        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
-    return ParameterMsg(name=name, value=pv)
 
 
 @pytest.fixture(scope="module")
@@ -203,11 +193,11 @@ def test_malformed_inputs_do_not_crash_and_bad_paths_brake(running):
 
 def test_parameters_are_validated_and_take_effect_at_run_time(running):
     _, harness, _ = running
-    result = harness.call(SetParameters.Request(parameters=[_param("limits.max_decel_mps2", 1.0)]))
+    result = harness.call(SetParameters.Request(parameters=[param_msg("limits.max_decel_mps2", 1.0)]))
     assert not result.results[0].successful and "brake_decel_mps2" in result.results[0].reason
-    result = harness.call(SetParameters.Request(parameters=[_param("horizon_steps", 150), _param("dt_s", 0.5)]))
+    result = harness.call(SetParameters.Request(parameters=[param_msg("horizon_steps", 150), param_msg("dt_s", 0.5)]))
     assert not all(r.successful for r in result.results)
-    result = harness.call(SetParameters.Request(parameters=[_param("horizon_steps", 50)]))
+    result = harness.call(SetParameters.Request(parameters=[param_msg("horizon_steps", 50)]))
     assert result.results[0].successful
     harness.predicted.clear()
     harness.drive(0.5)

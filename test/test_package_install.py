@@ -9,9 +9,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
-from vtt_ros.nodes.bev_node import PARAMETERS
+from vtt_ros.nodes.write_params import FILES
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -27,10 +28,12 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
     return out
 
 
-def test_bev_params_file_matches_declared_defaults():
-    tree = yaml.safe_load((ROOT / "params" / "bev.yaml").read_text())
+@pytest.mark.parametrize("name", sorted(FILES))
+def test_params_files_match_declared_defaults(name):
+    tree = yaml.safe_load((ROOT / "params" / name).read_text())
     params = _flatten(tree["/**"]["ros__parameters"])
-    assert params == {name: default for name, (default, _d, _r) in PARAMETERS.items()}
+    table = FILES[name][0]
+    assert params == {key: default for key, (default, _d, _r) in table.items()}
 
 
 def test_colcon_build_installs_an_executable_that_ros2_run_would_find(tmp_path):
@@ -42,8 +45,9 @@ def test_colcon_build_installs_an_executable_that_ros2_run_would_find(tmp_path):
                            capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stdout + build.stderr
     prefix = tmp_path / "ws" / "install" / "vtt_ros"
+    for name in ("bev_node", "planner_node", "controller_node"):
+        assert os.access(prefix / "lib" / "vtt_ros" / name, os.X_OK), name
     exe = prefix / "lib" / "vtt_ros" / "bev_node"
-    assert exe.is_file() and os.access(exe, os.X_OK)
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "vtt_ros").is_file()
     assert (prefix / "share" / "vtt_ros" / "package.xml").is_file()
     assert (prefix / "share" / "vtt_ros" / "params" / "bev.yaml").is_file()

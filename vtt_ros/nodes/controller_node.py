@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -32,52 +32,44 @@ import msg_adapters as ma
 from msg_adapters.control import command_to_actuation, command_to_twist
 from vtt_ros.control import CommandMode, ControlCommand, InputLimits, MpcConfig, MpcController, input_problem
 from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, guarded, run_node
+from vtt_ros.nodes.params import float_range, int_range
 from vtt_ros.scene import EgoState, Trajectory
-
-
-def _float_range(lo: float, hi: float) -> dict[str, Any]:
-    return {"floating_point_range": [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]}
-
-
-def _int_range(lo: int, hi: int) -> dict[str, Any]:
-    return {"integer_range": [IntegerRange(from_value=lo, to_value=hi, step=1)]}
-
 
 _MPC = MpcConfig()
 _LIM = InputLimits()
 # name -> (default, description, range kwargs for ParameterDescriptor)
 PARAMETERS: dict[str, tuple[Any, str, dict[str, Any]]] = {
-    "rate_hz": (20.0, "control (publish) rate, Hz", _float_range(1.0, 200.0)),
-    "horizon_steps": (_MPC.horizon_steps, "MPC horizon, steps of dt_s (rebuilds the QP)", _int_range(2, 200)),
-    "dt_s": (_MPC.dt_s, "MPC step, s", _float_range(0.01, 1.0)),
-    "weights.lateral": (_MPC.weight_lateral, "lateral position error, 1/m^2", _float_range(0.0, 1e4)),
-    "weights.longitudinal": (_MPC.weight_longitudinal, "longitudinal position error, 1/m^2", _float_range(0., 1e4)),
-    "weights.yaw": (_MPC.weight_yaw, "yaw error, 1/rad^2", _float_range(0.0, 1e4)),
-    "weights.speed": (_MPC.weight_speed, "speed error, s^2/m^2", _float_range(0.0, 1e4)),
-    "weights.accel": (_MPC.weight_accel, "accel deviation from the reference, s^4/m^2", _float_range(0.0, 1e4)),
-    "weights.steer": (_MPC.weight_steer, "steering deviation from the reference, 1/rad^2", _float_range(0., 1e4)),
-    "weights.steer_rate": (_MPC.weight_steer_rate, "steering rate, s^2/rad^2", _float_range(0.0, 1e4)),
+    "rate_hz": (20.0, "control (publish) rate, Hz", float_range(1.0, 200.0)),
+    "horizon_steps": (_MPC.horizon_steps, "MPC horizon, steps of dt_s (rebuilds the QP)", int_range(2, 200)),
+    "dt_s": (_MPC.dt_s, "MPC step, s", float_range(0.01, 1.0)),
+    "weights.lateral": (_MPC.weight_lateral, "lateral position error, 1/m^2", float_range(0.0, 1e4)),
+    "weights.longitudinal": (_MPC.weight_longitudinal, "longitudinal position error, 1/m^2", float_range(0., 1e4)),
+    "weights.yaw": (_MPC.weight_yaw, "yaw error, 1/rad^2", float_range(0.0, 1e4)),
+    "weights.speed": (_MPC.weight_speed, "speed error, s^2/m^2", float_range(0.0, 1e4)),
+    "weights.accel": (_MPC.weight_accel, "accel deviation from the reference, s^4/m^2", float_range(0.0, 1e4)),
+    "weights.steer": (_MPC.weight_steer, "steering deviation from the reference, 1/rad^2", float_range(0., 1e4)),
+    "weights.steer_rate": (_MPC.weight_steer_rate, "steering rate, s^2/rad^2", float_range(0.0, 1e4)),
     "weights.terminal_factor": (_MPC.terminal_factor, "state weights x this at the last step",
-                                _float_range(0.01, 100.0)),
-    "limits.max_accel_mps2": (_MPC.max_accel_mps2, "largest acceleration, m/s^2", _float_range(0.1, 10.0)),
-    "limits.max_decel_mps2": (_MPC.max_decel_mps2, "largest deceleration (positive), m/s^2", _float_range(0.1, 15.)),
-    "limits.max_steer_rad": (_MPC.max_steer_rad, "largest front-wheel angle, rad", _float_range(0.01, 1.2)),
+                                float_range(0.01, 100.0)),
+    "limits.max_accel_mps2": (_MPC.max_accel_mps2, "largest acceleration, m/s^2", float_range(0.1, 10.0)),
+    "limits.max_decel_mps2": (_MPC.max_decel_mps2, "largest deceleration (positive), m/s^2", float_range(0.1, 15.)),
+    "limits.max_steer_rad": (_MPC.max_steer_rad, "largest front-wheel angle, rad", float_range(0.01, 1.2)),
     "limits.max_steer_rate_radps": (_MPC.max_steer_rate_radps, "largest steering rate, rad/s",
-                                    _float_range(0.01, 5.0)),
+                                    float_range(0.01, 5.0)),
     "brake_decel_mps2": (_MPC.brake_decel_mps2, "deceleration of a safety stop, m/s^2 (<= max_decel)",
-                         _float_range(0.1, 15.0)),
+                         float_range(0.1, 15.0)),
     "fallback_max_s": (_MPC.fallback_max_s, "after a solver failure reuse the previous solution this long, s",
-                       _float_range(0.0, 5.0)),
+                       float_range(0.0, 5.0)),
     "max_path_age_s": (_LIM.max_path_age_s, "brake when the newest path is older than this, s",
-                       _float_range(0.05, 10.0)),
+                       float_range(0.05, 10.0)),
     "max_odometry_age_s": (_LIM.max_odometry_age_s, "brake when odometry is older than this, s",
-                           _float_range(0.01, 10.0)),
+                           float_range(0.01, 10.0)),
     "max_future_s": (_LIM.max_future_s, "reject stamps further ahead of the clock than this, s",
-                     _float_range(0.0, 10.0)),
-    "solver.max_iter": (_MPC.max_iter, "OSQP iteration limit", _int_range(1, 100000)),
-    "solver.eps": (_MPC.eps, "OSQP eps_abs = eps_rel", _float_range(1e-8, 1e-1)),
-    "solver.time_limit_s": (_MPC.time_limit_s, "OSQP time limit per solve, s (0 = none)", _float_range(0.0, 1.0)),
-    "vehicle.wheelbase_m": (_MPC.wheelbase_m, "wheelbase, m", _float_range(0.5, 10.0)),
+                     float_range(0.0, 10.0)),
+    "solver.max_iter": (_MPC.max_iter, "OSQP iteration limit", int_range(1, 100000)),
+    "solver.eps": (_MPC.eps, "OSQP eps_abs = eps_rel", float_range(1e-8, 1e-1)),
+    "solver.time_limit_s": (_MPC.time_limit_s, "OSQP time limit per solve, s (0 = none)", float_range(0.0, 1.0)),
+    "vehicle.wheelbase_m": (_MPC.wheelbase_m, "wheelbase, m", float_range(0.5, 10.0)),
     "map_frame": ("map", "fixed frame of path and odometry (REP 105)", {}),
     "base_frame": ("base_link", "ego frame (rear axle); frame of the commands", {}),
 }

@@ -63,3 +63,20 @@ def bev_config_from_values(values: dict[str, Any]) -> BevConfig:
     vehicle = VehicleGeometry(**{k.split(".", 1)[1]: float(v) for k, v in values.items() if k.startswith("vehicle.")})
     plain = {k: v for k, v in values.items() if k in BEV_GEOMETRY and not k.startswith("vehicle.")}
     return BevConfig(vehicle=vehicle, **plain)
+
+
+def params_yaml(table: ParameterTable, header: list[str]) -> str:
+    """A ``/**: ros__parameters:`` file with every parameter of ``table`` at its default (dotted names nest)."""
+    lines = [f"# {line}" for line in header] + ["/**:", "  ros__parameters:"]
+    written: set[str] = set()
+    for name, (default, description, _ranges) in table.items():
+        *groups, leaf = name.split(".")
+        for depth, group in enumerate(groups):
+            key = ".".join(groups[:depth + 1])
+            if key not in written:
+                written.add(key)
+                lines.append(f"{'  ' * (depth + 2)}{group}:")
+        value = f'"{default}"' if isinstance(default, str) else str(default).lower() \
+            if isinstance(default, bool) else default
+        lines.append(f"{'  ' * (len(groups) + 2)}{leaf}: {value}  # {description}")
+    return "\n".join(lines) + "\n"

@@ -26,6 +26,12 @@ class TorchBackend:
     def set_threads(self, num_threads: int) -> None:
         torch.set_num_threads(max(1, int(num_threads)))
 
+    def set_temperature(self, temperature: float) -> None:
+        """Soft value-iteration temperature at run time (1.0 = as trained); needs a model with a VI stage."""
+        vi = getattr(getattr(self.model, "planner", None), "vi", None)
+        if vi is not None:
+            vi.temperature = float(temperature)
+
     def check_bev(self, cfg: BevConfig) -> None:
         """Raise ValueError when the node's BEV geometry is not the one the checkpoint was trained on."""
         mine, theirs = self.bev_cfg.to_dict(), cfg.to_dict()

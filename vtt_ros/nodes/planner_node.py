@@ -1,0 +1,228 @@
+"""planner_node: run VTT on each BEV frame and publish the trajectory and the interpretable cost maps.
+
+Subscribes ``/planning/bev`` (sensor_msgs/Image) + ``/planning/bev_states`` (sensor_msgs/JointState), paired by
+their identical stamp, and ``/perception/objects`` (for the safety gate's collision check). Publishes:
+
+- ``/planning/trajectory`` nav_msgs/Path in ``map``: 12 poses stamped at plan time + k * 0.5 s (speed is
+  recoverable), header stamp = the BEV stamp;
+- ``/planning/cost_map_00`` .. ``/planning/cost_map_11`` nav_msgs/OccupancyGrid: the temporal cost map for
+  t = 0.5 .. 6.0 s (0..100 = the model's occupancy probability in percent), ``/planning/cost_map_aggregated``
+  (max over time) and ``/planning/route_svf`` (state-visitation frequency over the VI horizon, clipped to 100);
+  ego-aligned grids whose ``info.origin`` is the raster's rear-right corner in ``map`` (they overlay in RViz);
+- ``/diagnostics`` diagnostic_msgs/DiagnosticArray: per-stage milliseconds, safety verdict and reasons.
+
+QoS: trajectory and cost maps are reliable + transient-local, depth 1 (like nav2's map / costmap topics), so a
+visualiser that joins late gets the newest plan at once. All inference and checks live in vtt_ros.planning.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import fields
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import OccupancyGrid, Path
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image, JointState
+from visualization_msgs.msg import MarkerArray
+
+import msg_adapters as ma
+from msg_adapters.diagnostics import ERROR, OK, WARN, Health, health_to_diagnostics
+from vtt_ros.bev.costmap import to_occupancy_values
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WarningThrottle, guarded, run_node
+from vtt_ros.nodes.params import (
+    BEV_GEOMETRY,
+    ParameterTable,
+    bev_config_from_values,
+    declare_table,
+    float_range,
+    int_range,
+    table_values,
+)
+from vtt_ros.planning.backends import ConstantVelocityBackend, PlannerBackend
+from vtt_ros.planning.pipeline import PlanningPipeline, PlanResult
+from vtt_ros.planning.safety import SafetyLimits
+
+BACKENDS = ("vtt", "constant_velocity")
+NUM_COST_MAPS = 12
+PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
+
+_LIMITS = SafetyLimits()
+PARAMETERS: ParameterTable = {
+    **BEV_GEOMETRY,
+    "backend": ("vtt", "'vtt': the checkpoint's network; 'constant_velocity': baseline", {}),
+    "checkpoint": ("", "vtt_ros checkpoint file; empty = the shipped default", {}),
+    "num_threads": (2, "torch intra-op threads", int_range(1, 64)),
+    "vi_temperature": (1.0, "soft value iteration temperature (1 = as trained)", float_range(0.05, 20.0)),
+    "map_frame": ("map", "frame of the published trajectory and grids", {}),
+    "publish_cost_maps": (True, "publish the 12 temporal cost maps, aggregate and route SVF", {}),
+    "safety.enabled": (True, "rule-based gate: replace unsafe plans by a comfortable stop", {}),
+    **{f"safety.{f.name}": (getattr(_LIMITS, f.name), f"safety gate: {f.name}", float_range(0.0, 100.0))
+       for f in fields(SafetyLimits)},
+}
+
+
+def make_backend(values: dict[str, Any]) -> PlannerBackend:
+    """Build the backend a parameter set asks for (raises ValueError / CheckpointError with a reason)."""
+    if values["backend"] == "constant_velocity":
+        return ConstantVelocityBackend()
+    if values["backend"] != "vtt":
+        raise ValueError(f"backend must be one of {BACKENDS}, not '{values['backend']}'")
+    from vtt_ros.planning.vtt_backend import TorchBackend  # torch is imported only when needed
+
+    backend = TorchBackend(values["checkpoint"] or None, values["num_threads"])
+    backend.check_bev(bev_config_from_values(values))
+    backend.set_temperature(values["vi_temperature"])
+    return backend
+
+
+class PlannerNode(Node):
+    """Pairs BEV image + states by stamp, plans, gates, publishes."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("planner_node", **kwargs)
+        declare_table(self, PARAMETERS)
+        self.factory = ma.RclpyFactory()
+        self._warn = WarningThrottle(self)
+        self._pending_backend: PlannerBackend | None = None
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.backend_error = ""
+        self.pipeline: PlanningPipeline | None = None
+        self._configure(make_backend_safely=True)
+        self.images: dict[int, Image] = {}
+        self.states: dict[int, JointState] = {}
+        self.objects: Any = None
+        self.plans_published = 0
+        self.safe_stops = 0
+        self.path_pub = self.create_publisher(Path, "/planning/trajectory", LATCHED_QOS)
+        self.cost_pubs = [self.create_publisher(OccupancyGrid, f"/planning/cost_map_{k:02d}", LATCHED_QOS)
+                          for k in range(NUM_COST_MAPS)]
+        self.aggregate_pub = self.create_publisher(OccupancyGrid, "/planning/cost_map_aggregated", LATCHED_QOS)
+        self.svf_pub = self.create_publisher(OccupancyGrid, "/planning/route_svf", LATCHED_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Image, "/planning/bev", self.on_image, STREAM_QOS)
+        self.create_subscription(JointState, "/planning/bev_states", self.on_states, STREAM_QOS)
+        self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
+
+    # -- parameters ---------------------------------------------------------------------------------------
+    def param(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        names = {p.name for p in params}
+        values = table_values(self, PARAMETERS, params)
+        try:
+            bev_config_from_values(values)
+            if names & {"backend", "checkpoint", "num_threads", *BEV_GEOMETRY}:
+                # load now, so that a bad checkpoint is rejected with its reason and the old one keeps running
+                self._pending_backend = make_backend(values)
+        except Exception as err:  # noqa: BLE001 - any load failure must become a rejection, not a crash
+            return SetParametersResult(successful=False, reason=f"{type(err).__name__}: {err}")
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        self._configure(make_backend_safely=False)
+
+    def _configure(self, make_backend_safely: bool) -> None:
+        values = table_values(self, PARAMETERS)
+        backend = self._pending_backend or (self.pipeline.backend if self.pipeline else None)
+        self._pending_backend = None
+        if backend is None and make_backend_safely:
+            try:
+                backend = make_backend(values)
+                self.backend_error = ""
+            except Exception as err:  # noqa: BLE001 - start anyway; report and fall back
+                self.backend_error = f"{type(err).__name__}: {err}"
+                self.get_logger().error(f"cannot load planner backend ({self.backend_error}); "
+                                        "falling back to constant_velocity")
+                backend = ConstantVelocityBackend()
+        if hasattr(backend, "set_temperature"):
+            backend.set_temperature(values["vi_temperature"])
+        limits = SafetyLimits(**{f.name: values[f"safety.{f.name}"] for f in fields(SafetyLimits)})
+        self.pipeline = PlanningPipeline(backend, bev_config_from_values(values), limits,
+                                         safety_enabled=values["safety.enabled"])
+
+    # -- inputs -------------------------------------------------------------------------------------------
+    @guarded
+    def on_image(self, msg: Image) -> None:
+        self._store(self.images, ma.stamp_to_ns(msg.header.stamp), msg)
+
+    @guarded
+    def on_states(self, msg: JointState) -> None:
+        self._store(self.states, ma.stamp_to_ns(msg.header.stamp), msg)
+
+    @guarded
+    def on_objects(self, msg: MarkerArray) -> None:
+        try:
+            self.objects, _warnings = ma.objects_from_markers(msg, self.param("map_frame"))
+        except ma.AdapterError as err:
+            self._warn(f"objects ignored by the safety gate: {err}")
+
+    def _store(self, buffer: dict[int, Any], stamp_ns: int, msg: Any) -> None:
+        buffer[stamp_ns] = msg
+        while len(buffer) > PAIR_BUFFER:
+            buffer.pop(min(buffer))
+        if stamp_ns in self.images and stamp_ns in self.states:
+            self.plan(self.images.pop(stamp_ns), self.states.pop(stamp_ns))
+            for old in [s for s in self.images if s < stamp_ns]:
+                self.images.pop(old)  # older unpaired frames will never be planned for
+            for old in [s for s in self.states if s < stamp_ns]:
+                self.states.pop(old)
+
+    # -- planning -----------------------------------------------------------------------------------------
+    def plan(self, image: Image, states_msg: JointState) -> None:
+        t0 = time.perf_counter()
+        try:
+            stamp, raster = ma.bev_from_image(image)
+            _stamp, states, pose = ma.states_from_msg(states_msg)
+            result = self.pipeline.plan(raster, states, pose, stamp, self.objects)
+        except (ma.AdapterError, ValueError) as err:
+            self._warn(f"frame skipped: {err}")
+            return self._publish_health(ERROR, f"frame skipped: {err}", {})
+        t1 = time.perf_counter()
+        self.path_pub.publish(ma.trajectory_to_path(result.trajectory, self.factory, self.param("map_frame")))
+        if self.param("publish_cost_maps"):
+            self._publish_grids(result)
+        t2 = time.perf_counter()
+        self.plans_published += 1
+        if result.safe_stop_used:
+            self.safe_stops += 1
+            self._warn("safety gate: " + "; ".join(result.gate.reasons), kind="safety")
+        timings = {**result.timings_ms, "publish_ms": (t2 - t1) * 1e3, "total_ms": (t2 - t0) * 1e3}
+        level = WARN if result.safe_stop_used or self.backend_error else OK
+        message = ("safe stop: " + "; ".join(result.gate.reasons)) if result.safe_stop_used else \
+            (f"backend fallback: {self.backend_error}" if self.backend_error else "ok")
+        self._publish_health(level, message, timings)
+
+    def _publish_grids(self, result: PlanResult) -> None:
+        out, frame = result.backend_output, self.param("map_frame")
+        if out.cost_maps is not None and result.grid is not None:
+            for k, pub in enumerate(self.cost_pubs[:len(out.cost_maps)]):
+                values = to_occupancy_values(out.cost_maps[k], max_value=1.0)
+                pub.publish(ma.grid_to_occupancy(values, result.grid, result.stamp_ns, self.factory, frame))
+            aggregate = to_occupancy_values(out.cost_maps.max(axis=0), max_value=1.0)
+            self.aggregate_pub.publish(ma.grid_to_occupancy(aggregate, result.grid, result.stamp_ns, self.factory,
+                                                            frame))
+        if out.route_svf is not None and result.svf_grid is not None:
+            values = to_occupancy_values(out.route_svf, max_value=1.0)
+            self.svf_pub.publish(ma.grid_to_occupancy(values, result.svf_grid, result.stamp_ns, self.factory, frame))
+
+    def _publish_health(self, level: int, message: str, timings: dict[str, float]) -> None:
+        values = {k: f"{v:.2f}" for k, v in timings.items()}
+        values.update(backend=getattr(self.pipeline.backend, "name", "?"), plans=str(self.plans_published),
+                      safe_stops=str(self.safe_stops))
+        report = Health("vtt_ros/planner_node", level, message, values)
+        self.diag_pub.publish(health_to_diagnostics([report], self.get_clock().now().nanoseconds, self.factory))
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console-script / ``ros2 run vtt_ros planner_node`` entry point."""
+    run_node(PlannerNode, args, __doc__ or "")
+
+
+if __name__ == "__main__":
+    main()
