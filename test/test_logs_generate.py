@@ -111,6 +111,26 @@ def test_expert_motion_is_drivable_in_generated_logs(dataset):
         assert_drivable(log)
         center = np.array([(e.x_m + 1.4 * np.cos(e.yaw_rad), e.y_m + 1.4 * np.sin(e.yaw_rad)) for e in log.ego])
         assert on_road_mask(log.lane_map, center).all()  # the expert's box centre stays on the road
+        for ego, frame, c in zip(log.ego, log.objects, center, strict=True):
+            box = _corners(c[0], c[1], ego.yaw_rad, 4.8, 1.9)
+            assert not any(_overlap(box, _corners(o.x_m, o.y_m, o.yaw_rad, o.length_m, o.width_m))
+                           for o in frame.objects if np.hypot(o.x_m - c[0], o.y_m - c[1]) < 15.0)
+
+
+def _corners(x, y, yaw, length, width):
+    half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * [length / 2, width / 2]
+    rot = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+    return np.array([x, y]) + half @ rot
+
+
+def _overlap(a, b):
+    for poly in (a, b):
+        for i in range(4):
+            edge = poly[(i + 1) % 4] - poly[i]
+            normal = np.array([-edge[1], edge[0]])
+            if (a @ normal).max() < (b @ normal).min() or (b @ normal).max() < (a @ normal).min():
+                return False
+    return True
 
 
 def test_same_seed_gives_identical_logs(dataset, tmp_path):
@@ -267,3 +287,9 @@ def test_given_ego_route_and_undrivable_route(tmp_path, capsys):
     assert logs and all("left_turn" in e["scenario_types"] for e in logs)
     assert all(read_log(tmp_path / "ok" / e["log"]).world["ego_plan"]["route_edges"] == ["A0B0", "B0B1", "B1B2"]
                for e in logs)
+
+
+def test_box_overlap_helper():
+    box = _corners(0.0, 0.0, 0.3, 4.8, 1.9)
+    assert _overlap(box, _corners(1.0, 0.5, -0.2, 4.6, 1.8))
+    assert not _overlap(box, _corners(0.0, 3.0, 0.3, 4.8, 1.9))

@@ -18,8 +18,11 @@ import json
 import multiprocessing as mp
 import shutil
 from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from queue import Empty
 
 import numpy as np
 
@@ -34,6 +37,7 @@ from vtt_ros.sim.scenario import (
     prepare_sumocfg_world,
     record_episodes,
 )
+from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import EGO_ID, WorldSpec
 
 MANIFEST = "manifest.json"
@@ -146,7 +150,10 @@ def _worker(job: MapJob) -> list[dict]:
 
 
 def run_jobs(jobs: list[MapJob], workers: int, on_progress: Callable[[float], None] | None = None) -> list[dict]:
-    """Run map jobs, in this process (``workers <= 1``) or in spawned worker processes (one world each)."""
+    """Run map jobs, in this process (``workers <= 1``) or in spawned worker processes (one world each).
+
+    A worker that dies (e.g. a SUMO crash) raises SimError naming its map instead of hanging the pool.
+    """
     if workers <= 1 or len(jobs) <= 1:
         entries: list[dict] = []
         for job in jobs:
@@ -154,17 +161,31 @@ def run_jobs(jobs: list[MapJob], workers: int, on_progress: Callable[[float], No
         return entries
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(queue,)) as pool:
-        pending = pool.map_async(_worker, jobs, chunksize=1)
-        while not pending.ready() or not queue.empty():
-            try:
-                seconds = queue.get(timeout=0.2)
-            except Exception:  # queue.Empty
-                continue
-            if on_progress is not None:
-                on_progress(seconds)
-        results = pending.get()
-    return [entry for job_entries in results for entry in job_entries]
+    results: dict[str, list[dict]] = {}
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker,
+                             initargs=(queue,)) as pool:
+        futures = {pool.submit(_worker, job): job for job in jobs}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            _drain(queue, on_progress)
+            for future in done:
+                try:
+                    results[futures[future].map_id] = future.result()
+                except BrokenProcessPool as err:
+                    raise SimError(f"a worker process died while recording {futures[future].map_id}") from err
+        _drain(queue, on_progress)
+    return [entry for job in jobs for entry in results[job.map_id]]
+
+
+def _drain(queue: object, on_progress: Callable[[float], None] | None) -> None:
+    while True:
+        try:
+            seconds = queue.get_nowait()
+        except Empty:
+            return
+        if on_progress is not None:
+            on_progress(seconds)
 
 
 def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed: int) -> Path:
