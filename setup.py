@@ -41,6 +41,7 @@ setup(
             "bev_node = vtt_ros.nodes.bev_node:main",
             "controller_node = vtt_ros.nodes.controller_node:main",
             "planner_node = vtt_ros.nodes.planner_node:main",
+            "vtt-stack = vtt_ros.nodes.stack:main",
             "vtt = vtt_ros.cli:main",
             "vtt-data = vtt_ros.logs.cli:main",
             "vtt-dataset = vtt_ros.logs.dataset:main",

@@ -18,8 +18,8 @@
       width_m: 1.9  # ego width
       rear_overhang_m: 1.0  # rear bumper behind rear axle
       wheelbase_m: 2.8  # wheelbase
-    rate_hz: 10.0  # raster rate when trigger=timer
-    trigger: "timer"  # 'timer': draw at rate_hz; 'odometry': draw for every new odometry message, once the perception and lights of the same stamp are in (or sync_timeout_s passed)
+    raster_rate_hz: 10.0  # raster rate when trigger=timer
+    trigger: "timer"  # 'timer': draw at raster_rate_hz; 'odometry': draw for every new odometry message, once the perception and lights of the same stamp are in (or sync_timeout_s passed)
     sync_timeout_s: 0.2  # trigger=odometry: wall time to wait for same-stamp perception
     map_frame: "map"  # fixed frame of all inputs (REP 105)
     base_frame: "base_link"  # ego frame (rear axle)

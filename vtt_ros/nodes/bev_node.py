@@ -33,8 +33,9 @@ from vtt_ros.nodes.params import (
 
 PARAMETERS: ParameterTable = {
     **BEV_GEOMETRY,
-    "rate_hz": (10.0, "raster rate when trigger=timer", float_range(0.1, 100.0)),
-    "trigger": ("timer", "'timer': draw at rate_hz; 'odometry': draw for every new odometry message, once the "
+    # not "rate_hz": params files apply to every node of vtt-stack, and controller_node.rate_hz differs
+    "raster_rate_hz": (10.0, "raster rate when trigger=timer", float_range(0.1, 100.0)),
+    "trigger": ("timer", "'timer': draw at raster_rate_hz; 'odometry': draw for every new odometry message, once the "
                 "perception and lights of the same stamp are in (or sync_timeout_s passed)", {}),
     "sync_timeout_s": (0.2, "trigger=odometry: wall time to wait for same-stamp perception", float_range(0.0, 5.0)),
     "map_frame": ("map", "fixed frame of all inputs (REP 105)", {}),
@@ -63,7 +64,7 @@ class BevNode(Node):
         self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
         self.create_subscription(MarkerArray, "/perception/traffic_lights", self.on_lights, STREAM_QOS)
         self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
-        self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
+        self.timer = self.create_timer(1.0 / self.param("raster_rate_hz"), self.on_timer)
         # wall-clock timer: with use_sim_time the ROS clock stands still while a replay waits for us
         self.create_timer(0.02, self.on_sync_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.frames_published = 0
@@ -88,9 +89,9 @@ class BevNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self._configure()
-        if any(p.name == "rate_hz" for p in params):
+        if any(p.name == "raster_rate_hz" for p in params):
             self.timer.cancel()
-            self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
+            self.timer = self.create_timer(1.0 / self.param("raster_rate_hz"), self.on_timer)
 
     def _configure(self) -> None:
         values = self._values()

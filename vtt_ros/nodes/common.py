@@ -71,7 +71,7 @@ def run_node(node_factory: Callable[[], Node], args: list[str] | None = None, de
     argv = sys.argv if args is None else args
     parser = argparse.ArgumentParser(
         prog=Path(argv[0]).name, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="ROS arguments follow --ros-args, e.g. --ros-args --params-file params/bev.yaml -p rate_hz:=20.0\n"
+        epilog="ROS arguments follow --ros-args, e.g. --ros-args --params-file params/bev.yaml -p name:=value\n"
                f"DDS: uses the SHM-only Fast DDS profile unless {PROFILE_ENV} is already set.")
     parser.parse_args(remove_ros_args(argv)[1:])
     confine_this_process()
