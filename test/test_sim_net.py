@@ -108,8 +108,8 @@ def test_generation_is_deterministic(tmp_path):
     spec = sample_net_spec(np.random.default_rng(2), "grid")
     a = generate_net(spec, tmp_path / "a.net.xml").read_text()
     b = generate_net(spec, tmp_path / "b.net.xml").read_text()
-    strip = [line for line in a.splitlines() if "output-file" not in line]
-    assert strip == [line for line in b.splitlines() if "output-file" not in line]
+    strip = [line for line in a.splitlines() if "-file value=" not in line and "-files value=" not in line]
+    assert strip == [line for line in b.splitlines() if "-file value=" not in line and "-files value=" not in line]
 
 
 def test_missing_net_file_is_a_clear_error(tmp_path):
@@ -127,3 +127,17 @@ def test_invalid_net_file_is_a_clear_error(tmp_path):
 def test_unknown_layout_is_rejected(tmp_path):
     with pytest.raises(SimError, match="unknown net layout"):
         generate_net(NetSpec(layout="hexagon"), Path(tmp_path) / "x.net.xml")
+
+
+def test_mixed_speed_limits_per_street(tmp_path):
+    spec = NetSpec(junctions_per_side=4, lanes_per_direction=2, speed_limit_mps=13.89, mixed_speed_limits=True)
+    net = read_net(generate_net(spec, tmp_path / "speeds.net.xml"))
+    edges = [e for e in net.getEdges() if e.getFunction() == ""]
+    speeds = {round(e.getSpeed(), 2) for e in edges}
+    assert len(speeds) >= 3 and min(speeds) >= 8.33 and max(speeds) <= 19.44
+    for edge in edges:  # both directions of a street share the limit
+        back = edge.getToNode().getOutgoing()
+        twin = [b for b in back if b.getToNode() == edge.getFromNode()]
+        assert all(abs(t.getSpeed() - edge.getSpeed()) < 1e-6 for t in twin)
+    lane_map, _ = lane_map_from_net(net)
+    assert {round(lane.speed_limit_mps, 2) for lane in lane_map.lanes if not lane.name.startswith(":")} == speeds

@@ -37,6 +37,7 @@ class NetSpec:
     turnarounds: str = "unsignalised"  # all | unsignalised | none
     internal_link_detail: int = 20
     sidewalks_and_crossings: bool = False
+    mixed_speed_limits: bool = False  # each street gets 0.6 / 0.8 / 1.0 / 1.2 x speed_limit_mps (8.3..19.4 m/s)
 
     def netgenerate_args(self) -> list[str]:
         """Layout-specific netgenerate arguments (without output / tls selection)."""
@@ -71,6 +72,7 @@ def sample_net_spec(rng: np.random.Generator, layout: str | None = None) -> NetS
         junction_radius_m=float(rng.uniform(9.0, 14.0)),
         signalised_fraction=float(rng.choice([0.0, 0.5, 0.8, 1.0])),
         turnarounds=str(rng.choice(["all", "unsignalised", "none"], p=[0.3, 0.5, 0.2])),
+        mixed_speed_limits=bool(rng.random() < 0.5),
     )
 
 
@@ -93,12 +95,38 @@ def generate_net(spec: NetSpec, out_path: Path) -> Path:
     unset = _unsignalised_nodes(out_path, spec)
     if unset:
         _run_tool([*base, "--tls.unset", ",".join(unset), "-o", str(out_path)], "netgenerate")
+    if spec.mixed_speed_limits:
+        _patch_speed_limits(out_path, spec)
     if spec.sidewalks_and_crossings:
         _run_tool([sumo_binary("netconvert"), "-s", str(out_path), "--sidewalks.guess", "--crossings.guess",
                    "--junctions.internal-link-detail", str(spec.internal_link_detail), "--no-warnings",
                    "-o", str(out_path)], "netconvert")
     strip_generation_date(out_path)
     return out_path
+
+
+def _patch_speed_limits(net_path: Path, spec: NetSpec) -> None:
+    """Give every street (both directions alike) its own speed limit by patching the net with netconvert."""
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_path))
+    rng = np.random.default_rng(spec.seed + 1)
+    speed_by_street: dict[tuple[str, str], float] = {}
+    lines = ["<edges>"]
+    for edge in sorted(net.getEdges(), key=lambda e: e.getID()):
+        street = tuple(sorted((edge.getFromNode().getID(), edge.getToNode().getID())))
+        if street not in speed_by_street:
+            factor = float(rng.choice([0.6, 0.8, 1.0, 1.2]))
+            speed_by_street[street] = float(np.clip(factor * spec.speed_limit_mps, 8.33, 19.44))
+        lines.append(f'  <edge id="{edge.getID()}" speed="{speed_by_street[street]:.2f}"/>')
+    patch = net_path.with_suffix(".speeds.edg.xml")
+    patch.write_text("\n".join([*lines, "</edges>", ""]))
+    try:
+        _run_tool([sumo_binary("netconvert"), "-s", str(net_path), "-e", str(patch),
+                   "--junctions.internal-link-detail", str(spec.internal_link_detail),
+                   "--junctions.limit-turn-speed", "3.0", "--no-warnings", "-o", str(net_path)], "netconvert")
+    finally:
+        patch.unlink(missing_ok=True)
 
 
 def _unsignalised_nodes(net_path: Path, spec: NetSpec) -> list[str]:
