@@ -27,3 +27,14 @@ def test_no_u_turn_plans_on_single_lane_roads(tmp_path):
     assert plan_route(narrow, np.random.default_rng(0), "u_turn") is None
     plan = plan_route(wide, np.random.default_rng(0), "u_turn")
     assert plan is not None and "t" in check_route(wide, plan.route_edges)
+
+
+def test_box_overlap():
+    from vtt_ros.sim.drivable import box_corners, boxes_overlap
+
+    ego = box_corners(0.0, 0.0, 0.0, 4.8, 1.9)
+    np.testing.assert_allclose(ego.min(axis=0), [-2.4, -0.95])
+    assert boxes_overlap(ego, box_corners(4.0, 0.0, 0.0, 4.6, 1.8))  # bumpers overlap by 0.3 m
+    assert not boxes_overlap(ego, box_corners(5.0, 0.0, 0.0, 4.6, 1.8))
+    assert boxes_overlap(ego, box_corners(0.5, 2.0, -0.59, 4.6, 1.8))  # angled car in the next lane
+    assert not boxes_overlap(ego, box_corners(0.0, 3.2, 0.0, 4.6, 1.8))  # parallel lane

@@ -38,3 +38,22 @@ def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     t = np.clip(np.sum(rel * seg, axis=2) / np.maximum(np.sum(seg * seg, axis=2), 1e-12), 0.0, 1.0)
     nearest = start + t[..., None] * seg
     return np.min(np.hypot(*(points[:, None, :] - nearest).transpose(2, 0, 1)), axis=1)
+
+
+def box_corners(x_m: float, y_m: float, yaw_rad: float, length_m: float, width_m: float) -> np.ndarray:
+    """Corners [4, 2] of a box centred at (x, y) with heading ``yaw_rad``."""
+    half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=float) * [length_m / 2, width_m / 2]
+    rotation = np.array([[np.cos(yaw_rad), np.sin(yaw_rad)], [-np.sin(yaw_rad), np.cos(yaw_rad)]])
+    return np.array([x_m, y_m]) + half @ rotation
+
+
+def boxes_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex quadrilaterals [4, 2]."""
+    for poly in (a, b):
+        for i in range(4):
+            edge = poly[(i + 1) % 4] - poly[i]
+            normal = np.array([-edge[1], edge[0]])
+            pa, pb = a @ normal, b @ normal
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True

@@ -6,6 +6,7 @@ ROS-free: produces :class:`vtt_ros.sim.episode.LogFrames`; :mod:`vtt_ros.logs.ge
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ import numpy as np
 
 from vtt_ros.scene import LaneMap, VehicleGeometry
 from vtt_ros.sim.demand import generate_pedestrians, generate_trips, write_vehicle_types
-from vtt_ros.sim.drivable import on_road_mask
+from vtt_ros.sim.drivable import box_corners, boxes_overlap, on_road_mask
 from vtt_ros.sim.episode import (
     Episode,
     LogFrames,
@@ -194,6 +195,22 @@ def offroad_frames(lane_map: LaneMap, trajectory: Trajectory, geometry: VehicleG
     return int(np.sum(~on_road_mask(lane_map, center)))
 
 
+def overlap_frames(episode: Episode, trajectory: Trajectory, geometry: VehicleGeometry | None = None,
+                   near_m: float = 15.0) -> int:
+    """Number of samples in which the expert's box overlaps the true (noise-free) box of another vehicle."""
+    geometry = geometry or VehicleGeometry()
+    count = 0
+    for i, record in enumerate(episode.records):
+        yaw = float(trajectory.yaw_rad[i])
+        cx = float(trajectory.x_m[i]) + geometry.center_offset_m * math.cos(yaw)
+        cy = float(trajectory.y_m[i]) + geometry.center_offset_m * math.sin(yaw)
+        box = box_corners(cx, cy, yaw, geometry.length_m, geometry.width_m)
+        near = record.others[np.hypot(record.others[:, 0] - cx, record.others[:, 1] - cy) < near_m]
+        if any(boxes_overlap(box, box_corners(*row[:5])) for row in near):
+            count += 1
+    return count
+
+
 def finish_episode(episode: Episode, net: object, lane_map: object, links: list, dt_s: float,
                     options: RecordingOptions, rng: np.random.Generator, state_file: Path) -> RecordedEpisode | None:
     if len(episode.records) * dt_s < options.min_log_s:
@@ -204,6 +221,8 @@ def finish_episode(episode: Episode, net: object, lane_map: object, links: list,
     if deviation > options.max_deviation_m or offroad_frames(lane_map, trajectory) > 0:
         return None
     sensor = SensorModel(**{**options.sensor.__dict__, "seed": int(rng.integers(2**31 - 1))})
+    if overlap_frames(episode, trajectory) > 0:
+        return None  # SUMO tolerates box overlaps (angled cars in junctions, long turning buses); experts do not
     frames = build_frames(episode, trajectory, lane_map, links, net, sensor)
     peaks = measure_motion(trajectory.x_m, trajectory.y_m, trajectory.yaw_rad, dt_s).max_abs()
     return RecordedEpisode(frames, episode_labels(episode, net, dt_s), episode.plan, episode.start_time_s,
