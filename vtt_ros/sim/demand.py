@@ -62,8 +62,10 @@ def generate_pedestrians(net_path: Path, out_path: Path, seed: int, end_s: float
     sumo_home()
     cmd = [sys.executable, str(random_trips_script()), "-n", str(net_path), "-o", str(out_path),
            "--seed", str(int(seed) + 1), "-b", "0", "-e", f"{end_s:.1f}", "-p", f"{period_s:.3f}",
-           "--pedestrians", "--prefix", "ped", "--min-distance", "50", "--max-distance", "600"]
+           "--pedestrians", "--prefix", "ped", "--min-distance", "50", "--max-distance", "600",
+           "-r", str(Path(out_path).with_suffix(".validated.tmp"))]
     result = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    Path(out_path).with_suffix(".validated.tmp").unlink(missing_ok=True)
     if result.returncode != 0 or not Path(out_path).exists():
         raise SimError(f"randomTrips (pedestrians) failed: {(result.stderr or result.stdout).strip()[-800:]}")
     Path(out_path).write_text(re.sub(r"<!--.*?-->", "", Path(out_path).read_text(), flags=re.S))
