@@ -1,0 +1,260 @@
+"""Drive the real stack (a ``vtt-stack`` process) from a log, in simulated time, as fast as it answers.
+
+- open-loop: publish the recorded inputs stamp by stamp (lock-step: the next stamp goes out when the plan of
+  this one is in), record every output, return the plans.
+- log-sim: the ego is simulated: each 0.1 s step publishes the log's perception / lights at that time and the
+  simulated odometry, waits for the plan, advances the clock half a step so the controller answers with the new
+  plan, and moves the ego with that command through the kinematic bicycle. Other agents replay the log.
+
+No wall-clock sleeps pace the replay; a missing answer within ``answer_timeout_s`` is a loss and fails loudly.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+
+import msg_adapters as ma
+from msg_adapters.control import command_from_msgs
+from msg_adapters.factory import rclpy_class
+from vtt_ros.control.bicycle import KinematicBicycle
+from vtt_ros.dds import confine_this_process, confined_env
+from vtt_ros.harness.player import BagPlayer, read_raw
+from vtt_ros.harness.recorder import BagRecorder
+from vtt_ros.logs.reader import LogData
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+from vtt_ros.scene import EgoState, Trajectory, VehicleGeometry
+
+NS_PER_S = 1_000_000_000
+SIM_STEP_NS = NS_PER_S // 10
+DIAGNOSTICS_QOS = QoSProfile(depth=10)
+COST_TOPICS = [f"/planning/cost_map_{k:02d}" for k in range(12)] + ["/planning/cost_map_aggregated",
+                                                                    "/planning/route_svf"]
+OUTPUT_TOPICS: dict[str, tuple[str, QoSProfile]] = {
+    "/planning/trajectory": ("nav_msgs/msg/Path", LATCHED_QOS),
+    **{t: ("nav_msgs/msg/OccupancyGrid", LATCHED_QOS) for t in COST_TOPICS},
+    "/planning/bev_states": ("sensor_msgs/msg/JointState", STREAM_QOS),
+    "/control/cmd_twist": ("geometry_msgs/msg/TwistStamped", STREAM_QOS),
+    "/control/actuation": ("sensor_msgs/msg/JointState", STREAM_QOS),
+    "/control/predicted_path": ("nav_msgs/msg/Path", STREAM_QOS),
+    "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", DIAGNOSTICS_QOS),
+}
+INPUT_TYPES = {"/map/lanes": "visualization_msgs/msg/MarkerArray", "/planning/route": "nav_msgs/msg/Path",
+               "/clock": "rosgraph_msgs/msg/Clock", "/perception/objects": "visualization_msgs/msg/MarkerArray",
+               "/perception/traffic_lights": "visualization_msgs/msg/MarkerArray",
+               "/localization/odometry": "nav_msgs/msg/Odometry"}
+
+
+class ReplayLossError(RuntimeError):
+    """The stack did not answer a published input (a lost message or a dead node)."""
+
+
+@dataclass
+class StackOptions:
+    """How to start the stack under test."""
+
+    backend: str = "vtt"
+    checkpoint: str = ""
+    params_files: list[str] = field(default_factory=list)
+    num_threads: int = 1
+    extra_params: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class ReplayResult:
+    """What one replay produced (plans in ``map``; ego states of the ego as driven)."""
+
+    plans: dict[int, Trajectory] = field(default_factory=dict)
+    ego: list[EgoState] = field(default_factory=list)
+    published: dict[str, int] = field(default_factory=dict)
+    recorded: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+    sim_s: float = 0.0
+
+
+class StackProcess:
+    """A ``vtt-stack`` subprocess (use_sim_time, odometry-triggered BEV) under the SHM-only DDS profile."""
+
+    def __init__(self, options: StackOptions, log_path: Path) -> None:
+        args = [sys.executable, "-m", "vtt_ros.nodes.stack"]
+        for params_file in options.params_files:
+            args += ["--params-file", params_file]
+        params = {"use_sim_time": "true", "trigger": "odometry", "backend": options.backend,
+                  "num_threads": str(options.num_threads), **options.extra_params}
+        if options.checkpoint:
+            params["checkpoint"] = options.checkpoint
+        args += ["--ros-args"] + [x for k, v in params.items() for x in ("-p", f"{k}:={v}")]
+        self.log_path = log_path
+        self._log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(args, env=confined_env(), stdout=self._log,
+                                     stderr=subprocess.STDOUT)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> None:
+        if self.alive():
+            self.proc.send_signal(2)
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+
+
+class Harness:
+    """The harness node: publishes inputs, records outputs into ``out_bag``, waits for the stack's answers."""
+
+    def __init__(self, out_bag: Path, answer_timeout_s: float = 20.0) -> None:
+        confine_this_process()  # the same DDS profile as the stack process, or the user's own for both
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("vtt_replay_harness", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.answer_timeout_s = answer_timeout_s
+        self.now_ns = 0
+        self.plans: dict[int, Any] = {}
+        self.commands: dict[int, Any] = {}
+        self.node.create_subscription(rclpy_class("nav_msgs/msg/Path"), "/planning/trajectory", self._on_plan,
+                                      LATCHED_QOS)
+        self.node.create_subscription(rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
+                                      self._on_command, STREAM_QOS)
+        self.recorder = BagRecorder(self.node, out_bag, OUTPUT_TOPICS, lambda: self.now_ns, INPUT_TYPES)
+        self.player = BagPlayer(self.node, INPUT_TYPES)
+
+    def _on_plan(self, msg: Any) -> None:
+        self.plans[ma.stamp_to_ns(msg.header.stamp)] = msg
+
+    def _on_command(self, msg: Any) -> None:
+        self.commands[ma.stamp_to_ns(msg.header.stamp)] = msg
+
+    def spin_until(self, predicate: Any, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+            if predicate():
+                return True
+        return False
+
+    def publish_raw(self, topic: str, stamp_ns: int, raw: bytes) -> Any:
+        """Publish a recorded message and write it to the output bag."""
+        if topic == "/clock":
+            self.now_ns = stamp_ns
+        msg = self.player.publish(topic, raw)
+        self.recorder.write(topic, stamp_ns, raw)
+        return msg
+
+    def publish_msg(self, topic: str, stamp_ns: int, msg: Any) -> None:
+        self.publish_raw(topic, stamp_ns, bytes(serialize_message(msg)))
+
+    def publish_clock(self, stamp_ns: int) -> None:
+        self.publish_msg("/clock", stamp_ns, ma.clock_to_msg(stamp_ns, ma.RclpyFactory()))
+
+    def wait_plan(self, stamp_ns: int, stack: StackProcess) -> Any:
+        if not self.spin_until(lambda: stamp_ns in self.plans or not stack.alive(), self.answer_timeout_s) \
+                or stamp_ns not in self.plans:
+            raise ReplayLossError(f"no /planning/trajectory for stamp {stamp_ns} within {self.answer_timeout_s} s "
+                                  f"(stack {'alive' if stack.alive() else 'DEAD'}; log: {stack.log_path})")
+        return self.plans[stamp_ns]
+
+    def wait_command(self, after_ns: int, stack: StackProcess) -> Any:
+        def ready() -> bool:
+            return any(s >= after_ns for s in self.commands) or not stack.alive()
+        if not self.spin_until(ready, self.answer_timeout_s) or not any(s >= after_ns for s in self.commands):
+            raise ReplayLossError(f"no /control/actuation after {after_ns} ns (log: {stack.log_path})")
+        return self.commands[min(s for s in self.commands if s >= after_ns)]
+
+    def wait_ready(self, stack: StackProcess, timeout_s: float = 60.0) -> None:
+        """The stack is up when its planner's parameter service is."""
+        names = lambda: [n for n, _ in self.node.get_service_names_and_types()]  # noqa: E731
+        if not self.spin_until(lambda: "/planner_node/set_parameters" in names() or not stack.alive(), timeout_s) \
+                or not stack.alive():
+            raise ReplayLossError(f"the stack did not start (log: {stack.log_path})")
+        self.spin_until(lambda: False, 1.0)  # let discovery of all topics settle
+
+    def close(self) -> None:
+        self.recorder.close()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def run_open_loop(harness: Harness, stack: StackProcess, bag: Path) -> ReplayResult:
+    """Publish the bag's inputs in lock-step and collect one plan per odometry stamp."""
+    start = time.monotonic()
+    messages = list(read_raw(bag))
+    result = ReplayResult()
+    odometry_stamps = []
+    for k, (topic, _msgtype, t_ns, raw) in enumerate(messages):
+        harness.publish_raw(topic, t_ns, raw)
+        result.published[topic] = result.published.get(topic, 0) + 1
+        if topic == "/localization/odometry":
+            odometry_stamps.append(t_ns)
+        if topic == "/planning/route":
+            harness.spin_until(lambda: False, 0.5)  # latched map + route reach the nodes before the first frame
+        last_of_stamp = k + 1 == len(messages) or messages[k + 1][2] != t_ns
+        if last_of_stamp and odometry_stamps and odometry_stamps[-1] == t_ns:
+            result.plans[t_ns] = ma.trajectory_from_path(harness.wait_plan(t_ns, stack))
+    result.wall_s = time.monotonic() - start
+    result.sim_s = (odometry_stamps[-1] - odometry_stamps[0]) / NS_PER_S if len(odometry_stamps) > 1 else 0.0
+    result.recorded = dict(harness.recorder.counts)
+    check_no_loss(harness, result, len(odometry_stamps))
+    return result
+
+
+def check_no_loss(harness: Harness, result: ReplayResult, frames: int) -> None:
+    """Every frame must have produced a recorded plan and BEV states; raise ReplayLossError otherwise."""
+    harness.spin_until(lambda: all(harness.recorder.counts[t] >= frames for t in ("/planning/trajectory",
+                                                                                  "/planning/bev_states")), 5.0)
+    result.recorded = dict(harness.recorder.counts)
+    missing = {t: frames - result.recorded[t] for t in ("/planning/trajectory", "/planning/bev_states")
+               if result.recorded[t] < frames}
+    if missing:
+        raise ReplayLossError(f"{frames} frames published but recorded fewer outputs: {missing}")
+
+
+def run_log_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float) -> ReplayResult:
+    """Closed loop: the simulated ego follows the stack's commands; other agents replay from the log."""
+    factory = ma.RclpyFactory()
+    bicycle = KinematicBicycle(VehicleGeometry(wheelbase_m=wheelbase_m))
+    start = time.monotonic()
+    result = ReplayResult()
+    ego = log.ego[0]
+    t0 = ego.stamp_ns
+    harness.publish_clock(t0)
+    harness.publish_msg("/map/lanes", t0, ma.lane_map_to_markers(log.lane_map, t0, factory))
+    if log.route is not None:
+        harness.publish_msg("/planning/route", t0, ma.route_to_path(log.route, factory))
+    harness.spin_until(lambda: False, 0.5)
+    objects = {f.stamp_ns: f for f in log.objects}
+    lights = {f.stamp_ns: f for f in log.lights}
+    for recorded in log.ego:
+        t = recorded.stamp_ns
+        ego = EgoState(t, ego.x_m, ego.y_m, ego.yaw_rad, ego.speed_mps, ego.yaw_rate_radps)
+        result.ego.append(ego)
+        harness.publish_clock(t)
+        if t in objects:
+            harness.publish_msg("/perception/objects", t, ma.objects_to_markers(objects[t], factory))
+        if t in lights:
+            harness.publish_msg("/perception/traffic_lights", t, ma.lights_to_markers(lights[t], factory))
+        harness.publish_msg("/localization/odometry", t, ma.ego_to_odometry(ego, factory))
+        result.plans[t] = ma.trajectory_from_path(harness.wait_plan(t, stack))
+        half = t + SIM_STEP_NS // 2
+        harness.publish_clock(half)  # the controller's timer fires on this tick with the new plan
+        command = command_from_msgs(harness.wait_command(half, stack))
+        ego = bicycle.step(ego, command.accel_mps2, command.steering_rad, SIM_STEP_NS / NS_PER_S)
+    result.wall_s = time.monotonic() - start
+    result.sim_s = (log.ego[-1].stamp_ns - t0) / NS_PER_S
+    check_no_loss(harness, result, len(log.ego))
+    return result
