@@ -1,0 +1,7 @@
+"""Deployment (ROS-free): ONNX export, int8 quantisation, onnxruntime sessions.
+
+- :mod:`vtt_ros.deploy.graph`: an export-friendly view of a planner model (soft VI / SVF as fixed convolutions).
+- :mod:`vtt_ros.deploy.export`: ``export_onnx``, ``check_parity`` and the ``vtt-export`` command.
+- :mod:`vtt_ros.deploy.quantize`: ``quantize_int8`` (onnxruntime dynamic or static with calibration).
+- :mod:`vtt_ros.deploy.runtime`: ``OnnxPlanner`` (one onnxruntime session + the configs stored in the file).
+"""
