@@ -18,6 +18,10 @@ The problem is split into two QPs solved with OSQP:
    jerk term, with ``0 <= v <= sqrt(a_lat_max / |kappa(s)|)`` and ``|a| <= a_max`` as linear constraints
    (the speed cap is re-evaluated at the solution once).
 
+Emergency braking: none is kept. Where the reference brakes harder than ``max_accel_mps2`` (SUMO's IDM may
+use up to its emergency deceleration), the result brakes earlier within the bound and lags the reference a
+little; callers that keep such events must label them themselves.
+
 The perturbation augmentation reuses :func:`feasible_trajectory` with a shifted start pose as the reference's
 first sample (see ``start_pose`` handling: the first point is pinned when ``pin_start`` is set).
 """
