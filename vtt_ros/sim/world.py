@@ -143,7 +143,6 @@ class SumoWorld:
         self.geometry = VehicleGeometry(length_m=spec.ego_type.length_m, width_m=spec.ego_type.width_m)
         self._track_ids: dict[str, int] = {}
         self._ego_count = 0
-        self._with_persons = False
         self._sumo = None
 
     def __enter__(self) -> SumoWorld:
@@ -164,7 +163,6 @@ class SumoWorld:
             raise SimError(f"SUMO failed to start: {err}") from err
         self._sumo = libsumo
         self._ensure_ego_type()
-        self._with_persons = any("pedestrian" in Path(p).name for p in self.spec.route_files)
 
     def close(self) -> None:
         """Stop the simulation (safe to call twice)."""
@@ -297,7 +295,7 @@ class SumoWorld:
             rows.append((fx - 0.5 * length * math.cos(yaw), fy - 0.5 * length * math.sin(yaw), yaw, length,
                          values[tc.VAR_WIDTH], values[tc.VAR_SPEED], track))
             classes.append(_CLASS_NAMES.get(values[tc.VAR_VEHICLECLASS], "car"))
-        if self._with_persons:
+        if self.sumo.person.getIDCount() > 0:  # any scenario with walking persons (generated or a .sumocfg)
             ego_x, ego_y = self.sumo.vehicle.getPosition(EGO_ID)
             walkers, walker_classes = self._pedestrians(ego_x, ego_y)
             rows += walkers
