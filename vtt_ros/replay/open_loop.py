@@ -6,7 +6,8 @@ For N samples, T waypoints every ``dt_s``:
 - crash rate at 3 s / 6 s: share of samples whose predicted footprint overlaps another object's future
   occupancy at the same waypoint time, at any waypoint up to that time.
 - off-road rate at 3 s / 6 s: share of samples where, at any waypoint up to that time, more than
-  ``OFFROAD_FOOTPRINT_SHARE`` of the footprint is outside the drivable area (pixels beyond the raster are off-road).
+  ``OFFROAD_FOOTPRINT_SHARE`` of the footprint is outside the drivable area. Footprint points beyond the raster
+  are unknown and not counted (at 14 m/s the 6 s waypoint is 84 m ahead, past the fast raster's 72 m).
 - SVF diff: mean absolute difference (%) between the predicted cost maps (0..1) and the expert's future
   footprint maps on the same grid.
 """
@@ -52,7 +53,9 @@ def offroad_steps(pred: np.ndarray, bev: np.ndarray, cfg: BevConfig) -> np.ndarr
     off = np.zeros((n, t), dtype=bool)
     for i in range(n):
         on_road = lookup(bev[i, drivable_channel], pix[i], inside[i], outside_value=False)  # [T, S]
-        off[i] = (1.0 - on_road.mean(axis=-1)) > OFFROAD_FOOTPRINT_SHARE
+        off_known = (~on_road & inside[i]).sum(axis=-1)
+        known = np.maximum(inside[i].sum(axis=-1), 1)
+        off[i] = (off_known / known > OFFROAD_FOOTPRINT_SHARE) & (inside[i].sum(axis=-1) > 0)
     return off
 
 
