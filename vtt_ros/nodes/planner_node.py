@@ -47,6 +47,7 @@ from vtt_ros.planning.pipeline import PlanningPipeline, PlanResult
 from vtt_ros.planning.safety import SafetyLimits
 
 BACKENDS = ("vtt", "constant_velocity")
+RUNTIMES = ("torch", "onnx", "int8")
 NUM_COST_MAPS = 12
 PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
 
@@ -56,6 +57,7 @@ PARAMETERS: ParameterTable = {
     "backend": ("vtt", "'vtt': the checkpoint's network; 'constant_velocity': baseline", {}),
     "checkpoint": ("", "vtt_ros checkpoint file; empty = the shipped default", {}),
     "num_threads": (2, "torch intra-op threads", int_range(1, 64)),
+    "runtime": ("torch", "'torch' fp32, 'onnx' onnxruntime fp32, 'int8' onnxruntime int8 (exported on first use)", {}),
     "vi_temperature": (1.0, "soft value iteration temperature (1 = as trained)", float_range(0.05, 20.0)),
     "map_frame": ("map", "frame of the published trajectory and grids", {}),
     "publish_cost_maps": (True, "publish the 12 temporal cost maps, aggregate and route SVF", {}),
@@ -71,9 +73,17 @@ def make_backend(values: dict[str, Any]) -> PlannerBackend:
         return ConstantVelocityBackend()
     if values["backend"] != "vtt":
         raise ValueError(f"backend must be one of {BACKENDS}, not '{values['backend']}'")
-    from vtt_ros.planning.vtt_backend import TorchBackend  # torch is imported only when needed
+    if values["runtime"] not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {RUNTIMES}, not '{values['runtime']}'")
+    if values["runtime"] == "torch":
+        from vtt_ros.planning.vtt_backend import TorchBackend  # torch is imported only when needed
 
-    backend = TorchBackend(values["checkpoint"] or None, values["num_threads"])
+        backend = TorchBackend(values["checkpoint"] or None, values["num_threads"])
+    else:
+        from vtt_ros.planning.onnx_backend import OnnxBackend
+
+        precision = "int8" if values["runtime"] == "int8" else "fp32"
+        backend = OnnxBackend(values["checkpoint"] or None, precision, values["num_threads"])
     backend.check_bev(bev_config_from_values(values))
     backend.set_temperature(values["vi_temperature"])
     return backend
@@ -117,7 +127,7 @@ class PlannerNode(Node):
         values = table_values(self, PARAMETERS, params)
         try:
             bev_config_from_values(values)
-            if names & {"backend", "checkpoint", "num_threads", *BEV_GEOMETRY}:
+            if names & {"backend", "checkpoint", "num_threads", "runtime", *BEV_GEOMETRY}:
                 # load now, so that a bad checkpoint is rejected with its reason and the old one keeps running
                 self._pending_backend = make_backend(values)
         except Exception as err:  # noqa: BLE001 - any load failure must become a rejection, not a crash

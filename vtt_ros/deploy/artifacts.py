@@ -1,0 +1,78 @@
+"""ONNX files derived from a checkpoint: exported (and quantised) once, reused while newer than the checkpoint.
+
+Location: beside the checkpoint (``<stem>.onnx``, ``<stem>.int8.onnx``) when that folder is writable, else
+``$XDG_CACHE_HOME/vtt_ros/onnx/<hash of the checkpoint path>/``. Files are written to a temporary name and
+renamed, so concurrent nodes never read a half-written model.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+PRECISIONS = ("fp32", "int8")
+DEFAULT_INT8_MODE = "dynamic"  # needs no calibration data at run time; `vtt-export --int8` does static too
+SUFFIXES = {"fp32": ".onnx", "int8": ".int8.onnx"}
+
+
+def cache_root() -> Path:
+    """``$XDG_CACHE_HOME/vtt_ros/onnx`` (default ``~/.cache/vtt_ros/onnx``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "vtt_ros" / "onnx"
+
+
+def artifact_path(checkpoint: Path, precision: str) -> Path:
+    """Where the ``precision`` ONNX file of ``checkpoint`` lives (it may not exist yet)."""
+    name = checkpoint.stem + SUFFIXES[precision]
+    if os.access(checkpoint.parent, os.W_OK):
+        return checkpoint.parent / name
+    digest = hashlib.sha1(str(checkpoint.resolve()).encode()).hexdigest()[:12]
+    return cache_root() / digest / name
+
+
+def _fresh(path: Path, checkpoint: Path) -> bool:
+    return path.is_file() and path.stat().st_mtime >= checkpoint.stat().st_mtime
+
+
+def onnx_for_checkpoint(checkpoint: Path | str, precision: str = "fp32") -> Path:
+    """Path of an up-to-date ``precision`` ('fp32' | 'int8') ONNX export of ``checkpoint`` (made if needed)."""
+    from vtt_ros.train.checkpoint import CheckpointError
+
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, not '{precision}'")
+    checkpoint = Path(checkpoint)
+    if not checkpoint.is_file():
+        raise CheckpointError(f"no checkpoint at {checkpoint}")
+    fp32 = artifact_path(checkpoint, "fp32")
+    if not _fresh(fp32, checkpoint):
+        _export(checkpoint, fp32)
+    if precision == "fp32":
+        return fp32
+    int8 = artifact_path(checkpoint, "int8")
+    if not _fresh(int8, fp32):
+        _quantise(fp32, int8)
+    return int8
+
+
+def _temporary(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path.with_name(f".{path.stem}.{os.getpid()}.tmp.onnx")
+
+
+def _export(checkpoint: Path, out: Path) -> None:
+    from vtt_ros.deploy.export import export_onnx
+    from vtt_ros.train.checkpoint import load_model
+
+    model, _, bev_cfg, _ = load_model(checkpoint)
+    tmp = _temporary(out)
+    export_onnx(model, bev_cfg, tmp)
+    tmp.replace(out)
+
+
+def _quantise(fp32: Path, out: Path) -> None:
+    from vtt_ros.deploy.quantize import quantize_int8
+
+    tmp = _temporary(out)
+    quantize_int8(fp32, tmp, DEFAULT_INT8_MODE)
+    tmp.replace(out)

@@ -1,0 +1,112 @@
+"""int8 with onnxruntime.quantization: static (QDQ, MinMax calibration on cached training frames) or dynamic.
+
+Quantised: the learned ``Conv`` / ``MatMul`` / ``Gemm`` (int8 weights per channel; static mode also int8
+activations). Kept in fp32: everything of the soft VI / SVF (``/planner/vi/`` nodes: the one-hot taps are exact and
+values span -1e30 .. 0), normalisations, softmax, LSTM and the bicycle rollout.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from vtt_ros.deploy.runtime import META_PRECISION
+from vtt_ros.model.output import PlannerModel
+
+QUANT_MODES = ("static", "dynamic")
+QUANTISED_OPS = ["Conv", "MatMul", "Gemm"]
+FP32_SCOPES = ("/planner/vi/",)  # node-name fragments never quantised
+
+Frame = tuple[np.ndarray, np.ndarray]  # (bev uint8 [1, C, H, W], states float32 [1, S])
+
+
+class FrameReader:
+    """``onnxruntime.quantization.CalibrationDataReader`` over (bev, states) frames."""
+
+    def __init__(self, frames: Iterable[Frame]) -> None:
+        self._frames: Iterator[Frame] = iter(list(frames))
+
+    def get_next(self) -> dict[str, np.ndarray] | None:
+        frame = next(self._frames, None)
+        if frame is None:
+            return None
+        return {"bev": np.ascontiguousarray(frame[0], dtype=np.uint8),
+                "states": np.ascontiguousarray(frame[1], dtype=np.float32)}
+
+
+def cached_frames(cache_dir: Path, count: int, split: str = "train") -> list[Frame]:
+    """``count`` frames spread evenly over the logs of ``split`` in a sample cache (loads one log at a time)."""
+    from vtt_ros.train.cache import load_samples, read_index
+
+    index = read_index(Path(cache_dir))
+    if index is None:
+        raise FileNotFoundError(f"no sample cache in {cache_dir}")
+    logs = [e for e in index["logs"] if e["split"] == split and e["samples"] > 0]
+    if not logs:
+        raise ValueError(f"the cache in {cache_dir} has no '{split}' samples")
+    per_log = [count // len(logs) + (i < count % len(logs)) for i in range(len(logs))]
+    frames: list[Frame] = []
+    for entry, wanted in zip(logs, per_log, strict=True):
+        if wanted == 0:
+            continue
+        samples = load_samples(Path(cache_dir) / entry["file"])
+        for i in np.linspace(0, len(samples["bev"]) - 1, wanted).round().astype(int):
+            frames.append((samples["bev"][i][None], samples["states"][i][None].astype(np.float32)))
+    return frames
+
+
+def calibration_frames(model: PlannerModel, count: int, cache_dir: Path | None = None) -> list[Frame]:
+    """Frames of the training split of ``cache_dir``, or synthetic frames when no cache is given."""
+    if cache_dir is not None:
+        return cached_frames(cache_dir, count)
+    from vtt_ros.deploy.export import sample_frames
+
+    return sample_frames(model, count, seed=123)
+
+
+def fp32_nodes(onnx_path: Path) -> list[str]:
+    """Names of the nodes that stay float (``FP32_SCOPES``)."""
+    import onnx
+
+    graph = onnx.load(str(onnx_path)).graph
+    return [n.name for n in graph.node if any(scope in n.name for scope in FP32_SCOPES)]
+
+
+def quantize_int8(fp32_path: Path | str, out_path: Path | str, mode: str = "static",
+                  frames: Iterable[Frame] | None = None) -> Path:
+    """Write an int8 copy of an exported fp32 model; ``frames`` calibrate ``mode='static'`` (required there)."""
+    from onnxruntime.quantization import QuantFormat, QuantType, quantize_dynamic, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    if mode not in QUANT_MODES:
+        raise ValueError(f"quantisation mode must be one of {QUANT_MODES}, not '{mode}'")
+    fp32_path, out_path = Path(fp32_path), Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        prepared = Path(tmp) / "prepared.onnx"
+        quant_pre_process(str(fp32_path), str(prepared), skip_symbolic_shape=True)
+        excluded = fp32_nodes(prepared)
+        if mode == "dynamic":
+            quantize_dynamic(str(prepared), str(out_path), op_types_to_quantize=["MatMul", "Gemm"],
+                             weight_type=QuantType.QInt8, per_channel=True, nodes_to_exclude=excluded)
+        else:
+            if frames is None:
+                raise ValueError("static quantisation needs calibration frames")
+            quantize_static(str(prepared), str(out_path), FrameReader(frames), quant_format=QuantFormat.QDQ,
+                            op_types_to_quantize=QUANTISED_OPS, per_channel=True, activation_type=QuantType.QUInt8,
+                            weight_type=QuantType.QInt8, nodes_to_exclude=excluded)
+    _mark_precision(out_path, f"int8-{mode}")
+    return out_path
+
+
+def _mark_precision(path: Path, precision: str) -> None:
+    import onnx
+
+    from vtt_ros.deploy.export import set_metadata
+
+    proto = onnx.load(str(path))
+    set_metadata(proto, {META_PRECISION: precision})
+    onnx.save(proto, str(path))

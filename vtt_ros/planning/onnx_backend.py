@@ -1,0 +1,68 @@
+"""The learned planner on onnxruntime (fp32 or int8), a drop-in for :class:`vtt_ros.planning.vtt_backend.TorchBackend`.
+
+``OnnxBackend(model)`` takes an ``.onnx`` file written by ``vtt-export`` or a vtt_ros checkpoint: for a checkpoint
+the ONNX file is exported (and quantised for ``precision='int8'``) once and reused while it is newer than the
+checkpoint (:func:`vtt_ros.deploy.artifacts.onnx_for_checkpoint`).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from vtt_ros.bev import BevConfig
+from vtt_ros.deploy.artifacts import PRECISIONS, onnx_for_checkpoint
+from vtt_ros.deploy.runtime import OnnxPlanner
+from vtt_ros.planning.backends import BackendOutput
+from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+class OnnxBackend:
+    """One onnxruntime session; ``infer`` runs one frame (batch 1) and returns the same ``BackendOutput`` as torch."""
+
+    def __init__(self, model: Path | str | None = None, precision: str = "fp32", num_threads: int = 2) -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, not '{precision}'")
+        source = Path(model) if model else DEFAULT_CHECKPOINT
+        self.checkpoint = source
+        self.onnx_path = source if source.suffix == ".onnx" else onnx_for_checkpoint(source, precision)
+        self.precision = precision
+        self.set_threads(num_threads)
+
+    def set_threads(self, num_threads: int) -> None:
+        """(Re)open the session with ``num_threads`` intra-op threads (onnxruntime fixes them per session)."""
+        self.planner = OnnxPlanner(self.onnx_path, num_threads)
+        self.model_cfg, self.bev_cfg = self.planner.model_cfg, self.planner.bev_cfg
+        self.name = f"onnx-{self.planner.precision}:{self.model_cfg.kind}"
+
+    def set_temperature(self, temperature: float) -> None:
+        """The VI temperature is fixed in the exported graph (1.0); other values are ignored with a warning."""
+        if abs(float(temperature) - 1.0) > 1e-9:
+            warnings.warn(f"{self.name}: soft VI temperature is fixed at 1.0 in the ONNX graph, "
+                          f"ignoring {temperature}", stacklevel=2)
+
+    def check_bev(self, cfg: BevConfig) -> None:
+        """Raise ValueError when the node's BEV geometry is not the one the model was exported for."""
+        mine, theirs = self.bev_cfg.to_dict(), cfg.to_dict()
+        diff = {k: (mine[k], theirs[k]) for k in mine if mine[k] != theirs[k]}
+        if diff:
+            raise ValueError(f"model {self.onnx_path} expects another BEV geometry: "
+                             + ", ".join(f"{k}: trained {a}, node {b}" for k, (a, b) in diff.items()))
+
+    def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
+        """``bev`` uint8 ``[C, H, W]``, ``states`` float32 ``[S]`` -> plan, cost maps ``[T, hc, wc]``, route SVF."""
+        t0 = time.perf_counter()
+        out = self.planner.run(np.asarray(bev)[None], np.asarray(states, dtype=np.float32)[None])
+        t1 = time.perf_counter()
+        cost_maps = _sigmoid(out["cost_logits"][0]) if "cost_logits" in out else None
+        route_svf = np.minimum(out["svf"][0].sum(axis=0), 1.0) if "svf" in out else None
+        stride = self.model_cfg.cost_grid.stride_px if cost_maps is not None else 1
+        return BackendOutput(out["waypoints"][0].astype(np.float64), cost_maps, route_svf, stride,
+                             self.model_cfg.vi_grid.stride_px, {"model_ms": (t1 - t0) * 1e3})
