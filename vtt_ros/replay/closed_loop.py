@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from vtt_ros.bev.geometry import boxes_corners
 from vtt_ros.replay.polyline import arc_lengths, project, segment_projections, segments_cross
@@ -83,7 +84,7 @@ class ClosedLoopConfig:
     lead_lateral_m: float = 2.0
     lane_search_m: float = 5.0  # no speed limit when no lane centerline is this close
     speed_tolerance_mps: float = 0.0  # excess above limit + tolerance counts
-    comfort_window_steps: int = 5  # moving average on speed and yaw rate before differentiating
+    comfort_window_steps: int = 5  # Savitzky-Golay window (odd, samples) for the derivatives
     # nuPlan ego-comfort thresholds
     max_lon_accel_mps2: float = 2.40
     min_lon_accel_mps2: float = -4.05
@@ -506,32 +507,29 @@ def _calculate_speed_excess(track: _Track, lane_map: LaneMap, cfg: ClosedLoopCon
     return np.maximum(0.0, track.speed - limits - cfg.speed_tolerance_mps)
 
 
-def _smooth(values: np.ndarray, window: int) -> np.ndarray:
-    """Centred moving average; point-symmetric padding keeps linear trends exact at the ends."""
-    half = max(0, window // 2)
-    if half == 0 or len(values) <= half:
-        return values
-    head = 2 * values[0] - values[half:0:-1]
-    tail = 2 * values[-1] - values[-2:-half - 2:-1]
-    padded = np.concatenate([head, values, tail])
-    return np.convolve(padded, np.ones(2 * half + 1) / (2 * half + 1), mode="valid")
-
-
 def _calculate_comfort(track: _Track, end: int, cfg: ClosedLoopConfig) -> dict[str, Any]:
     """Maxima of |a_lon|, |jerk_lon|, |a_lat| = v * yaw rate, |yaw rate| from the poses up to step ``end``.
 
-    The speed is the rear axle's path speed (sign from the heading), so heading noise does not leak into it.
+    The speed is the rear axle's path speed (sign from the heading), so heading noise does not leak into it. The
+    velocity comes from a cubic, its derivatives and the yaw rate from a quadratic Savitzky-Golay fit over
+    ``comfort_window_steps`` samples (as nuPlan): exact for constant jerk, also at the ends. The step is taken as
+    uniform (the median step).
     """
     names = ("max_abs_lon_accel_mps2", "max_abs_lon_jerk_mps3", "max_abs_lat_accel_mps2", "max_abs_yaw_rate_radps")
     if end < 2:
         return {**dict.fromkeys(names, 0.0), "comfortable": True}
     t, xy, yaw = track.t_s[:end + 1], track.xy[:end + 1], track.yaw[:end + 1]
-    vx, vy = np.gradient(xy[:, 0], t), np.gradient(xy[:, 1], t)
+    window = min(cfg.comfort_window_steps | 1, len(t) if len(t) % 2 else len(t) - 1)
+    dt_s = float(np.median(np.diff(t)))
+
+    def derivative(values: np.ndarray, order: int, poly: int) -> np.ndarray:
+        return savgol_filter(values, window, min(poly, window - 1), deriv=order, delta=dt_s, mode="interp")
+
+    vx, vy = derivative(xy[:, 0], 1, 3), derivative(xy[:, 1], 1, 3)
     forward = np.where(vx * np.cos(yaw) + vy * np.sin(yaw) >= 0, 1.0, -1.0)  # speed is signed by the heading
-    v_lon = _smooth(forward * np.hypot(vx, vy), cfg.comfort_window_steps)
-    yaw_rate = _smooth(np.gradient(yaw, t), cfg.comfort_window_steps)
-    a_lon = np.gradient(v_lon, t)
-    jerk = np.gradient(a_lon, t)
+    v_lon = forward * np.hypot(vx, vy)
+    a_lon, jerk = derivative(v_lon, 1, 2), derivative(v_lon, 2, 2)
+    yaw_rate = derivative(yaw, 1, 2)
     a_lat = v_lon * yaw_rate
     comfortable = bool(a_lon.max() <= cfg.max_lon_accel_mps2 and a_lon.min() >= cfg.min_lon_accel_mps2
                        and np.abs(a_lat).max() <= cfg.max_abs_lat_accel_mps2
