@@ -58,7 +58,8 @@ def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: Backend
         ax.set_ylim(cfg.height_px - 0.5, -0.5)
         ax.set_xticks([])
         ax.set_yticks([])
-    top[0].legend(loc="lower left", fontsize=7)
+    if plan is not None or expert_ego is not None:
+        top[0].legend(loc="lower left", fontsize=7)
     for k in range(n_maps):
         ax = fig.add_subplot(grid[1, k])
         _draw_grid(ax, costs[k], output.grid_stride_px, cfg, f"{0.5 * (k + 1):g} s", None, fontsize=7)
@@ -112,7 +113,8 @@ def scenario_bars(path: Path, scored: Mapping[str, Mapping[str, Any]], key: str 
 
 def episode_figure(path: Path, episode: ClosedLoopEpisode, metrics: EpisodeMetrics | None = None,
                    margin_m: float = 20.0, dpi: int = 100) -> Path:
-    """Top view in ``map``: drivable area, route, the driven rear-axle path (to its end), collisions and red lights."""
+    """Top view in ``map`` over the route and the driven path: drivable area, lanes, route, the rear-axle path (solid
+    up to the end of the route, dotted after), collisions and red lights."""
     xy = np.array([[e.x_m, e.y_m] for e in episode.ego])
     t = np.array([e.stamp_ns for e in episode.ego]) * 1e-9
     t -= t[0]
@@ -129,9 +131,11 @@ def episode_figure(path: Path, episode: ClosedLoopEpisode, metrics: EpisodeMetri
     if metrics is not None:
         _mark_events(ax, xy, t, metrics)
         ax.set_title(f"{episode.name}: {metrics.status}, RC {100 * metrics.route_completion:.0f} %")
-    lo, hi = xy.min(axis=0) - margin_m, xy.max(axis=0) + margin_m
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
+    both = np.vstack([xy, episode.route.points])
+    centre = 0.5 * (both.min(axis=0) + both.max(axis=0))
+    half = 0.5 * float(np.max(both.max(axis=0) - both.min(axis=0))) + margin_m  # a square view
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_aspect("equal")
     ax.legend(fontsize=7, loc="best")
     return _save(fig, path, dpi)
