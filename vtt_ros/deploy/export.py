@@ -135,7 +135,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--opset", type=int, default=DEFAULT_OPSET)
     parser.add_argument("--check-frames", type=int, default=4, help="synthetic frames for the parity check")
     parser.add_argument("--int8", type=Path, default=None, help="also write an int8 model here")
-    parser.add_argument("--quant", choices=("dynamic", "static"), default="static")
+    parser.add_argument("--quant", choices=("dynamic", "static"), default="dynamic")
     parser.add_argument("--calibration-cache", type=Path, default=None,
                         help="sample cache (vtt-dataset build) whose 'train' split calibrates static int8; "
                              "default: synthetic frames")

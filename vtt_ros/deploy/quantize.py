@@ -83,6 +83,8 @@ def quantize_int8(fp32_path: Path | str, out_path: Path | str, mode: str = "stat
 
     if mode not in QUANT_MODES:
         raise ValueError(f"quantisation mode must be one of {QUANT_MODES}, not '{mode}'")
+    if mode == "static" and frames is None:
+        raise ValueError("static quantisation needs calibration frames")
     fp32_path, out_path = Path(fp32_path), Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
@@ -93,8 +95,6 @@ def quantize_int8(fp32_path: Path | str, out_path: Path | str, mode: str = "stat
             quantize_dynamic(str(prepared), str(out_path), op_types_to_quantize=["MatMul", "Gemm"],
                              weight_type=QuantType.QInt8, per_channel=True, nodes_to_exclude=excluded)
         else:
-            if frames is None:
-                raise ValueError("static quantisation needs calibration frames")
             quantize_static(str(prepared), str(out_path), FrameReader(frames), quant_format=QuantFormat.QDQ,
                             op_types_to_quantize=QUANTISED_OPS, per_channel=True, activation_type=QuantType.QUInt8,
                             weight_type=QuantType.QInt8, nodes_to_exclude=excluded)

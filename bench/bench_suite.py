@@ -1,0 +1,351 @@
+"""Deployment benchmark suite: where every millisecond of a planning cycle goes, torch vs ONNX vs int8.
+
+One run measures, at the ``default`` (fast 128 x 128 BEV) and the ``paper`` (512 x 512) config:
+BEV rasterization, the model stages (encoder, reward head, soft VI + SVF, cost-map decoder, low level incl. the
+bicycle rollout), the whole model, the in-process full stack (raster + states + planner + safety gate + MPC),
+the MPC QP, training samples/s, and the soft-VI memory-traffic bound. The runtimes are timed interleaved
+(round-robin inside every repeat) so the ratios are side by side under the same machine noise; every number is
+a median over repeats. ONNX per-stage times come from onnxruntime's node profiler on the full graph (stage =
+node-name scope); the ONNX totals from unprofiled runs.
+
+    .venv/bin/python bench/bench_suite.py [--repeats 20] [--quick] [--out bench/results.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_bev import busy_inputs  # noqa: E402
+from bench_mpc import CONFIGS as MPC_CONFIGS  # noqa: E402
+from bench_mpc import bench as bench_mpc  # noqa: E402
+
+import vtt_ros.bev as bev_presets  # noqa: E402
+from vtt_ros.bev import BevRasterizer, state_vector  # noqa: E402
+from vtt_ros.bev.states import EgoPose  # noqa: E402
+from vtt_ros.control import MpcController  # noqa: E402
+from vtt_ros.deploy.artifacts import DEFAULT_INT8_MODE, onnx_for_checkpoint  # noqa: E402
+from vtt_ros.deploy.graph import ConvSoftValueIteration  # noqa: E402
+from vtt_ros.deploy.runtime import session_options  # noqa: E402
+from vtt_ros.model import build_model, compute_losses  # noqa: E402
+from vtt_ros.model.config import ModelConfig  # noqa: E402
+from vtt_ros.model.encoder import normalize_bev  # noqa: E402
+from vtt_ros.model.synthetic import synthetic_batch  # noqa: E402
+from vtt_ros.planning.onnx_backend import OnnxBackend  # noqa: E402
+from vtt_ros.planning.pipeline import PlanningPipeline  # noqa: E402
+from vtt_ros.planning.vtt_backend import TorchBackend  # noqa: E402
+from vtt_ros.train.checkpoint import save_checkpoint  # noqa: E402
+
+S = 1_000_000_000
+RUNTIMES = ("torch", "onnx", "int8")
+CONFIGS = {"default": "fast", "paper": "paper"}  # model preset -> BEV preset
+STAGES = ("encoder", "reward_head", "soft_vi_svf", "decoder", "low_level")
+TARGETS = {  # (row, config) -> (runtime, bound, unit, "max" | "min")
+    ("full stack (in-process)", "default", "torch"): (20.0, "Hz", "min"),
+    ("full stack (in-process)", "default", "onnx"): (20.0, "Hz", "min"),
+    ("full stack (in-process)", "default", "int8"): (50.0, "Hz", "min"),
+    ("model (whole graph)", "paper", "torch"): (100.0, "ms", "max"),
+    ("model (whole graph)", "paper", "onnx"): (100.0, "ms", "max"),
+    ("model (whole graph)", "paper", "int8"): (100.0, "ms", "max"),
+    ("MPC QP median", "-", "-"): (2.0, "ms", "max"),
+}
+
+
+# --- timing helpers ----------------------------------------------------------------------------------------
+def interleaved_ms(fns: dict[str, Callable[[], object]], repeats: int, warmup: int = 2) -> dict[str, float]:
+    """Median ms of each callable; every repeat runs all of them, in a rotating order."""
+    names = list(fns)
+    for _ in range(warmup):
+        for name in names:
+            fns[name]()
+    samples: dict[str, list[float]] = {name: [] for name in names}
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            t0 = time.perf_counter()
+            fns[name]()
+            samples[name].append((time.perf_counter() - t0) * 1e3)
+    return {name: statistics.median(values) for name, values in samples.items()}
+
+
+def stage_of(node_name: str) -> str:
+    """onnxruntime node name (the exporter's module scope) -> stage of ``STAGES`` (or 'other')."""
+    scopes = (("/planner/vi/", "soft_vi_svf"), ("/encoder/", "encoder"), ("/planner/", "reward_head"),
+              ("/decoder/", "decoder"), ("/tokenizer/", "low_level"), ("/head/", "low_level"),
+              ("/state_embed/", "low_level"))
+    return next((stage for scope, stage in scopes if scope in node_name), "other")
+
+
+def profiled_stage_ms(onnx_path: Path, feeds: dict[str, np.ndarray], repeats: int) -> dict[str, float]:
+    """Median per-run ms of each stage from onnxruntime's profiler (sum of node kernel times per run)."""
+    import onnxruntime as ort
+
+    options = session_options(1)
+    options.enable_profiling = True
+    options.profile_file_prefix = str(Path(tempfile.gettempdir()) / "vtt_bench_profile")
+    session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+    for _ in range(repeats + 2):
+        session.run(None, feeds)
+    profile = Path(session.end_profiling())
+    events = json.loads(profile.read_text())
+    profile.unlink()
+    runs = sorted((e["ts"], e["ts"] + e["dur"]) for e in events if e.get("name") == "model_run")[2:]
+    per_run = [dict.fromkeys((*STAGES, "other"), 0.0) for _ in runs]
+    starts = np.array([r[0] for r in runs])
+    for e in events:
+        if e.get("cat") != "Node" or not e["name"].endswith("_kernel_time"):
+            continue
+        k = int(np.searchsorted(starts, e["ts"], side="right")) - 1
+        if 0 <= k < len(runs) and e["ts"] <= runs[k][1]:
+            per_run[k][stage_of(e["name"])] += e["dur"] / 1e3
+    return {stage: statistics.median(r[stage] for r in per_run) for stage in per_run[0]}
+
+
+# --- model stages ------------------------------------------------------------------------------------------
+def torch_stage_fns(model: torch.nn.Module, bev: torch.Tensor, states: torch.Tensor) -> dict[str, Callable]:
+    """Callables running one stage each on precomputed inputs (inference mode)."""
+    bev_f = normalize_bev(bev)
+    planner = model.planner
+    with torch.inference_mode():
+        tokens = model.encoder(bev_f)
+        goal, obstacles = planner.pooled_inputs(bev_f)
+        reward = -torch.nn.functional.softplus(planner.reward_head(tokens)) - planner.obstacle_penalty * obstacles
+        start = planner.ego_cell.expand(1, 2)
+        _, svf, _ = planner.vi(reward, goal, start)
+        cost_logits = model.decoder(svf)
+    grid = model.cfg.vi_grid
+    conv_vi = ConvSoftValueIteration(model.cfg.vi_horizon, model.cfg.goal_miss_value, grid.height, grid.width)
+
+    def inference(fn: Callable) -> Callable:
+        def run() -> object:
+            with torch.inference_mode():
+                return fn()
+        return run
+
+    return {
+        "encoder": inference(lambda: model.encoder(normalize_bev(bev))),
+        "reward_head": inference(lambda: (planner.pooled_inputs(bev_f), planner.reward_head(tokens))),
+        "soft_vi_svf": inference(lambda: planner.vi(reward, goal, start)),
+        "soft_vi_svf (conv form)": inference(lambda: conv_vi(reward, goal, start)),
+        "decoder": inference(lambda: model.decoder(svf)),
+        "low_level": inference(lambda: model.head(model.tokenizer(cost_logits), tokens, model.state_embed(states),
+                                                  states[:, 0])),
+        "model": inference(lambda: model(bev, states)),
+    }
+
+
+def bench_model_stages(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str, dict[str, float]]:
+    """{stage: {runtime: median ms}} for the three runtimes."""
+    backends = make_backends(checkpoint)
+    model = backends["torch"].model
+    batch = synthetic_batch(model.cfg, 1, seed=0)
+    bev, states = batch["bev"], batch["states"]
+    torch_fns = torch_stage_fns(model, bev, states)
+    torch_ms = interleaved_ms({k: v for k, v in torch_fns.items() if k != "model"}, repeats)
+    feeds = {"bev": bev.numpy(), "states": states.numpy()}
+    profiles = {rt: profiled_stage_ms(backends[rt].onnx_path, feeds, repeats) for rt in ("onnx", "int8")}
+    whole = interleaved_ms({"torch": torch_fns["model"],
+                            "onnx": lambda: backends["onnx"].planner.session.run(None, feeds),
+                            "int8": lambda: backends["int8"].planner.session.run(None, feeds)}, repeats)
+    rows: dict[str, dict[str, float]] = {}
+    for stage in STAGES:
+        rows[stage] = {"torch": torch_ms[stage], "onnx": profiles["onnx"][stage], "int8": profiles["int8"][stage]}
+    rows["soft_vi_svf"]["torch (conv form)"] = torch_ms["soft_vi_svf (conv form)"]
+    rows["other (casts, QDQ at inputs)"] = {"torch": float("nan"), "onnx": profiles["onnx"]["other"],
+                                            "int8": profiles["int8"]["other"]}
+    rows["model (whole graph)"] = whole
+    return rows
+
+
+# --- whole stack -------------------------------------------------------------------------------------------
+def make_backends(checkpoint: Path) -> dict[str, object]:
+    return {"torch": TorchBackend(checkpoint, 1), "onnx": OnnxBackend(checkpoint, "fp32", 1),
+            "int8": OnnxBackend(checkpoint, "int8", 1)}
+
+
+def bench_full_stack(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str, float]:
+    """Median ms of raster + states + planner (+ safety gate) + one MPC solve, per runtime (no DDS)."""
+    inputs = busy_inputs(CONFIGS[cfg_name])
+    rasterizer = BevRasterizer(inputs.cfg)
+    scene, _ = inputs.scene(10 * S)
+    backends = make_backends(checkpoint)
+    pipelines = {rt: PlanningPipeline(b, inputs.cfg) for rt, b in backends.items()}
+    controller = MpcController()
+
+    def cycle(pipeline: PlanningPipeline) -> Callable[[], object]:
+        def run() -> object:
+            raster = rasterizer.rasterize(scene)
+            states = state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, inputs.cfg)
+            pose = EgoPose(scene.ego.x_m, scene.ego.y_m, scene.ego.yaw_rad)
+            result = pipeline.plan(raster, states, pose, scene.ego.stamp_ns)
+            return controller.control(scene.ego, result.trajectory, scene.ego.stamp_ns)
+        return run
+
+    stack = interleaved_ms({rt: cycle(p) for rt, p in pipelines.items()}, repeats)
+    raster_ms = interleaved_ms({"raster": lambda: rasterizer.rasterize(scene)}, repeats)["raster"]
+    return {"stack_ms": stack, "raster_ms": raster_ms}
+
+
+def bench_training(cfg_name: str, batch_size: int, repeats: int) -> float:
+    """Training samples/s (forward + losses + backward, torch, synthetic batch)."""
+    cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
+    model = build_model(cfg)
+    batch = synthetic_batch(cfg, batch_size, seed=0)
+
+    def step() -> None:
+        losses = compute_losses(model(batch["bev"], batch["states"]), batch, cfg)
+        model.zero_grad(set_to_none=True)
+        losses["total"].backward()
+
+    return batch_size / (interleaved_ms({"step": step}, repeats, warmup=1)["step"] / 1e3)
+
+
+# --- soft VI memory-traffic bound ---------------------------------------------------------------------------
+def bandwidth_gbps(n_bytes: int, repeats: int = 20) -> float:
+    """Copy bandwidth (read + write bytes / s) of a ``n_bytes`` float32 buffer, GB/s (median)."""
+    src = np.ones(n_bytes // 4, np.float32)
+    dst = np.empty_like(src)
+    ms = interleaved_ms({"copy": lambda: np.copyto(dst, src)}, repeats)["copy"]
+    return 2 * n_bytes / (ms / 1e3) / 1e9
+
+
+def vi_bytes_per_iteration(h: int, w: int) -> int:
+    """Minimum float32 traffic of one VI step + one SVF step on an ``h x w`` grid, 9 actions:
+    VI reads V^{k+1} and r, writes V^k and pi^k (9 maps): 12 maps; SVF reads pi^k and P^k, writes P^{k+1}: 11."""
+    return (12 + 11) * h * w * 4
+
+
+def vi_bound_row(cfg: ModelConfig, measured_ms: dict[str, float]) -> dict[str, object]:
+    grid = cfg.vi_grid
+    per_iter = vi_bytes_per_iteration(grid.height, grid.width)
+    dram = bandwidth_gbps(64 << 20, 10)
+    cache = bandwidth_gbps(max(per_iter, 4096), 200)
+    bound_ms = {"dram": per_iter * cfg.vi_horizon / (dram * 1e9) * 1e3,
+                "cache": per_iter * cfg.vi_horizon / (cache * 1e9) * 1e3}
+    return {"grid": [grid.height, grid.width], "horizon": cfg.vi_horizon, "bytes_per_iteration": per_iter,
+            "dram_copy_gbps": dram, "cache_copy_gbps": cache, "bound_ms": bound_ms, "measured_ms": measured_ms,
+            "measured_over_dram_bound": {k: v / bound_ms["dram"] for k, v in measured_ms.items()}}
+
+
+# --- report ------------------------------------------------------------------------------------------------
+def verdict(row: str, cfg_name: str, runtime: str, value: float, unit: str) -> str:
+    """'met (...)' / 'MISSED by x unit (...)' for a targeted (row, config, runtime, unit), else ''."""
+    key = (row, cfg_name, runtime)
+    if key not in TARGETS or TARGETS[key][1] != unit:
+        return ""
+    bound, unit, kind = TARGETS[key]
+    ok = value >= bound if kind == "min" else value <= bound
+    if ok:
+        return f"met ({'>=' if kind == 'min' else '<='} {bound:g} {unit})"
+    return f"MISSED by {abs(value - bound):.1f} {unit} ({'>=' if kind == 'min' else '<='} {bound:g} {unit})"
+
+
+def print_table(rows: list[dict]) -> None:
+    print(f"{'row':<34}{'config':>9}{'torch':>10}{'onnx':>10}{'int8':>10}{'onnx/t':>8}{'int8/t':>8}  target")
+    for r in rows:
+        vals = [r.get(rt) for rt in RUNTIMES]
+        cells = "".join(f"{v:>10.2f}" if isinstance(v, float) and v == v else f"{'-' if v is None else 'n/a':>10}"
+                        for v in vals)
+        ratios = ""
+        for rt in ("onnx", "int8"):
+            t, x = r.get("torch"), r.get(rt)
+            ok = isinstance(t, float) and isinstance(x, float) and t == t and x == x and t > 0
+            ratios += f"{x / t:>8.2f}" if ok else f"{'':>8}"
+        print(f"{r['row'] + ' [' + r['unit'] + ']':<34}{r['config']:>9}{cells}{ratios}  {r.get('note', '')}")
+
+
+def add(rows: list[dict], row: str, cfg_name: str, unit: str, values: dict[str, float], note: str = "") -> None:
+    entry = {"row": row, "config": cfg_name, "unit": unit, **values}
+    checks = [f"{rt}: {v}" for rt in RUNTIMES if rt in values and (v := verdict(row, cfg_name, rt, values[rt], unit))]
+    checks += [verdict(row, cfg_name, "-", values["torch"], unit)] if "torch" in values else []
+    entry["note"] = "; ".join(c for c in [note, *checks] if c)
+    rows.append(entry)
+
+
+def machine_info() -> dict[str, object]:
+    import onnxruntime
+
+    return {"platform": platform.platform(), "python": platform.python_version(),
+            "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+            "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
+            "onnxruntime": onnxruntime.__version__, "ort_intra_op_threads": 1, "numpy": np.__version__,
+            "load_avg_start": list(os.getloadavg()), "int8_mode": DEFAULT_INT8_MODE}
+
+
+def random_checkpoint(folder: Path, cfg_name: str) -> Path:
+    """A seeded random-init checkpoint of a preset (timings do not depend on the weights)."""
+    bev_cfg = bev_presets.preset(CONFIGS[cfg_name])
+    cfg = ModelConfig.from_bev_config(bev_cfg, cfg_name)
+    torch.manual_seed(0)
+    path = folder / f"bench_{cfg_name}.pt"
+    save_checkpoint(path, build_model(cfg), cfg, bev_cfg, {"note": "bench_suite random init"})
+    return path
+
+
+def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extra: dict) -> None:
+    checkpoint = random_checkpoint(folder, cfg_name)
+    t0 = time.perf_counter()
+    onnx_for_checkpoint(checkpoint, "int8")
+    extra[f"export_and_quantise_s_{cfg_name}"] = time.perf_counter() - t0
+    stages = bench_model_stages(cfg_name, checkpoint, repeats)
+    stack = bench_full_stack(cfg_name, checkpoint, max(5, repeats // 2))
+    add(rows, "BEV rasterization", cfg_name, "ms", {"torch": stack["raster_ms"]}, "runtime-independent")
+    for stage, values in stages.items():
+        note = f"torch conv form {values.pop('torch (conv form)'):.2f} ms" if "torch (conv form)" in values else ""
+        add(rows, stage, cfg_name, "ms", values, note)
+    add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"], "raster+states+planner+gate+MPC")
+    add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
+    cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
+    extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, {rt: stages["soft_vi_svf"][rt] for rt in RUNTIMES})
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--quick", action="store_true", help="default config only, fewer repeats")
+    parser.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    repeats = 5 if args.quick else args.repeats
+    rows: list[dict] = []
+    extra: dict[str, object] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for cfg_name in (("default",) if args.quick else tuple(CONFIGS)):
+            run_config(cfg_name, Path(tmp), repeats, rows, extra)
+    mpc = bench_mpc("default (N=30, 3 s)", MPC_CONFIGS["default (N=30, 3 s)"], 100 if args.quick else 300)
+    add(rows, "MPC QP median", "-", "ms", {"torch": mpc["qp_median_ms"]}, "runtime-independent (OSQP)")
+    for cfg_name in (("default",) if args.quick else tuple(CONFIGS)):
+        batch = 8 if cfg_name == "default" else 2
+        add(rows, "training samples/s", cfg_name, "1/s", {"torch": bench_training(cfg_name, batch, 2 if args.quick
+                                                                                     else 3)},
+            f"batch {batch}, forward+losses+backward")
+    for name in ("end-to-end node latency (stamp->cmd)", "replay throughput (x real time)",
+                 "replay overhead beyond inference"):
+        rows.append({"row": name, "config": "-", "unit": "-", "note": "NOT MEASURED (needs the DDS stack)"})
+    print_table(rows)
+    for cfg_name in (("default",) if args.quick else tuple(CONFIGS)):
+        b = extra[f"soft_vi_bound_{cfg_name}"]
+        print(f"soft VI+SVF {cfg_name}: {b['bytes_per_iteration']} B/iteration x {b['horizon']}; "
+              f"DRAM {b['dram_copy_gbps']:.1f} GB/s -> bound {b['bound_ms']['dram']:.3f} ms, cache "
+              f"{b['cache_copy_gbps']:.1f} GB/s -> {b['bound_ms']['cache']:.3f} ms; measured/DRAM-bound: "
+              + ", ".join(f"{k} {v:.1f}x" for k, v in b["measured_over_dram_bound"].items())
+              + " (target <= 2x)")
+    result = {"machine": {**machine_info(), "load_avg_end": list(os.getloadavg())}, "repeats": repeats,
+              "rows": rows, **extra}
+    Path(args.out).write_text(json.dumps(result, indent=2, default=float) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
