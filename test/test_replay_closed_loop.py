@@ -16,9 +16,11 @@ from vtt_ros.replay.closed_loop import (
     boxes_overlap,
     collision_class,
     evaluate_episode,
+    on_road,
 )
 from vtt_ros.replay.score import ScoreConfig, score
 from vtt_ros.scene import EgoState, Lane, LaneMap, LightState, ObjectsFrame, ObjectState, Route, VehicleGeometry
+from vtt_ros.sim.drivable import on_road_mask
 
 DT_S = 0.1
 NS = 1_000_000_000
@@ -123,6 +125,13 @@ def test_off_road_for_longer_than_the_tolerance_ends_the_route():
     assert m.end_time_s == pytest.approx(5.6)  # off-road from 5.0 s, ends after more than 0.5 s
     assert m.offroad_time_s == pytest.approx(0.7)
     assert m.route_completion == pytest.approx(28.0 / 100.0)  # progress stops counting at the end
+
+
+def test_culled_on_road_test_agrees_with_the_simulator_one():
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-20.0, 20.0, (5000, 2))
+    lane_map = ex.intersection_map()
+    assert np.array_equal(on_road(lane_map, points, chunk=333), on_road_mask(lane_map, points))
 
 
 def test_brief_off_road_excursion_is_counted_but_does_not_end_the_route():

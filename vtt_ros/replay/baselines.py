@@ -18,7 +18,7 @@ import numpy as np
 
 from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.replay.closed_loop import lane_speed_limits, light_states, stop_line_directions
-from vtt_ros.replay.polyline import arc_lengths, crossing_arc, dedupe, point_at, project
+from vtt_ros.replay.polyline import arc_lengths, crossing_arc, dedupe, point_at, project, segment_projections
 from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame, VehicleGeometry
 
 
@@ -71,7 +71,7 @@ class LaneFollowPlanner:
     def plan(self, ego: EgoState, objects: ObjectsFrame | None = None,
              lights: TrafficLightsFrame | None = None) -> np.ndarray:
         """A 6 s plan from ``ego`` (rear axle in map) given the current objects and lights."""
-        s0 = float(project(np.array([[ego.x_m, ego.y_m]]), self._line)[0][0])
+        s0 = self._project_ego(ego)
         obstacles = self._obstacles(s0, ego, objects, lights)
         limit = self._desired_speed(s0, ego)
         s_path, v_path = self._speed_profile(s0, max(0.0, ego.speed_mps), limit, obstacles)
@@ -79,6 +79,13 @@ class LaneFollowPlanner:
         local = world_to_ego(xy, ego)
         rel_yaw = np.unwrap(np.concatenate([[0.0], yaw - ego.yaw_rad]))[1:]
         return np.column_stack([local, rel_yaw, v_path])
+
+    def _project_ego(self, ego: EgoState) -> float:
+        """Arc length (m) of the ego on the route, among segments heading within 90 deg of the ego (U-turns)."""
+        s, dist = segment_projections(np.array([[ego.x_m, ego.y_m]]), self._line)
+        seg = np.diff(self._line, axis=0)
+        against = np.cos(np.arctan2(seg[:, 1], seg[:, 0]) - ego.yaw_rad) < 0
+        return float(s[0, np.argmin(dist[0] + 1e3 * against)])
 
     # --- speed ---------------------------------------------------------------------------------------------------
 

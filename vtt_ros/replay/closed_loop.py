@@ -40,7 +40,7 @@ from vtt_ros.scene import (
     TrafficLightsFrame,
     VehicleGeometry,
 )
-from vtt_ros.sim.drivable import on_road_mask
+from vtt_ros.sim.drivable import points_in_polygon
 
 NS_PER_S = 1e9
 COLLISION_CLASSES = ("pedestrian", "vehicle", "static")
@@ -312,18 +312,38 @@ def _footprint_points(track: _Track, geometry: VehicleGeometry, samples: int) ->
 
 
 def on_road(lane_map: LaneMap, points: np.ndarray, tolerance_m: float = 0.3, chunk: int = 2048) -> np.ndarray:
-    """bool ``[P]``: points ``[P, 2]`` on a lane or drivable polygon; only map parts near each chunk are tested."""
+    """bool ``[P]``: points ``[P, 2]`` within half a lane width (+ tolerance) of a lane centerline or inside a
+    drivable polygon (as :func:`vtt_ros.sim.drivable.on_road_mask`); only the lane segments and polygons near each
+    chunk of points are tested."""
+    lanes = [lane for lane in lane_map.lanes if len(lane.centerline) >= 2]
+    start = np.concatenate([lane.centerline[:-1] for lane in lanes]) if lanes else np.zeros((0, 2))
+    end = np.concatenate([lane.centerline[1:] for lane in lanes]) if lanes else np.zeros((0, 2))
+    reach = np.concatenate([np.full(len(lane.centerline) - 1, lane.width_m / 2 + tolerance_m) for lane in lanes]) \
+        if lanes else np.zeros(0)
+    seg_lo, seg_hi = np.minimum(start, end) - reach[:, None], np.maximum(start, end) + reach[:, None]
+    polygons = [(_bbox(p.ring, 0.0), p.ring) for p in lane_map.drivable_areas if len(p.ring) >= 3]
     out = np.zeros(len(points), dtype=bool)
-    lane_boxes = [(_bbox(lane.centerline, lane.width_m / 2 + tolerance_m), lane) for lane in lane_map.lanes
-                  if len(lane.centerline) >= 2]
-    poly_boxes = [(_bbox(p.ring, 0.0), p) for p in lane_map.drivable_areas if len(p.ring) >= 3]
-    for start in range(0, len(points), chunk):
-        pts = points[start:start + chunk]
+    for k in range(0, len(points), chunk):
+        pts = points[k:k + chunk]
         box = _bbox(pts, 0.0)
-        local = LaneMap(lanes=[lane for b, lane in lane_boxes if _overlap(b, box)],
-                        drivable_areas=[p for b, p in poly_boxes if _overlap(b, box)])
-        out[start:start + chunk] = on_road_mask(local, pts, tolerance_m)
+        near = np.flatnonzero(np.all((seg_hi >= box[:2]) & (seg_lo <= box[2:]), axis=1))
+        inside = _near_segments(pts, start[near], end[near], reach[near])
+        for ring_box, ring in polygons:
+            if not inside.all() and _overlap(ring_box, box):
+                inside |= points_in_polygon(pts, ring)
+        out[k:k + chunk] = inside
     return out
+
+
+def _near_segments(points: np.ndarray, start: np.ndarray, end: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """bool ``[P]``: within ``reach [S]`` (m) of any segment ``start-end [S, 2]``."""
+    if len(start) == 0:
+        return np.zeros(len(points), dtype=bool)
+    seg = end - start
+    rel = points[:, None] - start[None]  # [P, S, 2]
+    frac = np.clip(np.einsum("psc,sc->ps", rel, seg) / np.maximum((seg ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
+    gap = rel - frac[..., None] * seg[None]
+    return np.any((gap ** 2).sum(axis=2) <= reach[None] ** 2, axis=1)
 
 
 def _bbox(points: np.ndarray, margin_m: float) -> np.ndarray:
@@ -489,15 +509,19 @@ def lane_speed_limits(lane_map: LaneMap, xy: np.ndarray, yaw: np.ndarray, search
     out = np.full(len(xy), np.inf)
     for k in range(0, len(xy), chunk):
         pts, ang = xy[k:k + chunk], yaw[k:k + chunk]
-        seg = end - start
-        frac = np.clip(np.einsum("psc,sc->ps", pts[:, None] - start[None], seg) / np.maximum((seg ** 2).sum(1), 1e-12),
+        lo, hi = pts.min(axis=0) - search_m, pts.max(axis=0) + search_m
+        near = np.flatnonzero(np.all((np.maximum(start, end) >= lo) & (np.minimum(start, end) <= hi), axis=1))
+        if len(near) == 0:
+            continue
+        s0, seg = start[near], end[near] - start[near]
+        frac = np.clip(np.einsum("psc,sc->ps", pts[:, None] - s0[None], seg) / np.maximum((seg ** 2).sum(1), 1e-12),
                        0, 1)
-        dist = np.hypot(*(pts[:, None] - start[None] - frac[..., None] * seg[None]).transpose(2, 0, 1))  # [P, S]
-        aligned = np.cos(heading[None] - ang[:, None]) > 0
+        dist = np.hypot(*(pts[:, None] - s0[None] - frac[..., None] * seg[None]).transpose(2, 0, 1))  # [P, S]
+        aligned = np.cos(heading[near][None] - ang[:, None]) > 0
         dist = np.where(aligned & (dist <= search_m), dist, np.inf)
         best = np.argmin(dist, axis=1)
         found = np.isfinite(dist[np.arange(len(pts)), best])
-        out[k:k + chunk] = np.where(found, limit[best], np.inf)
+        out[k:k + chunk] = np.where(found, limit[near][best], np.inf)
     return out
 
 

@@ -14,7 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from vtt_ros.replay.closed_loop import COLLISION_CLASSES, SCENARIO_TYPES, EpisodeMetrics
+from vtt_ros.replay.closed_loop import (
+    COLLISION_CLASSES,
+    SCENARIO_TYPES,
+    ClosedLoopConfig,
+    ClosedLoopEpisode,
+    EpisodeMetrics,
+    evaluate_episode,
+)
 
 
 @dataclass
@@ -47,6 +54,12 @@ def score(episodes: Sequence[EpisodeMetrics], cfg: ScoreConfig | None = None) ->
             for e, p, d in zip(episodes, penalty, driving, strict=True)]
     return {"overall": summarize(list(episodes), driving, penalty), "per_scenario": per_scenario,
             "episodes": rows, "config": asdict(cfg)}
+
+
+def score_episodes(episodes: Sequence[ClosedLoopEpisode], closed_loop_cfg: ClosedLoopConfig | None = None,
+                   cfg: ScoreConfig | None = None) -> dict[str, Any]:
+    """:func:`evaluate_episode` on each recorded episode, then :func:`score`."""
+    return score([evaluate_episode(e, closed_loop_cfg) for e in episodes], cfg)
 
 
 def _calculate_collision_penalty(episodes: Sequence[EpisodeMetrics], cfg: ScoreConfig) -> np.ndarray:
