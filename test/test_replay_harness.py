@@ -1,0 +1,74 @@
+"""vtt-replay end to end on a sample bag: the real stack in log-sim and open-loop, output bags, metrics, loss check."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+from rosbags.highlevel import AnyReader
+
+from msg_adapters import jazzy_typestore
+from vtt_ros.bev import preset
+from vtt_ros.harness.cli import main
+from vtt_ros.harness.runner import ReplayLossError, ReplayResult, check_no_loss
+from vtt_ros.model.config import ModelConfig
+from vtt_ros.model.factory import build_model
+from vtt_ros.train.checkpoint import save_checkpoint
+
+BAGS = Path(__file__).resolve().parents[1] / "bags"
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("replay")
+    shutil.copytree(BAGS / "lane_change", tmp / "logs" / "lane_change")
+    cfg = ModelConfig.from_bev_config(preset("fast"), "tiny")
+    save_checkpoint(tmp / "tiny.pt", build_model(cfg), cfg, preset("fast"), {"data_hash": "test"})
+    return tmp
+
+
+def test_log_sim_scores_the_expert_above_a_constant_velocity_planner(setup):
+    out = setup / "log_sim"
+    code = main([str(setup / "logs"), "--mode", "log-sim", "--out", str(out), "--checkpoint",
+                 str(setup / "tiny.pt"), "--planners", "expert", "constant_velocity", "vtt"])
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    expert = metrics["expert"]["overall"]["driving_score_pct"]
+    assert expert == pytest.approx(100.0)
+    assert metrics["constant_velocity"]["overall"]["driving_score_pct"] < expert
+    assert (out / "summary.md").read_text().count("| constant_velocity |") >= 1
+    assert (out / "figures" / "driving_score_per_scenario.png").stat().st_size > 1000
+    assert (out / "figures" / "frame_lane_change.png").is_file()
+    with AnyReader([out / "bags" / "vtt" / "lane_change"], default_typestore=jazzy_typestore()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    frames = counts["/localization/odometry"]
+    assert frames > 100 and counts["/planning/trajectory"] == frames and counts["/planning/cost_map_00"] >= frames - 1
+    assert counts["/control/actuation"] >= frames
+
+
+def test_open_loop_reports_table_one_columns(setup):
+    out = setup / "open_loop"
+    assert main([str(setup / "logs"), "--mode", "open-loop", "--out", str(out), "--checkpoint",
+                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "--no-figures"]) == 0
+    table = json.loads((out / "metrics.json").read_text())["constant_velocity"]["open_loop"]
+    for key in ("ade_3s_m", "fde_6s_m", "crash_rate_3s_pct", "offroad_rate_6s_pct"):
+        assert key in table
+    assert table["samples"] > 50 and table["fde_6s_m"] > 0
+
+
+def test_a_dropped_message_fails_loudly():
+    counts = {"/planning/trajectory": 99, "/planning/bev_states": 100}
+    harness = SimpleNamespace(recorder=SimpleNamespace(counts=counts), spin_until=lambda *a: False)
+    with pytest.raises(ReplayLossError, match="trajectory"):
+        check_no_loss(harness, ReplayResult(), 100)
+    counts["/planning/trajectory"] = 100
+    check_no_loss(harness, ReplayResult(), 100)
+
+
+def test_bad_inputs_are_clear_errors(tmp_path, capsys):
+    assert main([str(tmp_path), "--out", str(tmp_path / "o")]) == 1
+    assert "no rosbag2 logs" in capsys.readouterr().err
+    assert main([str(BAGS), "--mode", "world-sim", "--out", str(tmp_path / "o")]) == 2
