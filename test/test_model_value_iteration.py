@@ -156,3 +156,23 @@ def test_numerically_stable_in_fp32_with_large_rewards_and_bfloat16_input():
     assert log_policy.dtype == torch.float32 and torch.isfinite(value).all()
     svf = propagate_svf(log_policy, torch.tensor([[5, 5]]))
     assert torch.isfinite(svf).all() and torch.allclose(svf.sum(dim=(-2, -1)), torch.ones(1, 12), atol=1e-5)
+
+
+def test_temperature_sharpens_or_spreads_the_visitation():
+    import torch
+
+    from vtt_ros.model.value_iteration import propagate_svf, soft_value_iteration
+
+    torch.manual_seed(0)
+    reward = -torch.rand(1, 7, 7) - 0.1
+    goal = torch.zeros(1, 7, 7)
+    goal[0, 0, 6] = 1.0
+    start = torch.tensor([[6, 0]])
+    spread = []
+    for tau in (0.3, 1.0, 3.0):
+        log_policy, _ = soft_value_iteration(reward, goal, 10, -50.0, temperature=tau)
+        svf = propagate_svf(log_policy, start)
+        assert torch.allclose(svf.sum(dim=(2, 3)), torch.ones(1, 10), atol=1e-5)
+        p = (svf[0].sum(dim=0) / 10).flatten().clamp(min=1e-12)
+        spread.append(float(-(p * p.log()).sum()))  # entropy of the visitation over the horizon
+    assert spread[0] < spread[1] < spread[2]

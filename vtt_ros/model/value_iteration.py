@@ -47,7 +47,7 @@ def neighbour_values(values: torch.Tensor) -> torch.Tensor:
 
 
 def soft_value_iteration(reward: torch.Tensor, goal: torch.Tensor, horizon: int,
-                         goal_miss_value: float = -50.0) -> tuple[torch.Tensor, torch.Tensor]:
+                         goal_miss_value: float = -50.0, temperature: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
     """Backward soft VI.
 
     Args:
@@ -55,6 +55,8 @@ def soft_value_iteration(reward: torch.Tensor, goal: torch.Tensor, horizon: int,
         goal: ``[B, H, W]`` goal mask in 0..1.
         horizon: K >= 1.
         goal_miss_value: terminal value off the goal (<= 0).
+        temperature: tau of the soft max: pi = softmax(Q / tau), V = tau * logsumexp(Q / tau); 1 = as trained,
+            lower = greedier (closer to hard value iteration), higher = more diffuse visitation.
 
     Returns:
         log_policy ``[B, K, 9, H, W]`` (index k = policy used at forward step k; invalid moves = NEG_VALUE),
@@ -70,8 +72,9 @@ def soft_value_iteration(reward: torch.Tensor, goal: torch.Tensor, horizon: int,
         log_policies = []
         for _ in range(horizon):
             q = (reward[:, None] + neighbour_values(value)).masked_fill(~valid, NEG_VALUE)
-            log_policy = torch.log_softmax(q, dim=1)  # = q - logsumexp(q), exact also for large |q|
-            value = q[:, STAY_ACTION] - log_policy[:, STAY_ACTION]  # = logsumexp_a q (stay is always valid)
+            log_policy = torch.log_softmax(q / temperature, dim=1)  # exact also for large |q|
+            # = tau * logsumexp_a (q / tau) (stay is always valid)
+            value = q[:, STAY_ACTION] - temperature * log_policy[:, STAY_ACTION]
             log_policies.append(log_policy)
         log_policies.reverse()
         return torch.stack(log_policies, dim=1), value
@@ -114,8 +117,9 @@ class SoftValueIteration(nn.Module):
         super().__init__()
         self.horizon = horizon
         self.goal_miss_value = goal_miss_value
+        self.temperature = 1.0  # an inference-time knob (planner_node vi_temperature), not a weight
 
     def forward(self, reward: torch.Tensor, goal: torch.Tensor,
                 start_cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        log_policy, value = soft_value_iteration(reward, goal, self.horizon, self.goal_miss_value)
+        log_policy, value = soft_value_iteration(reward, goal, self.horizon, self.goal_miss_value, self.temperature)
         return log_policy, propagate_svf(log_policy, start_cell), value
