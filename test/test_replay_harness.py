@@ -71,4 +71,15 @@ def test_a_dropped_message_fails_loudly():
 def test_bad_inputs_are_clear_errors(tmp_path, capsys):
     assert main([str(tmp_path), "--out", str(tmp_path / "o")]) == 1
     assert "no rosbag2 logs" in capsys.readouterr().err
-    assert main([str(BAGS), "--mode", "world-sim", "--out", str(tmp_path / "o")]) == 2
+    assert main([str(tmp_path), "--mode", "world-sim", "--out", str(tmp_path / "o")]) == 1
+
+
+def test_world_sim_runs_the_stack_in_the_logs_sumo_world(setup):
+    out = setup / "world_sim"
+    assert main([str(setup / "logs"), "--mode", "world-sim", "--out", str(out), "--checkpoint",
+                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "--no-figures"]) == 0
+    episode = json.loads((out / "metrics.json").read_text())["constant_velocity"]["episodes"][0]
+    assert episode["name"] == "lane_change" and 0.0 <= episode["route_completion"] <= 1.0
+    with AnyReader([out / "bags" / "constant_velocity" / "lane_change"], default_typestore=jazzy_typestore()) as r:
+        counts = {c.topic: c.msgcount for c in r.connections}
+    assert counts["/perception/objects"] == counts["/localization/odometry"] > 100  # SUMO agents every step

@@ -6,6 +6,7 @@ records every output into ``DIR/bags/<planner>/<log>`` (mcap) and fails loudly o
 - open-loop: the paper's Table I columns (ADE/FDE, crash and off-road rate at 3 s / 6 s) of each plan against
   the expert's future, on the same preprocessing as training (:func:`vtt_ros.train.samples.build_samples`);
 - log-sim: the ego is driven by controller_node through the kinematic bicycle, other agents replay the log;
+  world-sim: the same, with other agents from the log's SUMO world reacting to the ego (IDM); both report
   route completion, infractions and the driving score per scenario type.
 
 Planners: ``vtt`` (a checkpoint, default the shipped one), ``constant_velocity`` (stack baseline) and ``expert``
@@ -26,7 +27,15 @@ from tqdm import tqdm
 
 from vtt_ros.bev import preset
 from vtt_ros.bev.geometry import world_to_ego
-from vtt_ros.harness.runner import Harness, ReplayLossError, StackOptions, StackProcess, run_log_sim, run_open_loop
+from vtt_ros.harness.runner import (
+    Harness,
+    ReplayLossError,
+    StackOptions,
+    StackProcess,
+    run_log_sim,
+    run_open_loop,
+    run_world_sim,
+)
 from vtt_ros.logs.reader import LogData, LogError, read_log
 from vtt_ros.replay.closed_loop import ClosedLoopEpisode, evaluate_episode
 from vtt_ros.replay.figures import episode_figure, frame_figure, scenario_bars
@@ -113,9 +122,15 @@ class Evaluation:
                 if self.args.mode == "open-loop":
                     result = run_open_loop(harness, stack, log_path)
                     self._add_open_loop(planner, log, result.plans)
-                else:
+                elif self.args.mode == "log-sim":
                     result = run_log_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m)
                     self._add_episode(planner, log, result.ego)
+                else:
+                    if not log.world:
+                        raise LogError(f"{log_path} has no world.json: world-sim needs the log's SUMO world")
+                    result = run_world_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m,
+                                           self.args.sensor_range_m)
+                    self._add_episode(planner, log, result.ego, result.objects, result.lights)
                 timing = self.timing.setdefault(planner, {"wall_s": 0.0, "sim_s": 0.0})
                 timing["wall_s"] += result.wall_s
                 timing["sim_s"] += result.sim_s
@@ -135,11 +150,13 @@ class Evaluation:
             store["bev"].append(samples["bev"][i])
             store["occ"].append(unpack_occupancy(samples["future_occ"][i], self.bev_cfg.width_px))
 
-    def _add_episode(self, planner: str, log: LogData, ego: list) -> None:
+    def _add_episode(self, planner: str, log: LogData, ego: list, objects: list | None = None,
+                     lights: list | None = None) -> None:
         if log.route is None:
             raise LogError(f"{log.path} has no /planning/route: closed-loop scoring needs one")
         episode = ClosedLoopEpisode(name=log.path.name, ego=ego, route=expert_route(log), lane_map=log.lane_map,
-                                    objects=log.objects, lights=log.lights,
+                                    objects=log.objects if objects is None else objects,
+                                    lights=log.lights if lights is None else lights,
                                     scenario_types=tuple(log.scenario_types))
         metrics = evaluate_episode(episode)
         self.episodes.setdefault(planner, []).append((episode, metrics))
@@ -219,16 +236,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--split", default=None, help="with a manifest: only this split (e.g. test)")
     parser.add_argument("--limit", type=int, default=None, help="at most this many logs")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the planner")
+    parser.add_argument("--sensor-range-m", type=float, default=50.0,
+                        help="world-sim: perception range (the sample bags were recorded with 50 m)")
     parser.add_argument("--no-figures", action="store_true")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.mode == "world-sim":
-        print("vtt-replay: error: --mode world-sim is not available yet: the SUMO world restart with an external "
-              "ego is not wired into the harness (see the issue notes); use log-sim", file=sys.stderr)
-        return 2
     started = time.monotonic()
     try:
         logs = find_logs(Path(args.logs), args.split)[:args.limit]

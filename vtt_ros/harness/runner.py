@@ -5,6 +5,8 @@
 - log-sim: the ego is simulated: each 0.1 s step publishes the log's perception / lights at that time and the
   simulated odometry, waits for the plan, advances the clock half a step so the controller answers with the new
   plan, and moves the ego with that command through the kinematic bicycle. Other agents replay the log.
+- world-sim: the same loop, but other agents come from the log's SUMO world (restarted from its saved state),
+  where the ego vehicle is moved to the simulated pose each step, so traffic reacts to it.
 
 No wall-clock sleeps pace the replay; a missing answer within ``answer_timeout_s`` is a loss and fails loudly.
 """
@@ -14,7 +16,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +34,7 @@ from vtt_ros.harness.player import BagPlayer, read_raw
 from vtt_ros.harness.recorder import BagRecorder
 from vtt_ros.logs.reader import LogData
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
-from vtt_ros.scene import EgoState, Trajectory, VehicleGeometry
+from vtt_ros.scene import EgoState, ObjectsFrame, TrafficLightsFrame, Trajectory, VehicleGeometry
 
 NS_PER_S = 1_000_000_000
 SIM_STEP_NS = NS_PER_S // 10
@@ -75,6 +77,8 @@ class ReplayResult:
 
     plans: dict[int, Trajectory] = field(default_factory=dict)
     ego: list[EgoState] = field(default_factory=list)
+    objects: list[ObjectsFrame] = field(default_factory=list)  # what the ego saw (closed loop)
+    lights: list[TrafficLightsFrame] = field(default_factory=list)
     published: dict[str, int] = field(default_factory=dict)
     recorded: dict[str, int] = field(default_factory=dict)
     wall_s: float = 0.0
@@ -226,28 +230,76 @@ def check_no_loss(harness: Harness, result: ReplayResult, frames: int) -> None:
 
 def run_log_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float) -> ReplayResult:
     """Closed loop: the simulated ego follows the stack's commands; other agents replay from the log."""
+    objects = {f.stamp_ns: f for f in log.objects}
+    lights = {f.stamp_ns: f for f in log.lights}
+    world = _LogWorld(objects, lights)
+    return _closed_loop(harness, stack, log, wheelbase_m, log.ego[0], [e.stamp_ns for e in log.ego], world)
+
+
+def run_world_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float,
+                  sensor_range_m: float = 60.0) -> ReplayResult:
+    """Closed loop in the log's SUMO world: the ego is moved each step from the controller output, other agents
+    react to it (IDM, lane changes); their frames are published and kept in ``result.objects`` / ``lights``."""
+    from vtt_ros.sim.world_sim import WorldSim  # libsumo: one simulation per process
+
+    sim = WorldSim(log.path, log.world, sensor_range_m=sensor_range_m)
+    try:
+        t0, ego0 = sim.reset(track_reference=log.objects[0] if log.objects else None)
+        stamps = [t0 + k * SIM_STEP_NS for k in range(len(log.ego))]
+        return _closed_loop(harness, stack, log, wheelbase_m, ego0, stamps, _SumoWorld(sim))
+    finally:
+        sim.close()
+
+
+class _LogWorld:
+    """Other agents replayed from the log (non-reactive)."""
+
+    def __init__(self, objects: dict, lights: dict) -> None:
+        self.objects, self.lights = objects, lights
+
+    def frames_at(self, stamp_ns: int, ego: EgoState) -> tuple[Any, Any]:
+        return self.objects.get(stamp_ns), self.lights.get(stamp_ns)
+
+
+class _SumoWorld:
+    """Other agents from SUMO, reacting to the ego placed at its simulated pose each step."""
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+        self.started = False
+
+    def frames_at(self, stamp_ns: int, ego: EgoState) -> tuple[Any, Any]:
+        if not self.started:
+            self.started = True
+            return self.sim.frames()
+        return self.sim.step(ego)
+
+
+def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float, ego: EgoState,
+                 stamps: list[int], world: Any) -> ReplayResult:
     factory = ma.RclpyFactory()
     bicycle = KinematicBicycle(VehicleGeometry(wheelbase_m=wheelbase_m))
     start = time.monotonic()
     result = ReplayResult()
-    ego = log.ego[0]
-    t0 = ego.stamp_ns
+    t0 = stamps[0]
     harness.publish_clock(t0)
     harness.publish_msg("/map/lanes", t0, ma.lane_map_to_markers(log.lane_map, t0, factory))
     if log.route is not None:
         harness.publish_msg("/planning/route", t0, ma.route_to_path(log.route, factory))
     harness.spin_until(lambda: False, 0.5)
-    objects = {f.stamp_ns: f for f in log.objects}
-    lights = {f.stamp_ns: f for f in log.lights}
-    for recorded in log.ego:
-        t = recorded.stamp_ns
+    for t in stamps:
         ego = EgoState(t, ego.x_m, ego.y_m, ego.yaw_rad, ego.speed_mps, ego.yaw_rate_radps)
         result.ego.append(ego)
+        objects, lights = world.frames_at(t, ego)
         harness.publish_clock(t)
-        if t in objects:
-            harness.publish_msg("/perception/objects", t, ma.objects_to_markers(objects[t], factory))
-        if t in lights:
-            harness.publish_msg("/perception/traffic_lights", t, ma.lights_to_markers(lights[t], factory))
+        if objects is not None:
+            objects = replace(objects, stamp_ns=t)
+            result.objects.append(objects)
+            harness.publish_msg("/perception/objects", t, ma.objects_to_markers(objects, factory))
+        if lights is not None:
+            lights = replace(lights, stamp_ns=t)
+            result.lights.append(lights)
+            harness.publish_msg("/perception/traffic_lights", t, ma.lights_to_markers(lights, factory))
         harness.publish_msg("/localization/odometry", t, ma.ego_to_odometry(ego, factory))
         result.plans[t] = ma.trajectory_from_path(harness.wait_plan(t, stack))
         half = t + SIM_STEP_NS // 2
@@ -255,6 +307,6 @@ def run_log_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m
         command = command_from_msgs(harness.wait_command(half, stack))
         ego = bicycle.step(ego, command.accel_mps2, command.steering_rad, SIM_STEP_NS / NS_PER_S)
     result.wall_s = time.monotonic() - start
-    result.sim_s = (log.ego[-1].stamp_ns - t0) / NS_PER_S
-    check_no_loss(harness, result, len(log.ego))
+    result.sim_s = (stamps[-1] - t0) / NS_PER_S
+    check_no_loss(harness, result, len(stamps))
     return result
