@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import sys
 import tempfile
@@ -46,9 +47,12 @@ from vtt_ros.model.synthetic import synthetic_batch  # noqa: E402
 from vtt_ros.planning.onnx_backend import OnnxBackend  # noqa: E402
 from vtt_ros.planning.pipeline import PlanningPipeline  # noqa: E402
 from vtt_ros.planning.vtt_backend import TorchBackend  # noqa: E402
-from vtt_ros.train.checkpoint import save_checkpoint  # noqa: E402
+from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, save_checkpoint  # noqa: E402
 
 S = 1_000_000_000
+ROOT = Path(__file__).resolve().parents[1]
+THREADS = 1  # intra-op threads of torch and onnxruntime (--threads)
+REPLAY_BAG = ROOT / "bags" / "car_following" / "car_following.mcap"
 RUNTIMES = ("torch", "onnx", "int8")
 CONFIGS = {"default": "fast", "paper": "paper"}  # model preset -> BEV preset
 STAGES = ("encoder", "reward_head", "soft_vi_svf", "decoder", "low_level")
@@ -60,6 +64,7 @@ TARGETS = {  # (row, config) -> (runtime, bound, unit, "max" | "min")
     ("model (whole graph)", "paper", "onnx"): (100.0, "ms", "max"),
     ("model (whole graph)", "paper", "int8"): (100.0, "ms", "max"),
     ("MPC QP median", "-", "-"): (2.0, "ms", "max"),
+    **{("replay overhead beyond inference", c, rt): (10.0, "%", "max") for c in CONFIGS for rt in RUNTIMES},
 }
 
 
@@ -87,19 +92,43 @@ def stage_of(node_name: str) -> str:
     return next((stage for scope, stage in scopes if scope in node_name), "other")
 
 
+def optimized_node_stages(optimized_path: Path) -> dict[str, str]:
+    """Stage of every node of onnxruntime's optimised graph. Fused nodes (``Gelu_token_7``,
+    ``SkipLayerNormalization``, layout reorders) lose the exporter's scope: they take the stage of the first
+    scoped node that produces one of their inputs (``input`` when fed by the graph inputs only)."""
+    import onnx
+
+    graph = onnx.load(str(optimized_path), load_external_data=False).graph
+    producer_stage: dict[str, str] = {}
+    stages: dict[str, str] = {}
+    for node in graph.node:  # topological order
+        stage = stage_of(node.name)
+        if stage == "other":
+            stage = next((producer_stage[i] for i in node.input if producer_stage.get(i, "other") != "other"),
+                         "other")
+        stages[node.name] = stage
+        for out in node.output:
+            producer_stage[out] = stage
+    return stages
+
+
 def profiled_stage_ms(onnx_path: Path, feeds: dict[str, np.ndarray], repeats: int) -> dict[str, float]:
     """Median per-run ms of each stage from onnxruntime's profiler (sum of node kernel times per run)."""
     import onnxruntime as ort
 
-    options = session_options(1)
+    options = session_options(THREADS)
     options.enable_profiling = True
-    options.profile_file_prefix = str(Path(tempfile.gettempdir()) / "vtt_bench_profile")
+    folder = Path(tempfile.mkdtemp(prefix="vtt_bench_"))
+    options.profile_file_prefix = str(folder / "profile")
+    options.optimized_model_filepath = str(folder / "optimized.onnx")
+    options.log_severity_level = 3  # no "hardware specific optimizations" warning for the saved graph
     session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+    node_stage = optimized_node_stages(folder / "optimized.onnx")
     for _ in range(repeats + 2):
         session.run(None, feeds)
     profile = Path(session.end_profiling())
     events = json.loads(profile.read_text())
-    profile.unlink()
+    shutil.rmtree(folder, ignore_errors=True)
     runs = sorted((e["ts"], e["ts"] + e["dur"]) for e in events if e.get("name") == "model_run")[2:]
     per_run = [dict.fromkeys((*STAGES, "other"), 0.0) for _ in runs]
     starts = np.array([r[0] for r in runs])
@@ -108,7 +137,8 @@ def profiled_stage_ms(onnx_path: Path, feeds: dict[str, np.ndarray], repeats: in
             continue
         k = int(np.searchsorted(starts, e["ts"], side="right")) - 1
         if 0 <= k < len(runs) and e["ts"] <= runs[k][1]:
-            per_run[k][stage_of(e["name"])] += e["dur"] / 1e3
+            node = e["name"][: -len("_kernel_time")]
+            per_run[k][node_stage.get(node, stage_of(node))] += e["dur"] / 1e3
     return {stage: statistics.median(r[stage] for r in per_run) for stage in per_run[0]}
 
 
@@ -134,7 +164,8 @@ def torch_stage_fns(model: torch.nn.Module, bev: torch.Tensor, states: torch.Ten
         return run
 
     return {
-        "encoder": inference(lambda: model.encoder(normalize_bev(bev))),
+        "encoder": inference(lambda: model.encoder(bev_f)),
+        "other": inference(lambda: normalize_bev(bev)),
         "reward_head": inference(lambda: (planner.pooled_inputs(bev_f), planner.reward_head(tokens))),
         "soft_vi_svf": inference(lambda: planner.vi(reward, goal, start)),
         "soft_vi_svf (conv form)": inference(lambda: conv_vi(reward, goal, start)),
@@ -162,16 +193,16 @@ def bench_model_stages(cfg_name: str, checkpoint: Path, repeats: int) -> dict[st
     for stage in STAGES:
         rows[stage] = {"torch": torch_ms[stage], "onnx": profiles["onnx"][stage], "int8": profiles["int8"][stage]}
     rows["soft_vi_svf"]["torch (conv form)"] = torch_ms["soft_vi_svf (conv form)"]
-    rows["other (casts, QDQ at inputs)"] = {"torch": float("nan"), "onnx": profiles["onnx"]["other"],
-                                            "int8": profiles["int8"]["other"]}
+    rows["input uint8->float + unattributed"] = {"torch": torch_ms["other"], "onnx": profiles["onnx"]["other"],
+                                                 "int8": profiles["int8"]["other"]}
     rows["model (whole graph)"] = whole
     return rows
 
 
 # --- whole stack -------------------------------------------------------------------------------------------
 def make_backends(checkpoint: Path) -> dict[str, object]:
-    return {"torch": TorchBackend(checkpoint, 1), "onnx": OnnxBackend(checkpoint, "fp32", 1),
-            "int8": OnnxBackend(checkpoint, "int8", 1)}
+    return {"torch": TorchBackend(checkpoint, THREADS), "onnx": OnnxBackend(checkpoint, "fp32", THREADS),
+            "int8": OnnxBackend(checkpoint, "int8", THREADS)}
 
 
 def bench_full_stack(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str, float]:
@@ -209,6 +240,43 @@ def bench_training(cfg_name: str, batch_size: int, repeats: int) -> float:
         losses["total"].backward()
 
     return batch_size / (interleaved_ms({"step": step}, repeats, warmup=1)["step"] / 1e3)
+
+
+def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folder: Path,
+                 backend: str = "vtt") -> dict[str, float]:
+    """Open-loop lock-step replay of ``bag`` through a ``vtt-stack`` process (DDS, real nodes).
+
+    Returns wall / sim seconds, frames, x real time and the median input -> plan latency (ms): from the last
+    input message of a stamp to the trajectory of that stamp arriving at the harness.
+    """
+    from vtt_ros.harness.runner import Harness, StackOptions, StackProcess, run_open_loop
+
+    params = [str(ROOT / "params" / "bev.yaml")] + ([str(ROOT / "params" / "bev_fast.yaml")]
+                                                    if CONFIGS[cfg_name] == "fast" else [])
+    options = StackOptions(backend=backend, checkpoint=str(checkpoint), params_files=params, num_threads=THREADS,
+                           extra_params={"runtime": runtime})
+    stack = StackProcess(options, folder / f"stack_{cfg_name}_{runtime}.log")
+    harness = Harness(folder / f"replay_{cfg_name}_{runtime}", answer_timeout_s=60.0)
+    latencies: list[float] = []
+    wait_plan = harness.wait_plan
+
+    def timed_wait(stamp_ns: int, proc: StackProcess) -> object:
+        t0 = time.perf_counter()
+        plan = wait_plan(stamp_ns, proc)
+        latencies.append((time.perf_counter() - t0) * 1e3)
+        return plan
+
+    harness.wait_plan = timed_wait
+    try:
+        harness.wait_ready(stack)
+        result = run_open_loop(harness, stack, bag)
+    finally:
+        harness.close()
+        stack.stop()
+    frames = len(result.plans)
+    return {"wall_s": result.wall_s, "sim_s": result.sim_s, "frames": float(frames),
+            "x_real_time": result.sim_s / max(result.wall_s, 1e-9), "wall_ms_per_frame": 1e3 * result.wall_s / frames,
+            "input_to_plan_ms": statistics.median(latencies)}
 
 
 # --- soft VI memory-traffic bound ---------------------------------------------------------------------------
@@ -273,13 +341,26 @@ def add(rows: list[dict], row: str, cfg_name: str, unit: str, values: dict[str, 
     rows.append(entry)
 
 
+def add_accuracy_rows(rows: list[dict], checkpoint: Path, cache: Path, frames: int) -> dict:
+    """Open-loop Table-I metrics of a trained checkpoint under the three runtimes (val split of ``cache``)."""
+    from vtt_ros.deploy.evaluate import compare_runtimes
+
+    result = compare_runtimes(checkpoint, cache, frames)
+    metrics = result["metrics"]
+    for name in metrics["torch"]:
+        if name != "samples":
+            add(rows, f"accuracy: {name}", "default", "", {rt: metrics[rt][name] for rt in RUNTIMES},
+                f"{result['frames']} val frames, {Path(checkpoint).name}, int8 = {result['int8_precision']}")
+    return result
+
+
 def machine_info() -> dict[str, object]:
     import onnxruntime
 
     return {"platform": platform.platform(), "python": platform.python_version(),
             "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
-            "onnxruntime": onnxruntime.__version__, "ort_intra_op_threads": 1, "numpy": np.__version__,
+            "onnxruntime": onnxruntime.__version__, "ort_intra_op_threads": THREADS, "numpy": np.__version__,
             "load_avg_start": list(os.getloadavg()), "int8_mode": DEFAULT_INT8_MODE}
 
 
@@ -293,7 +374,7 @@ def random_checkpoint(folder: Path, cfg_name: str) -> Path:
     return path
 
 
-def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extra: dict) -> None:
+def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extra: dict, replay: bool) -> None:
     checkpoint = random_checkpoint(folder, cfg_name)
     t0 = time.perf_counter()
     onnx_for_checkpoint(checkpoint, "int8")
@@ -306,6 +387,20 @@ def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extr
         add(rows, stage, cfg_name, "ms", values, note)
     add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"], "raster+states+planner+gate+MPC")
     add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
+    if replay:
+        runs = {rt: bench_replay(cfg_name, checkpoint, rt, REPLAY_BAG, folder) for rt in RUNTIMES}
+        floor = bench_replay(cfg_name, checkpoint, "torch", REPLAY_BAG, folder, backend="constant_velocity")
+        extra[f"replay_{cfg_name}"] = {**runs, "constant_velocity": floor}
+        add(rows, "input stamp -> plan (stack, DDS)", cfg_name, "ms",
+            {rt: r["input_to_plan_ms"] for rt, r in runs.items()}, "lock-step replay, median")
+        add(rows, "replay throughput", cfg_name, "x RT", {rt: r["x_real_time"] for rt, r in runs.items()},
+            f"{REPLAY_BAG.stem}, open-loop lock-step, 10 Hz frames")
+        overhead = {rt: 100.0 * (1.0 - stages["model (whole graph)"][rt] / r["wall_ms_per_frame"])
+                    for rt, r in runs.items()}
+        add(rows, "replay overhead beyond inference", cfg_name, "%", overhead,
+            "1 - model ms / replay wall ms per frame (includes BEV node, gate, MPC, DDS)")
+        add(rows, "replay wall per frame", cfg_name, "ms", {rt: r["wall_ms_per_frame"] for rt, r in runs.items()},
+            f"constant-velocity planner (harness + nodes, no model): {floor['wall_ms_per_frame']:.1f} ms")
     cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
     extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, {rt: stages["soft_vi_svf"][rt] for rt in RUNTIMES})
 
@@ -314,15 +409,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--quick", action="store_true", help="default config only, fewer repeats")
+    parser.add_argument("--threads", type=int, default=1, help="intra-op threads (1: this machine is shared)")
+    parser.add_argument("--no-replay", action="store_true", help="skip the DDS stack replay rows")
+    parser.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), help="trained checkpoint for accuracy rows")
+    parser.add_argument("--cache", default=str(ROOT / "data" / "cache_fast"), help="sample cache for accuracy rows")
+    parser.add_argument("--accuracy-frames", type=int, default=300)
     parser.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    global THREADS
+    THREADS = args.threads
+    torch.set_num_threads(THREADS)
     repeats = 5 if args.quick else args.repeats
     rows: list[dict] = []
     extra: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for cfg_name in (("default",) if args.quick else tuple(CONFIGS)):
-            run_config(cfg_name, Path(tmp), repeats, rows, extra)
+            run_config(cfg_name, Path(tmp), repeats, rows, extra, replay=not args.no_replay)
     mpc = bench_mpc("default (N=30, 3 s)", MPC_CONFIGS["default (N=30, 3 s)"], 100 if args.quick else 300)
     add(rows, "MPC QP median", "-", "ms", {"torch": mpc["qp_median_ms"]}, "runtime-independent (OSQP)")
     for cfg_name in (("default",) if args.quick else tuple(CONFIGS)):
@@ -330,9 +432,13 @@ def main() -> None:
         add(rows, "training samples/s", cfg_name, "1/s", {"torch": bench_training(cfg_name, batch, 2 if args.quick
                                                                                      else 3)},
             f"batch {batch}, forward+losses+backward")
-    for name in ("end-to-end node latency (stamp->cmd)", "replay throughput (x real time)",
-                 "replay overhead beyond inference"):
-        rows.append({"row": name, "config": "-", "unit": "-", "note": "NOT MEASURED (needs the DDS stack)"})
+    if args.checkpoint and Path(args.checkpoint).is_file() and args.cache and Path(args.cache).is_dir():
+        extra["accuracy"] = add_accuracy_rows(rows, Path(args.checkpoint), Path(args.cache), args.accuracy_frames)
+    else:
+        rows.append({"row": "accuracy (open loop)", "config": "default", "unit": "-",
+                     "note": f"NOT MEASURED: needs a trained checkpoint ({args.checkpoint}) + cache ({args.cache})"})
+    rows.append({"row": "input stamp -> command", "config": "-", "unit": "-",
+                 "note": "NOT MEASURED: the controller ticks on sim time; the row above stops at the plan"})
     print_table(rows)
     for cfg_name in (("default",) if args.quick else tuple(CONFIGS)):
         b = extra[f"soft_vi_bound_{cfg_name}"]

@@ -27,10 +27,18 @@ CFG = ModelConfig.from_bev_config(FAST, "tiny")
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
+    """A tiny checkpoint; ONNX artifacts go to a private XDG cache for this module."""
     torch.manual_seed(4)
-    path = tmp_path_factory.mktemp("backend") / "tiny.pt"
+    root = tmp_path_factory.mktemp("backend")
+    path = root / "tiny.pt"
     save_checkpoint(path, build_model(CFG), CFG, FAST, {"note": "test"})
-    return path
+    old = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(root / "cache")
+    yield path
+    if old is None:
+        os.environ.pop("XDG_CACHE_HOME")
+    else:
+        os.environ["XDG_CACHE_HOME"] = old
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +78,7 @@ def test_onnx_backend_matches_torch_backend(checkpoint, frames, precision, traje
 
 def test_export_is_made_once_and_redone_for_a_newer_checkpoint(checkpoint):
     first = onnx_for_checkpoint(checkpoint, "fp32")
-    assert first == artifact_path(checkpoint, "fp32") and first.parent == checkpoint.parent
+    assert first == artifact_path(checkpoint, "fp32") and str(first).startswith(str(checkpoint.parent / "cache"))
     stamp = first.stat().st_mtime_ns
     assert onnx_for_checkpoint(checkpoint, "fp32").stat().st_mtime_ns == stamp
     int8 = onnx_for_checkpoint(checkpoint, "int8")

@@ -1,8 +1,8 @@
 """ONNX files derived from a checkpoint: exported (and quantised) once, reused while newer than the checkpoint.
 
-Location: beside the checkpoint (``<stem>.onnx``, ``<stem>.int8.onnx``) when that folder is writable, else
-``$XDG_CACHE_HOME/vtt_ros/onnx/<hash of the checkpoint path>/``. Files are written to a temporary name and
-renamed, so concurrent nodes never read a half-written model.
+Location: ``$XDG_CACHE_HOME/vtt_ros/onnx/<hash of the checkpoint path>/<stem>.onnx`` and ``<stem>.int8.onnx``
+(never beside the checkpoint: no stray files in the source tree or an installed package). Files are written to a
+temporary name and renamed, so concurrent nodes never read a half-written model.
 """
 
 from __future__ import annotations
@@ -25,8 +25,6 @@ def cache_root() -> Path:
 def artifact_path(checkpoint: Path, precision: str) -> Path:
     """Where the ``precision`` ONNX file of ``checkpoint`` lives (it may not exist yet)."""
     name = checkpoint.stem + SUFFIXES[precision]
-    if os.access(checkpoint.parent, os.W_OK):
-        return checkpoint.parent / name
     digest = hashlib.sha1(str(checkpoint.resolve()).encode()).hexdigest()[:12]
     return cache_root() / digest / name
 
