@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from vtt_ros.bev import preset
-from vtt_ros.deploy.export import PARITY_TOLERANCE, check_parity, main
-from vtt_ros.deploy.graph import ConvSoftValueIteration, ExportGraph
+from vtt_ros.deploy.export import PARITY_TOLERANCE, check_parity, export_onnx, main
+from vtt_ros.deploy.graph import ConvSoftValueIteration, ExportGraph, output_names
 from vtt_ros.deploy.runtime import OnnxPlanner
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
@@ -92,3 +92,14 @@ def test_onnx_rejects_wrong_input_shape(exported):
     planner = OnnxPlanner(out)
     with pytest.raises(Exception, match="bev"):
         planner.run(np.zeros((1, 12, 64, 64), np.uint8), np.zeros((1, 7), np.float32))
+
+
+@pytest.mark.parametrize("kind", ["vtn", "p2t", "bc"])
+def test_every_model_kind_exports_with_parity(tmp_path, kind):
+    cfg = ModelConfig.from_bev_config(FAST, "tiny", kind=kind)
+    torch.manual_seed(5)
+    model = build_model(cfg).eval()
+    path = export_onnx(model, FAST, tmp_path / f"{kind}.onnx")
+    report = check_parity(model, path, frames=1)
+    assert report.passed, report.to_dict()
+    assert OnnxPlanner(path).output_names == output_names(model)
