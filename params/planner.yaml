@@ -6,6 +6,7 @@
     backend: "vtt"  # 'vtt': the checkpoint's network; 'constant_velocity': baseline
     checkpoint: ""  # vtt_ros checkpoint file; empty = the shipped default
     num_threads: 2  # torch intra-op threads
+    runtime: "torch"  # 'torch' fp32, 'onnx' onnxruntime fp32, 'int8' onnxruntime int8 (exported on first use)
     vi_temperature: 1.0  # soft value iteration temperature (1 = as trained)
     map_frame: "map"  # frame of the published trajectory and grids
     publish_cost_maps: true  # publish the 12 temporal cost maps, aggregate and route SVF
