@@ -12,7 +12,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 import msg_adapters as ma
 from msg_adapters.diagnostics import OK, WARN, Health, diagnostics_to_health, health_to_diagnostics
-from msg_adapters.factory import rclpy_class, deserialize_cdr
+from msg_adapters.factory import deserialize_cdr, rclpy_class
 from vtt_ros import examples
 from vtt_ros.bev.costmap import EgoGrid
 from vtt_ros.bev.states import POSE_NAMES, STATE_NAMES, EgoPose
