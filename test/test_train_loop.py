@@ -106,3 +106,15 @@ def test_torchrun_ddp_two_processes(data_root):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     payload = read_checkpoint(data_root / "runs" / "ddp" / "last.pt")
     assert payload["step"] == 2
+
+
+def test_model_card_compares_against_constant_velocity(data_root, tmp_path):
+    from vtt_ros.train.model_card import main as card_main
+
+    out = tmp_path / "CARD.md"
+    assert card_main(["--checkpoints", str(data_root / "runs" / "run" / "best.pt"), "--cache",
+                      str(data_root / "cache"), "--split", "val", "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "| vtt |" in text and "| constant_velocity |" in text and "FDE@6s" in text
+    rows = json.loads(out.with_suffix(".json").read_text())
+    assert rows["constant_velocity"]["samples"] == rows["vtt"]["samples"] > 0

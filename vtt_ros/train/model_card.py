@@ -1,0 +1,130 @@
+"""Evaluate checkpoints on the held-out (test-map) split and write the model card of the shipped checkpoint.
+
+Run: ``python -m vtt_ros.train.model_card --checkpoints out/train/vtt_default/best.pt out/train/vtn_default/best.pt
+... --cache data/cache_fast --out vtt_ros/resources/MODEL_CARD.md`` (ROS-free; the cache holds the samples).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from vtt_ros.replay.open_loop import open_loop_metrics
+from vtt_ros.replay.report import OPEN_LOOP_COLUMNS, markdown_table
+from vtt_ros.train.cache import load_split, read_index
+from vtt_ros.train.checkpoint import load_model
+from vtt_ros.train.dataset import SampleDataset, unpack_occupancy
+
+BATCH = 32
+
+
+def evaluate_checkpoint(path: Path, cache: Path, split: str) -> tuple[dict[str, float], dict[str, Any]]:
+    """Open-loop metrics of one checkpoint on the unperturbed samples of ``split``."""
+    model, model_cfg, bev_cfg, meta = load_model(path)
+    data = SampleDataset(cache, split, model_cfg)
+    keep = np.flatnonzero(~data.perturbed)
+    preds, costs = [], []
+    with torch.inference_mode():
+        for start in range(0, len(keep), BATCH):
+            idx = keep[start:start + BATCH]
+            out = model(torch.from_numpy(data.bev[idx]), torch.from_numpy(data.states[idx]))
+            preds.append(out.waypoints.numpy())
+            if out.cost_maps is not None:
+                costs.append(out.cost_maps.numpy())
+    expert = data.targets["expert_waypoints"][keep]
+    occ = unpack_occupancy(data.future_occ[keep], bev_cfg.width_px)
+    metrics = open_loop_metrics(np.concatenate(preds), expert, data.bev[keep], occ, bev_cfg, model_cfg.dt_s,
+                                np.concatenate(costs) if costs else None,
+                                data.targets["cost_targets"][keep] if costs else None)
+    return metrics, meta
+
+
+def constant_velocity_metrics(cache: Path, split: str) -> dict[str, float]:
+    """The same metrics for 'keep speed and heading'."""
+    from vtt_ros.bev import preset
+
+    raw = load_split(cache, split)
+    keep = ~raw["perturbed"]
+    t = 0.5 * np.arange(1, 13)
+    v0 = np.maximum(raw["states"][keep, 0], 0.0)[:, None]
+    plan = np.stack([v0 * t, 0 * v0 * t, 0 * v0 * t, v0 + 0 * t], axis=-1)
+    cfg = preset("fast")
+    return open_loop_metrics(plan, raw["future"][keep].astype(float), raw["bev"][keep],
+                             unpack_occupancy(raw["future_occ"][keep], cfg.width_px), cfg)
+
+
+def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], index: dict[str, Any],
+         shipped: str, split: str) -> str:
+    header = ["model"] + [c[1] for c in OPEN_LOOP_COLUMNS] + ["samples"]
+    table = [[name] + [m.get(c[0]) for c in OPEN_LOOP_COLUMNS] + [int(m["samples"])] for name, m in rows.items()]
+    counts: dict[str, dict[str, int]] = {}
+    for entry in index["logs"]:
+        c = counts.setdefault(entry["split"], {"logs": 0, "samples": 0, "maps": set()})
+        c["logs"] += 1
+        c["samples"] += entry["samples"]
+        c["maps"].add(entry["map_id"])
+    data_lines = [f"- {s}: {c['logs']} logs on {len(c['maps'])} maps, {c['samples']} samples"
+                  for s, c in sorted(counts.items())]
+    ship = metas[shipped]
+    cv = rows["constant_velocity"]["fde_6s_m"]
+    gain = 100 * (1 - rows[shipped]["fde_6s_m"] / cv)
+    lines = [
+        "# Model card: vtt_ros/resources/vtt_default.pt", "",
+        f"VTT ({ship['model_config']['kind']}, preset `{ship['train_config']['model_preset']}`, "
+        f"{ship.get('parameters', 0):,} parameters) on the fast BEV (128 x 128 px at 0.8 m/px, 12 channels).", "",
+        "## Data", "",
+        f"SUMO expert logs from `vtt-data generate --out data/expert --maps 20 --minutes 8 --seed 7 --workers 2`, "
+        f"split by map (test maps are never trained on); samples every 0.5 s, 30 % perturbation-augmented copies "
+        f"in train (data hash `{index['data_hash']}`):", "", *data_lines, "",
+        "## Training", "",
+        f"`vtt-train --config params/train_default.yaml --ship`: {ship['epoch']} epochs / {ship['step']} steps "
+        f"(batch {ship['train_config']['optim']['batch_size']}), {ship.get('train_seconds', 0) / 60:.0f} min "
+        f"on this 2-core CPU machine, 1 torch thread (shared with other jobs); seed "
+        f"{ship['train_config']['seed']}.", "",
+        f"## Open-loop metrics on the held-out `{split}` maps (unperturbed samples)", "",
+        markdown_table(header, table, {c[1]: c[2] for c in OPEN_LOOP_COLUMNS}),
+        f"FDE@6s of the shipped VTT is {gain:.0f} % lower than the constant-velocity baseline "
+        f"(target: at least 30 %).", "",
+        "Baselines were trained on the same data and cache with the same pipeline, but each for one epoch only "
+        "(time budget); VTT's own validation history per epoch is in the checkpoint (`history`) for a like-for-like "
+        "comparison at equal epochs:", "",
+        "```json", json.dumps([{k: round(v, 3) if isinstance(v, float) else v for k, v in h.items()
+                                if k in ("epoch", "step", "ade_6s_m", "fde_6s_m", "val_loss")}
+                               for h in ship.get("history", [])], indent=1), "```", "",
+        "Crash and off-road rates come from the footprint against the other objects' future occupancy and the "
+        "drivable raster; the expert itself scores about 0 % crash and ~6 % off-road at 3 s (feasible U-turns leave "
+        "two-lane roads; see README), which bounds what these columns can show.", "",
+        f"Machine: {platform.platform()}, torch {torch.__version__}.", "",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--checkpoints", nargs="+", type=Path, required=True, help="the first is the shipped one")
+    parser.add_argument("--cache", type=Path, default=Path("data/cache_fast"))
+    parser.add_argument("--split", default="test")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    rows, metas = {}, {}
+    for path in args.checkpoints:
+        metrics, meta = evaluate_checkpoint(path, args.cache, args.split)
+        name = meta["model_config"]["kind"]
+        rows[name], metas[name] = metrics, meta
+        print(name, {k: round(v, 3) for k, v in metrics.items()})
+    rows["constant_velocity"] = constant_velocity_metrics(args.cache, args.split)
+    shipped = metas[next(iter(metas))]["model_config"]["kind"]
+    args.out.write_text(card(rows, metas, read_index(args.cache), shipped, args.split))
+    (args.out.with_suffix(".json")).write_text(json.dumps(rows, indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
