@@ -118,3 +118,12 @@ def test_model_card_compares_against_constant_velocity(data_root, tmp_path):
     assert "| vtt |" in text and "| constant_velocity |" in text and "FDE@6s" in text
     rows = json.loads(out.with_suffix(".json").read_text())
     assert rows["constant_velocity"]["samples"] == rows["vtt"]["samples"] > 0
+
+
+def test_paper_size_config_runs_a_few_steps(data_root):
+    config = write_config(data_root, "paper", max_steps=2, batch_size=1)
+    assert main(["--config", str(config), "--set", "model_preset=paper", "--set", "data.bev_preset=paper",
+                 "--set", f"data.cache_dir={data_root / 'cache_paper'}", "--set", "val_batches=1"]) == 0
+    payload = read_checkpoint(data_root / "runs" / "paper" / "last.pt")
+    assert payload["step"] == 2 and payload["bev_config"]["height_px"] == 512
+    assert payload["parameters"] > 5_000_000

@@ -43,6 +43,7 @@ class TrainConfig:
     out_dir: str = "out/train/vtt_default"
     seed: int = 0
     num_threads: int = 2
+    device: str = "auto"  # "auto" (cuda when available), "cpu", "cuda", "cuda:1", ...
     log_every: int = 20
     checkpoint_every: int = 500  # steps; a checkpoint is also written after every epoch
     val_batches: int | None = None  # cap validation batches (tests)

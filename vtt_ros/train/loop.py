@@ -49,8 +49,18 @@ def setup_distributed() -> Distributed:
     if world <= 1:
         return Distributed()
     if not dist.is_initialized():
-        dist.init_process_group("gloo")
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
     return Distributed(dist.get_rank(), dist.get_world_size())
+
+
+def pick_device(name: str, ddp: Distributed) -> torch.device:
+    """``auto``: one CUDA device per DDP rank when available, else the CPU."""
+    if name == "auto":
+        name = f"cuda:{ddp.rank % torch.cuda.device_count()}" if torch.cuda.is_available() else "cpu"
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device '{name}' requested but CUDA is not available (this torch: {torch.__version__})")
+    return device
 
 
 def seed_everything(seed: int) -> None:
@@ -86,7 +96,8 @@ class Trainer:
         cache = Path(cfg.data.cache_dir)
         self.train_set = SampleDataset(cache, "train", self.model_cfg, cfg.data.train_limit)
         self.val_set = SampleDataset(cache, "val", self.model_cfg, cfg.data.val_limit)
-        self.model = build_model(self.model_cfg)
+        self.device = pick_device(cfg.device, self.ddp)
+        self.model = build_model(self.model_cfg).to(self.device)
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=cfg.optim.lr,
                                            weight_decay=cfg.optim.weight_decay)
         self.steps_per_epoch = math.ceil(len(self.train_set) / (cfg.optim.batch_size * self.ddp.world_size))
@@ -99,12 +110,17 @@ class Trainer:
         self.train_seconds = 0.0
         if resume and (self.out_dir / "last.pt").is_file():
             self._restore(self.out_dir / "last.pt")
-        self.net = DistributedDataParallel(self.model) if self.ddp.world_size > 1 else self.model
+        if self.ddp.world_size > 1:
+            ids = [self.device.index] if self.device.type == "cuda" else None
+            self.net = DistributedDataParallel(self.model, device_ids=ids)
+        else:
+            self.net = self.model
         self.writer = SummaryWriter(str(self.out_dir / "tb")) if self.ddp.is_main else None
 
     # -- checkpoints --------------------------------------------------------------------------------------
     def _restore(self, path: Path) -> None:
         payload = read_checkpoint(path)
+        payload["state_dict"] = {k: v.to(self.device) for k, v in payload["state_dict"].items()}
         if payload.get("data_hash") != self.data_hash:
             raise ValueError(f"{path} was trained on data {payload.get('data_hash')}, the cache is "
                              f"{self.data_hash}: use another out_dir or --no-resume")
@@ -191,6 +207,7 @@ class Trainer:
 
     def _train_step(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         self.net.train()
+        batch = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
         output = self.net(batch["bev"], batch["states"])
         losses = compute_losses(output, batch, self.model_cfg)
         self.optimizer.zero_grad(set_to_none=True)
@@ -213,14 +230,15 @@ class Trainer:
         for k, batch in enumerate(loader):
             if self.cfg.val_batches is not None and k >= self.cfg.val_batches:
                 break
-            out = self.model(batch["bev"], batch["states"])
-            totals.append(float(compute_losses(out, batch, self.model_cfg)["total"]))
-            preds.append(out.waypoints.numpy())
+            on_device = {k: v.to(self.device) for k, v in batch.items()}
+            out = self.model(on_device["bev"], on_device["states"])
+            totals.append(float(compute_losses(out, on_device, self.model_cfg)["total"]))
+            preds.append(out.waypoints.cpu().numpy())
             experts.append(batch["expert_waypoints"].numpy())
             bevs.append(batch["bev"].numpy())
             occs.append(batch["future_obstacles"].numpy())
             if out.cost_maps is not None:
-                costs.append(out.cost_maps.numpy())
+                costs.append(out.cost_maps.cpu().numpy())
                 targets.append(batch["cost_targets"].numpy())
         metrics = open_loop_metrics(np.concatenate(preds), np.concatenate(experts), np.concatenate(bevs),
                                     np.concatenate(occs), self.bev_cfg, self.model_cfg.dt_s,
