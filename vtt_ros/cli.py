@@ -68,15 +68,6 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
-    print("vtt demo: the planner, controller and replay harness are not built yet (issues #4-#6);\n"
-          "this demo rasterizes the built-in signalised-intersection scene with the real BEV pipeline\n"
-          "(scene dataclasses -> BevInputs -> BevRasterizer) at the paper and the fast geometry.")
-    for name in ("paper", "fast"):
-        cmd_render(argparse.Namespace(out=args.out, preset=name))
-    return 0
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vtt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -84,9 +75,6 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", default="out", help="output folder (created)")
     render.add_argument("--preset", default="paper", choices=["paper", "fast"])
     render.set_defaults(func=cmd_render)
-    demo = sub.add_parser("demo", help="the README's main job (see `make demo`)")
-    demo.add_argument("--out", default="out")
-    demo.set_defaults(func=cmd_demo)
     return parser
 
 
