@@ -25,6 +25,7 @@ BAGS = Path(__file__).resolve().parents[1] / "bags"
 def setup(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("replay")
     shutil.copytree(BAGS / "lane_change", tmp / "logs" / "lane_change")
+    shutil.copytree(BAGS / "maps", tmp / "logs" / "maps")  # world.json points at ../maps/<map>
     cfg = ModelConfig.from_bev_config(preset("fast"), "tiny")
     save_checkpoint(tmp / "tiny.pt", build_model(cfg), cfg, preset("fast"), {"data_hash": "test"})
     return tmp
@@ -52,11 +53,16 @@ def test_log_sim_scores_the_expert_above_a_constant_velocity_planner(setup):
 def test_open_loop_reports_table_one_columns(setup):
     out = setup / "open_loop"
     assert main([str(setup / "logs"), "--mode", "open-loop", "--out", str(out), "--checkpoint",
-                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "--no-figures"]) == 0
-    table = json.loads((out / "metrics.json").read_text())["constant_velocity"]["open_loop"]
+                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "vtt", "--no-figures",
+                 "--max-seconds", "8"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    table = metrics["constant_velocity"]["open_loop"]
     for key in ("ade_3s_m", "fde_6s_m", "crash_rate_3s_pct", "offroad_rate_6s_pct"):
         assert key in table
-    assert table["samples"] > 50 and table["fde_6s_m"] > 0
+    assert table["samples"] > 20 and table["fde_6s_m"] > 0
+    vtt = metrics["vtt"]["open_loop"]
+    assert vtt["samples"] == table["samples"] and 0.0 < vtt["svf_diff_pct"] < 100.0  # from the published cost maps
+    assert "SVF diff" in (out / "summary.md").read_text()
 
 
 def test_a_dropped_message_fails_loudly():
@@ -77,9 +83,9 @@ def test_bad_inputs_are_clear_errors(tmp_path, capsys):
 def test_world_sim_runs_the_stack_in_the_logs_sumo_world(setup):
     out = setup / "world_sim"
     assert main([str(setup / "logs"), "--mode", "world-sim", "--out", str(out), "--checkpoint",
-                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "--no-figures"]) == 0
+                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "--no-figures", "--max-seconds", "8"]) == 0
     episode = json.loads((out / "metrics.json").read_text())["constant_velocity"]["episodes"][0]
     assert episode["name"] == "lane_change" and 0.0 <= episode["route_completion"] <= 1.0
     with AnyReader([out / "bags" / "constant_velocity" / "lane_change"], default_typestore=jazzy_typestore()) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
-    assert counts["/perception/objects"] == counts["/localization/odometry"] > 100  # SUMO agents every step
+    assert counts["/perception/objects"] == counts["/localization/odometry"] > 50  # SUMO agents every step

@@ -65,6 +65,11 @@ def bev_to_grid(values: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(values[::-1, ::-1].T)
 
 
+def grid_to_bev(values: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`bev_to_grid`: OccupancyGrid layout ``[W, H]`` -> BEV layout ``[H, W]``."""
+    return np.ascontiguousarray(values.T[::-1, ::-1])
+
+
 def to_occupancy_values(costs: np.ndarray, max_value: float | None = None) -> np.ndarray:
     """Float costs -> int8 0..100 (scaled by ``max_value``, default the array max); NaN -> -1 (unknown)."""
     costs = np.asarray(costs, dtype=np.float64)

@@ -37,6 +37,8 @@ from vtt_ros.harness.runner import (
     run_world_sim,
 )
 from vtt_ros.logs.reader import LogData, LogError, read_log
+from vtt_ros.model.grid import GridGeometry
+from vtt_ros.model.targets import footprint_targets
 from vtt_ros.replay.closed_loop import ClosedLoopEpisode, evaluate_episode
 from vtt_ros.replay.figures import episode_figure, frame_figure, scenario_bars
 from vtt_ros.replay.open_loop import open_loop_metrics
@@ -65,11 +67,11 @@ def find_logs(path: Path, split: str | None) -> list[Path]:
     return logs
 
 
-def expert_route(log: LogData) -> Route:
-    """The part of the navigation route the expert drove in this log (a log covers only a stretch of it), so that
-    the expert completes 100 % and every planner is judged on the same distance."""
+def expert_route(log: LogData, expert_ego: list) -> Route:
+    """The part of the navigation route the expert drove (a log covers only a stretch of it; ``expert_ego`` may be
+    cut to the replayed span), so that the expert completes 100 % and every planner is judged on the same distance."""
     route = log.route.points
-    ends = np.array([[log.ego[0].x_m, log.ego[0].y_m], [log.ego[-1].x_m, log.ego[-1].y_m]])
+    ends = np.array([[expert_ego[0].x_m, expert_ego[0].y_m], [expert_ego[-1].x_m, expert_ego[-1].y_m]])
     s_start, s_end = project(ends, route)[0]
     if s_end <= s_start:
         return log.route
@@ -111,7 +113,7 @@ class Evaluation:
         for planner, log_path in tqdm(jobs, desc=f"{self.args.mode}", unit="run"):
             log = read_log(log_path)
             if planner == "expert":
-                self._add_episode(planner, log, log.ego)
+                self._add_episode(planner, log, self._expert_ego(log))
                 continue
             bag_out = self.out / "bags" / planner / log_path.name
             bag_out.parent.mkdir(parents=True, exist_ok=True)
@@ -120,16 +122,16 @@ class Evaluation:
             try:
                 harness.wait_ready(stack)
                 if self.args.mode == "open-loop":
-                    result = run_open_loop(harness, stack, log_path)
-                    self._add_open_loop(planner, log, result.plans)
+                    result = run_open_loop(harness, stack, log_path, self.args.max_seconds)
+                    self._add_open_loop(planner, log, result.plans, result.cost_maps)
                 elif self.args.mode == "log-sim":
-                    result = run_log_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m)
+                    result = run_log_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m, self.args.max_seconds)
                     self._add_episode(planner, log, result.ego)
                 else:
                     if not log.world:
                         raise LogError(f"{log_path} has no world.json: world-sim needs the log's SUMO world")
                     result = run_world_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m,
-                                           self.args.sensor_range_m)
+                                           self.args.sensor_range_m, self.args.max_seconds)
                     self._add_episode(planner, log, result.ego, result.objects, result.lights)
                 timing = self.timing.setdefault(planner, {"wall_s": 0.0, "sim_s": 0.0})
                 timing["wall_s"] += result.wall_s
@@ -138,10 +140,12 @@ class Evaluation:
                 harness.close()
                 stack.stop()
 
-    def _add_open_loop(self, planner: str, log: LogData, plans: dict[int, Trajectory]) -> None:
+    def _add_open_loop(self, planner: str, log: LogData, plans: dict[int, Trajectory],
+                       cost_maps: dict[int, np.ndarray]) -> None:
         samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, self.bev_cfg,
                                 SampleSpec(sample_every_s=0.1))
-        store = self.open_loop_arrays.setdefault(planner, {"pred": [], "expert": [], "bev": [], "occ": []})
+        store = self.open_loop_arrays.setdefault(planner, {"pred": [], "expert": [], "bev": [], "occ": [],
+                                                           "cost": [], "target": []})
         for i, stamp in enumerate(samples["stamp_ns"]):
             if int(stamp) not in plans:
                 continue
@@ -149,24 +153,46 @@ class Evaluation:
             store["expert"].append(samples["future"][i])
             store["bev"].append(samples["bev"][i])
             store["occ"].append(unpack_occupancy(samples["future_occ"][i], self.bev_cfg.width_px))
+            if int(stamp) in cost_maps:
+                store["cost"].append(cost_maps[int(stamp)])
+                store["target"].append(self._footprint_targets(samples["future"][i], cost_maps[int(stamp)].shape))
+
+    def _footprint_targets(self, future: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        """The expert's future footprint on the published cost-map grid (for the SVF diff)."""
+        stride = self.bev_cfg.height_px / shape[1]
+        grid = GridGeometry(shape[1], shape[2], stride, self.bev_cfg.resolution_m, self.bev_cfg.ego_row,
+                            self.bev_cfg.ego_col)
+        v = self.bev_cfg.vehicle
+        return footprint_targets(future, grid, v.length_m, v.width_m, v.rear_overhang_m)
 
     def _add_episode(self, planner: str, log: LogData, ego: list, objects: list | None = None,
                      lights: list | None = None) -> None:
         if log.route is None:
             raise LogError(f"{log.path} has no /planning/route: closed-loop scoring needs one")
-        episode = ClosedLoopEpisode(name=log.path.name, ego=ego, route=expert_route(log), lane_map=log.lane_map,
+        episode = ClosedLoopEpisode(name=log.path.name, ego=ego, route=expert_route(log, self._expert_ego(log)),
+                                    lane_map=log.lane_map,
                                     objects=log.objects if objects is None else objects,
                                     lights=log.lights if lights is None else lights,
                                     scenario_types=tuple(log.scenario_types))
         metrics = evaluate_episode(episode)
         self.episodes.setdefault(planner, []).append((episode, metrics))
 
+    def _expert_ego(self, log: LogData) -> list:
+        """The log's ego states over the replayed span (``--max-seconds``)."""
+        if self.args.max_seconds is None:
+            return log.ego
+        end_ns = log.ego[0].stamp_ns + int(self.args.max_seconds * 1e9)
+        return [e for e in log.ego if e.stamp_ns <= end_ns]
+
     def open_loop_table(self) -> dict[str, dict[str, float]]:
         table = {}
         for planner, arrays in self.open_loop_arrays.items():
             if arrays["pred"]:
-                table[planner] = open_loop_metrics(*(np.asarray(arrays[k]) for k in ("pred", "expert", "bev", "occ")),
-                                                   self.bev_cfg)
+                with_costs = len(arrays["cost"]) == len(arrays["pred"])
+                table[planner] = open_loop_metrics(
+                    *(np.asarray(arrays[k]) for k in ("pred", "expert", "bev", "occ")), self.bev_cfg,
+                    cost_maps=np.asarray(arrays["cost"]) if with_costs else None,
+                    cost_targets=np.asarray(arrays["target"]) if with_costs else None)
         return table
 
     def scored(self) -> dict[str, dict[str, Any]]:
@@ -236,6 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--split", default=None, help="with a manifest: only this split (e.g. test)")
     parser.add_argument("--limit", type=int, default=None, help="at most this many logs")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the planner")
+    parser.add_argument("--max-seconds", type=float, default=None, help="replay at most this much of each log")
     parser.add_argument("--sensor-range-m", type=float, default=50.0,
                         help="world-sim: perception range (the sample bags were recorded with 50 m)")
     parser.add_argument("--no-figures", action="store_true")

@@ -20,14 +20,16 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import serialize_message
 
 import msg_adapters as ma
 from msg_adapters.control import command_from_msgs
 from msg_adapters.factory import rclpy_class
+from vtt_ros.bev.costmap import grid_to_bev
 from vtt_ros.control.bicycle import KinematicBicycle
 from vtt_ros.dds import confine_this_process, confined_env
 from vtt_ros.harness.player import BagPlayer, read_raw
@@ -39,6 +41,7 @@ from vtt_ros.scene import EgoState, ObjectsFrame, TrafficLightsFrame, Trajectory
 NS_PER_S = 1_000_000_000
 SIM_STEP_NS = NS_PER_S // 10
 DIAGNOSTICS_QOS = QoSProfile(depth=10)
+RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COST_TOPICS = [f"/planning/cost_map_{k:02d}" for k in range(12)] + ["/planning/cost_map_aggregated",
                                                                     "/planning/route_svf"]
 OUTPUT_TOPICS: dict[str, tuple[str, QoSProfile]] = {
@@ -76,6 +79,7 @@ class ReplayResult:
     """What one replay produced (plans in ``map``; ego states of the ego as driven)."""
 
     plans: dict[int, Trajectory] = field(default_factory=dict)
+    cost_maps: dict[int, np.ndarray] = field(default_factory=dict)  # open loop: stamp -> [12, h, w] in 0..1
     ego: list[EgoState] = field(default_factory=list)
     objects: list[ObjectsFrame] = field(default_factory=list)  # what the ego saw (closed loop)
     lights: list[TrafficLightsFrame] = field(default_factory=list)
@@ -130,15 +134,30 @@ class Harness:
         self.now_ns = 0
         self.plans: dict[int, Any] = {}
         self.commands: dict[int, Any] = {}
+        self.cost_maps: dict[int, dict[int, Any]] = {}  # stamp -> step index -> OccupancyGrid
         self.node.create_subscription(rclpy_class("nav_msgs/msg/Path"), "/planning/trajectory", self._on_plan,
                                       LATCHED_QOS)
         self.node.create_subscription(rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
                                       self._on_command, STREAM_QOS)
+        for k, topic in enumerate(COST_TOPICS[:12]):
+            self.node.create_subscription(rclpy_class("nav_msgs/msg/OccupancyGrid"), topic,
+                                          lambda m, k=k: self._on_cost_map(k, m), RECORD_QOS)
         self.recorder = BagRecorder(self.node, out_bag, OUTPUT_TOPICS, lambda: self.now_ns, INPUT_TYPES)
         self.player = BagPlayer(self.node, INPUT_TYPES)
 
     def _on_plan(self, msg: Any) -> None:
         self.plans[ma.stamp_to_ns(msg.header.stamp)] = msg
+
+    def _on_cost_map(self, step: int, msg: Any) -> None:
+        self.cost_maps.setdefault(ma.stamp_to_ns(msg.header.stamp), {})[step] = msg
+
+    def cost_maps_at(self, stamp_ns: int) -> np.ndarray | None:
+        """The 12 cost maps of one plan as float 0..1 ``[12, h, w]`` in BEV layout, or None if not all arrived."""
+        maps = self.cost_maps.pop(stamp_ns, {})
+        if len(maps) < 12:
+            return None
+        return np.stack([grid_to_bev(ma.occupancy_to_array(maps[k])[1]).astype(np.float32) / 100.0
+                         for k in range(12)])
 
     def _on_command(self, msg: Any) -> None:
         self.commands[ma.stamp_to_ns(msg.header.stamp)] = msg
@@ -194,10 +213,13 @@ class Harness:
         rclpy.shutdown(context=self.context)
 
 
-def run_open_loop(harness: Harness, stack: StackProcess, bag: Path) -> ReplayResult:
-    """Publish the bag's inputs in lock-step and collect one plan per odometry stamp."""
+def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float | None = None) -> ReplayResult:
+    """Publish the bag's inputs in lock-step and collect one plan per odometry stamp (the first ``max_s``)."""
     start = time.monotonic()
     messages = list(read_raw(bag))
+    if max_s is not None and messages:
+        end_ns = messages[0][2] + int(max_s * NS_PER_S)
+        messages = [m for m in messages if m[2] <= end_ns]
     result = ReplayResult()
     odometry_stamps = []
     for k, (topic, _msgtype, t_ns, raw) in enumerate(messages):
@@ -210,6 +232,10 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path) -> ReplayRes
         last_of_stamp = k + 1 == len(messages) or messages[k + 1][2] != t_ns
         if last_of_stamp and odometry_stamps and odometry_stamps[-1] == t_ns:
             result.plans[t_ns] = ma.trajectory_from_path(harness.wait_plan(t_ns, stack))
+            harness.spin_until(lambda t=t_ns: len(harness.cost_maps.get(t, {})) == 12, 0.5)
+            maps = harness.cost_maps_at(t_ns)
+            if maps is not None:
+                result.cost_maps[t_ns] = maps
     result.wall_s = time.monotonic() - start
     result.sim_s = (odometry_stamps[-1] - odometry_stamps[0]) / NS_PER_S if len(odometry_stamps) > 1 else 0.0
     result.recorded = dict(harness.recorder.counts)
@@ -228,16 +254,22 @@ def check_no_loss(harness: Harness, result: ReplayResult, frames: int) -> None:
         raise ReplayLossError(f"{frames} frames published but recorded fewer outputs: {missing}")
 
 
-def run_log_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float) -> ReplayResult:
+def run_log_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float,
+                max_s: float | None = None) -> ReplayResult:
     """Closed loop: the simulated ego follows the stack's commands; other agents replay from the log."""
     objects = {f.stamp_ns: f for f in log.objects}
     lights = {f.stamp_ns: f for f in log.lights}
     world = _LogWorld(objects, lights)
-    return _closed_loop(harness, stack, log, wheelbase_m, log.ego[0], [e.stamp_ns for e in log.ego], world)
+    stamps = _limit([e.stamp_ns for e in log.ego], max_s)
+    return _closed_loop(harness, stack, log, wheelbase_m, log.ego[0], stamps, world)
+
+
+def _limit(stamps: list[int], max_s: float | None) -> list[int]:
+    return stamps if max_s is None else [t for t in stamps if t - stamps[0] <= max_s * NS_PER_S]
 
 
 def run_world_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float,
-                  sensor_range_m: float = 60.0) -> ReplayResult:
+                  sensor_range_m: float = 60.0, max_s: float | None = None) -> ReplayResult:
     """Closed loop in the log's SUMO world: the ego is moved each step from the controller output, other agents
     react to it (IDM, lane changes); their frames are published and kept in ``result.objects`` / ``lights``."""
     from vtt_ros.sim.world_sim import WorldSim  # libsumo: one simulation per process
@@ -245,7 +277,7 @@ def run_world_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase
     sim = WorldSim(log.path, log.world, sensor_range_m=sensor_range_m)
     try:
         t0, ego0 = sim.reset(track_reference=log.objects[0] if log.objects else None)
-        stamps = [t0 + k * SIM_STEP_NS for k in range(len(log.ego))]
+        stamps = _limit([t0 + k * SIM_STEP_NS for k in range(len(log.ego))], max_s)
         return _closed_loop(harness, stack, log, wheelbase_m, ego0, stamps, _SumoWorld(sim))
     finally:
         sim.close()
