@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +48,10 @@ def stack(tmp_path_factory):
     node.create_subscription(OccupancyGrid, "/planning/cost_map_05", out["grids"].append, LATCHED_QOS)
     node.create_subscription(TwistStamped, "/control/cmd_twist", out["twists"].append, STREAM_QOS)
     player = BagPlayer(node, bag_topics(BAG))
+    up = spin_until(ex, lambda: ("/planner_node/set_parameters" in [n for n, _ in node.get_service_names_and_types()]
+                                 or proc.poll() is not None), 60.0)
+    assert up and proc.poll() is None, (tmp / "stack.log").read_text()
+    spin_until(ex, lambda: False, 1.0)  # discovery of every topic
     yield proc, node, ex, player, out, tmp / "stack.log"
     ex.shutdown()
     node.destroy_node()
@@ -74,12 +77,6 @@ def drive(player, ex, out, messages, timeout_s=20.0) -> list[int]:
 def test_bag_through_the_stack_gives_plans_cost_maps_and_commands(stack):
     proc, node, ex, player, out, log = stack
     messages = list(read_raw(BAG))[:6 * 40]  # the first ~4 s
-    deadline = time.monotonic() + 30
-    while not out["paths"] and time.monotonic() < deadline:  # wait for the stack to start
-        spin_until(ex, lambda: False, 1.0)
-        if proc.poll() is not None:
-            pytest.fail(log.read_text())
-        break
     planned = drive(player, ex, out, messages)
     assert len(planned) >= 20
     path = out["paths"][planned[-1]]
