@@ -118,6 +118,7 @@ class BevNode(Node):
         if problem:
             return self._warn(f"/map/lanes: {problem}")
         self.get_logger().info(f"map: {len(lane_map.lanes)} lanes, {len(lane_map.drivable_areas)} polygons")
+        self._draw_if_synced()  # an odometry frame that arrived before the map
 
     @guarded
     def on_route(self, msg: Path) -> None:
@@ -160,9 +161,8 @@ class BevNode(Node):
     def _draw_if_synced(self) -> None:
         # Topics are not ordered against each other in DDS: on a bag replay the odometry of stamp t may arrive
         # before the perception of stamp t. Wait for it (ExactTime-like), but never longer than sync_timeout_s.
-        if self._pending_since_ns is not None and self.inputs.inputs_caught_up():
+        if self._pending_since_ns is not None and self.inputs.inputs_caught_up() and self.publish_frame():
             self._pending_since_ns = None
-            self.publish_frame()
 
     @guarded
     def on_timer(self) -> None:
@@ -173,17 +173,18 @@ class BevNode(Node):
     def on_sync_timeout(self) -> None:
         if self._pending_since_ns is not None and \
                 time.monotonic_ns() - self._pending_since_ns > self.param("sync_timeout_s") * 1e9:
-            self._pending_since_ns = None
-            self.publish_frame()
+            # draw without the late stream; a frame that cannot be drawn yet (no map) stays pending
+            if self.publish_frame():
+                self._pending_since_ns = None
 
     # -- output -------------------------------------------------------------------------------------------
-    def publish_frame(self) -> None:
-        """Rasterize the newest scene and publish image + states with the same header."""
+    def publish_frame(self) -> bool:
+        """Rasterize the newest scene and publish image + states with the same header; False if not possible."""
         scene, reason = self.inputs.scene(self.get_clock().now().nanoseconds)
         if scene is None:
             if not reason.startswith("no new odometry"):
                 self._warn(f"no BEV frame: {reason}")
-            return
+            return False
         raster = self.rasterizer.rasterize(scene)
         states = state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, self.cfg)
         stamp = scene.ego.stamp_ns
@@ -193,6 +194,7 @@ class BevNode(Node):
         self.states_pub.publish(ma.states_to_msg(states, pose, stamp, self.factory, base))
         self.inputs.mark_drawn(stamp)
         self.frames_published += 1
+        return True
 
 
 def main(args: list[str] | None = None) -> None:
