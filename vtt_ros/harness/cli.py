@@ -117,8 +117,9 @@ class Evaluation:
                 continue
             bag_out = self.out / "bags" / planner / log_path.name
             bag_out.parent.mkdir(parents=True, exist_ok=True)
-            stack = StackProcess(self.stack_options(planner), self.out / f"stack_{planner}_{log_path.name}.log")
-            harness = Harness(bag_out)
+            options = self.stack_options(planner)
+            stack = StackProcess(options, self.out / f"stack_{planner}_{log_path.name}.log")
+            harness = Harness(bag_out, options.domain_id)
             try:
                 harness.wait_ready(stack)
                 if self.args.mode == "open-loop":

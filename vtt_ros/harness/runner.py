@@ -13,6 +13,7 @@ No wall-clock sleeps pace the replay; a missing answer within ``answer_timeout_s
 
 from __future__ import annotations
 
+import random
 import subprocess
 import sys
 import time
@@ -59,6 +60,16 @@ INPUT_TYPES = {"/map/lanes": "visualization_msgs/msg/MarkerArray", "/planning/ro
                "/localization/odometry": "nav_msgs/msg/Odometry"}
 
 
+def private_domain_id() -> int:
+    """A random ROS domain in 1..100 (0 and 101+ are left to the user)."""
+    return random.SystemRandom().randint(1, 100)
+
+
+# One private domain per harness process (harness node + the stacks it starts), so concurrent replays and other
+# ROS programs on this machine never see each other's latched plans or nodes.
+HARNESS_DOMAIN_ID = private_domain_id()
+
+
 class ReplayLossError(RuntimeError):
     """The stack did not answer a published input (a lost message or a dead node)."""
 
@@ -72,6 +83,7 @@ class StackOptions:
     params_files: list[str] = field(default_factory=list)
     num_threads: int = 1
     extra_params: dict[str, str] = field(default_factory=dict)
+    domain_id: int = HARNESS_DOMAIN_ID
 
 
 @dataclass
@@ -90,7 +102,8 @@ class ReplayResult:
 
 
 class StackProcess:
-    """A ``vtt-stack`` subprocess (use_sim_time, odometry-triggered BEV) under the SHM-only DDS profile."""
+    """A ``vtt-stack`` subprocess (use_sim_time, odometry-triggered BEV) under the SHM-only DDS profile, in the
+    harness's ROS domain."""
 
     def __init__(self, options: StackOptions, log_path: Path) -> None:
         args = [sys.executable, "-m", "vtt_ros.nodes.stack"]
@@ -103,8 +116,9 @@ class StackProcess:
         args += ["--ros-args"] + [x for k, v in params.items() for x in ("-p", f"{k}:={v}")]
         self.log_path = log_path
         self._log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen(args, env=confined_env(), stdout=self._log,
-                                     stderr=subprocess.STDOUT)
+        env = confined_env()
+        env["ROS_DOMAIN_ID"] = str(options.domain_id)
+        self.proc = subprocess.Popen(args, env=env, stdout=self._log, stderr=subprocess.STDOUT)
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -123,10 +137,10 @@ class StackProcess:
 class Harness:
     """The harness node: publishes inputs, records outputs into ``out_bag``, waits for the stack's answers."""
 
-    def __init__(self, out_bag: Path, answer_timeout_s: float = 20.0) -> None:
+    def __init__(self, out_bag: Path, domain_id: int = HARNESS_DOMAIN_ID, answer_timeout_s: float = 20.0) -> None:
         confine_this_process()  # the same DDS profile as the stack process, or the user's own for both
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("vtt_replay_harness", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -198,13 +212,19 @@ class Harness:
             raise ReplayLossError(f"no /control/actuation after {after_ns} ns (log: {stack.log_path})")
         return self.commands[min(s for s in self.commands if s >= after_ns)]
 
-    def wait_ready(self, stack: StackProcess, timeout_s: float = 60.0) -> None:
-        """The stack is up when its planner's parameter service is."""
-        names = lambda: [n for n, _ in self.node.get_service_names_and_types()]  # noqa: E731
-        if not self.spin_until(lambda: "/planner_node/set_parameters" in names() or not stack.alive(), timeout_s) \
-                or not stack.alive():
-            raise ReplayLossError(f"the stack did not start (log: {stack.log_path})")
-        self.spin_until(lambda: False, 1.0)  # let discovery of all topics settle
+    def wait_ready(self, stack: StackProcess, timeout_s: float = 90.0) -> None:
+        """The stack is up when every node has subscribed its input (the planner loads its checkpoint first)."""
+        wanted = {("bev_node", "/localization/odometry"), ("planner_node", "/planning/bev"),
+                  ("controller_node", "/planning/trajectory")}
+
+        def subscribed() -> bool:
+            found = {(info.node_name, topic) for _node, topic in wanted
+                     for info in self.node.get_subscriptions_info_by_topic(topic)}
+            return wanted <= found
+
+        if not self.spin_until(lambda: subscribed() or not stack.alive(), timeout_s) or not stack.alive():
+            raise ReplayLossError(f"the stack did not start within {timeout_s} s (log: {stack.log_path})")
+        self.spin_until(lambda: False, 0.5)  # let discovery of the remaining topics settle
 
     def close(self) -> None:
         self.recorder.close()
