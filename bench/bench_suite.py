@@ -255,8 +255,10 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
                                                     if CONFIGS[cfg_name] == "fast" else [])
     options = StackOptions(backend=backend, checkpoint=str(checkpoint), params_files=params, num_threads=THREADS,
                            extra_params={"runtime": runtime})
-    stack = StackProcess(options, folder / f"stack_{cfg_name}_{runtime}.log")
-    harness = Harness(folder / f"replay_{cfg_name}_{runtime}", answer_timeout_s=60.0)
+    name = f"{cfg_name}_{backend}_{runtime}"
+    folder.mkdir(parents=True, exist_ok=True)
+    stack = StackProcess(options, folder / f"stack_{name}.log")
+    harness = Harness(folder / f"replay_{name}", answer_timeout_s=60.0)
     latencies: list[float] = []
     wait_plan = harness.wait_plan
 
@@ -269,6 +271,12 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
     harness.wait_plan = timed_wait
     try:
         harness.wait_ready(stack)
+        # the planner subscribes after its backend is loaded (int8 sessions take longest): wait for it
+        planner_up = harness.spin_until(lambda: all(harness.node.count_subscribers(t) > 0 for t in
+                                                    ("/planning/bev", "/planning/bev_states")), 60.0)
+        if not planner_up:
+            raise RuntimeError(f"planner_node never subscribed its inputs (log: {stack.log_path})")
+        harness.spin_until(lambda: False, 1.5)  # discovery between bev_node and planner_node settles
         result = run_open_loop(harness, stack, bag)
     finally:
         harness.close()
@@ -277,6 +285,17 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
     return {"wall_s": result.wall_s, "sim_s": result.sim_s, "frames": float(frames),
             "x_real_time": result.sim_s / max(result.wall_s, 1e-9), "wall_ms_per_frame": 1e3 * result.wall_s / frames,
             "input_to_plan_ms": statistics.median(latencies)}
+
+
+def replay_with_retry(cfg_name: str, checkpoint: Path, runtime: str, backend: str) -> dict[str, float] | None:
+    """``bench_replay`` in a kept log folder; one retry when the stack loses a frame (DDS start-up race)."""
+    folder = Path(tempfile.mkdtemp(prefix="vtt_bench_replay_"))
+    for attempt in range(2):
+        try:
+            return bench_replay(cfg_name, checkpoint, runtime, REPLAY_BAG, folder / str(attempt), backend)
+        except Exception as err:  # noqa: BLE001 - a failed replay is a table row, not a crashed suite
+            print(f"replay {cfg_name} {backend} {runtime} attempt {attempt}: {err}", file=sys.stderr)
+    return None
 
 
 # --- soft VI memory-traffic bound ---------------------------------------------------------------------------
@@ -374,6 +393,27 @@ def random_checkpoint(folder: Path, cfg_name: str) -> Path:
     return path
 
 
+def add_replay_rows(rows: list[dict], extra: dict, cfg_name: str, checkpoint: Path,
+                    model_ms: dict[str, float]) -> None:
+    """Replay rows of one config (a failed replay becomes a FAILED row)."""
+    runs = {rt: replay_with_retry(cfg_name, checkpoint, rt, "vtt") for rt in RUNTIMES}
+    floor = replay_with_retry(cfg_name, checkpoint, "torch", "constant_velocity")
+    if not all([*runs.values(), floor]):
+        rows.append({"row": "replay", "config": cfg_name, "unit": "-", "note": "FAILED twice (see stderr)"})
+        return
+    extra[f"replay_{cfg_name}"] = {**runs, "constant_velocity": floor}
+    add(rows, "input stamp -> plan (stack, DDS)", cfg_name, "ms",
+        {rt: r["input_to_plan_ms"] for rt, r in runs.items()}, "lock-step replay, median")
+    add(rows, "replay throughput", cfg_name, "x RT", {rt: r["x_real_time"] for rt, r in runs.items()},
+        f"{REPLAY_BAG.stem}, open-loop lock-step, 10 Hz frames")
+    overhead = {rt: 100.0 * (1.0 - model_ms[rt] / r["wall_ms_per_frame"])
+                for rt, r in runs.items()}
+    add(rows, "replay overhead beyond inference", cfg_name, "%", overhead,
+        "1 - model ms / replay wall ms per frame (includes BEV node, gate, MPC, DDS)")
+    add(rows, "replay wall per frame", cfg_name, "ms", {rt: r["wall_ms_per_frame"] for rt, r in runs.items()},
+        f"constant-velocity planner (harness + nodes, no model): {floor['wall_ms_per_frame']:.1f} ms")
+
+
 def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extra: dict, replay: bool) -> None:
     checkpoint = random_checkpoint(folder, cfg_name)
     t0 = time.perf_counter()
@@ -388,19 +428,7 @@ def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extr
     add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"], "raster+states+planner+gate+MPC")
     add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
     if replay:
-        runs = {rt: bench_replay(cfg_name, checkpoint, rt, REPLAY_BAG, folder) for rt in RUNTIMES}
-        floor = bench_replay(cfg_name, checkpoint, "torch", REPLAY_BAG, folder, backend="constant_velocity")
-        extra[f"replay_{cfg_name}"] = {**runs, "constant_velocity": floor}
-        add(rows, "input stamp -> plan (stack, DDS)", cfg_name, "ms",
-            {rt: r["input_to_plan_ms"] for rt, r in runs.items()}, "lock-step replay, median")
-        add(rows, "replay throughput", cfg_name, "x RT", {rt: r["x_real_time"] for rt, r in runs.items()},
-            f"{REPLAY_BAG.stem}, open-loop lock-step, 10 Hz frames")
-        overhead = {rt: 100.0 * (1.0 - stages["model (whole graph)"][rt] / r["wall_ms_per_frame"])
-                    for rt, r in runs.items()}
-        add(rows, "replay overhead beyond inference", cfg_name, "%", overhead,
-            "1 - model ms / replay wall ms per frame (includes BEV node, gate, MPC, DDS)")
-        add(rows, "replay wall per frame", cfg_name, "ms", {rt: r["wall_ms_per_frame"] for rt, r in runs.items()},
-            f"constant-velocity planner (harness + nodes, no model): {floor['wall_ms_per_frame']:.1f} ms")
+        add_replay_rows(rows, extra, cfg_name, checkpoint, stages["model (whole graph)"])
     cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
     extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, {rt: stages["soft_vi_svf"][rt] for rt in RUNTIMES})
 
