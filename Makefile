@@ -38,8 +38,11 @@ test: $(DEV_STAMP)
 lint: $(DEV_STAMP)
 	$(BIN)/ruff check .
 
+# Benchmarks (about 15 min): BEV, model stages torch / ONNX / int8, full stack, MPC, replay, training.
 bench: $(STAMP)
 	$(BIN)/python bench/bench_bev.py
+	$(BIN)/python bench/bench_mpc.py
+	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_suite.py
 
 clean:
 	rm -rf out build install log

@@ -252,7 +252,8 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float
         last_of_stamp = k + 1 == len(messages) or messages[k + 1][2] != t_ns
         if last_of_stamp and odometry_stamps and odometry_stamps[-1] == t_ns:
             result.plans[t_ns] = ma.trajectory_from_path(harness.wait_plan(t_ns, stack))
-            harness.spin_until(lambda t=t_ns: len(harness.cost_maps.get(t, {})) == 12, 0.5)
+            if harness.cost_maps or result.cost_maps or len(result.plans) == 1:  # a backend without cost maps:
+                harness.spin_until(lambda t=t_ns: len(harness.cost_maps.get(t, {})) == 12, 0.5)  # no wait
             maps = harness.cost_maps_at(t_ns)
             if maps is not None:
                 result.cost_maps[t_ns] = maps

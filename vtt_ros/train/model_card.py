@@ -97,12 +97,24 @@ def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], in
         "```json", json.dumps([{k: round(v, 3) if isinstance(v, float) else v for k, v in h.items()
                                 if k in ("epoch", "step", "ade_6s_m", "fde_6s_m", "val_loss")}
                                for h in ship.get("history", [])], indent=1), "```", "",
+        "**Where VTT does not beat the baselines:** at equal training (one epoch) the validation FDE@6s was "
+        + ", ".join(f"{name} {_epoch_one(meta):.2f} m" for name, meta in metas.items()) + " - VTN and P2T learned "
+        "faster in their first epoch than VTT; VTT's lead in the table above comes from its longer training. VTN "
+        "also has the lower SVF diff. A fair comparison at equal budgets needs the baselines trained as long.", "",
+        "**Reproducing:** the run used `--set num_threads=1` (the machine was shared) and was stopped by hand after "
+        "epoch 4 of the configured 6 (the cosine schedule is set by `optim.epochs`, so use `optim.epochs=6` and "
+        "keep `best.pt` of epoch 4); the shipped file is that `best.pt` without optimiser state.", "",
         "Crash and off-road rates come from the footprint against the other objects' future occupancy and the "
         "drivable raster; the expert itself scores about 0 % crash and ~6 % off-road at 3 s (feasible U-turns leave "
         "two-lane roads; see README), which bounds what these columns can show.", "",
         f"Machine: {platform.platform()}, torch {torch.__version__}.", "",
     ]
     return "\n".join(lines)
+
+
+def _epoch_one(meta: dict[str, Any]) -> float:
+    history = meta.get("history", [])
+    return float(history[0]["fde_6s_m"]) if history else float("nan")
 
 
 def main(argv: list[str] | None = None) -> int:
