@@ -45,7 +45,7 @@ from vtt_ros.replay.open_loop import open_loop_metrics
 from vtt_ros.replay.polyline import arc_lengths, point_at, project
 from vtt_ros.replay.report import OPEN_LOOP_COLUMNS, csv_table, markdown_table, summary_markdown, write_report
 from vtt_ros.replay.score import score
-from vtt_ros.scene import Route, Trajectory
+from vtt_ros.scene import EgoState, Route, Trajectory
 from vtt_ros.train.dataset import unpack_occupancy
 from vtt_ros.train.samples import SampleSpec, build_samples
 
@@ -83,8 +83,6 @@ def expert_route(log: LogData, expert_ego: list) -> Route:
 
 def plan_in_ego_frame(plan: Trajectory, pose: np.ndarray) -> np.ndarray:
     """A map-frame plan -> ``[T, 4]`` in the ego frame of ``pose`` (x, y, yaw)."""
-    from vtt_ros.scene import EgoState
-
     ego = EgoState(0, float(pose[0]), float(pose[1]), float(pose[2]))
     xy = world_to_ego(plan.xy_m, ego)
     yaw = np.angle(np.exp(1j * (plan.yaw_rad - pose[2])))

@@ -12,7 +12,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from msg_adapters import jazzy_typestore
 from msg_adapters.factory import rclpy_class
 from vtt_ros.harness.player import LATCHED_TOPICS
-from vtt_ros.logs.writer import _qos as bag_qos
+from vtt_ros.logs.writer import offered_qos
 
 RECORD_DEPTH = 1000
 
@@ -47,7 +47,8 @@ class BagRecorder:
 
     def _add_connection(self, topic: str, msgtype: str, latched: bool, typestore: Any) -> None:
         self._connections[topic] = self.writer.add_connection(
-            topic, msgtype, typestore=typestore, serialization_format="cdr", offered_qos_profiles=[bag_qos(latched)])
+            topic, msgtype, typestore=typestore, serialization_format="cdr",
+            offered_qos_profiles=[offered_qos(latched)])
 
     def _callback(self, topic: str) -> Any:
         def on_message(raw: bytes) -> None:

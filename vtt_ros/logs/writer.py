@@ -53,7 +53,8 @@ LATCHED_TOPICS = (TOPIC_MAP, TOPIC_ROUTE)
 WORLD_FILE = "world.json"
 
 
-def _qos(latched: bool) -> Qos:
+def offered_qos(latched: bool) -> Qos:
+    """The QoS a bag records as offered: latched (transient-local, depth 1) or a reliable stream (depth 10)."""
     zero = QosTime(0, 0)
     return Qos(QosHistory.KEEP_LAST, 1 if latched else 10, QosReliability.RELIABLE,
                QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE, zero, zero,
@@ -77,7 +78,7 @@ def write_log(path: Path, frames: LogFrames, custom_data: dict[str, str] | None 
         writer.set_custom_data(key, str(value))
     with writer:
         conns = {topic: writer.add_connection(topic, msgtype, typestore=ts, serialization_format="cdr",
-                                              offered_qos_profiles=[_qos(topic in LATCHED_TOPICS)])
+                                              offered_qos_profiles=[offered_qos(topic in LATCHED_TOPICS)])
                  for topic, msgtype in TOPIC_TYPES.items()}
 
         def put(topic: str, stamp_ns: int, msg: object) -> None:

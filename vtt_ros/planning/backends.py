@@ -11,6 +11,8 @@ from typing import Protocol
 
 import numpy as np
 
+from vtt_ros.bev.config import BevConfig
+
 
 @dataclass
 class BackendOutput:
@@ -30,6 +32,15 @@ class BackendOutput:
     grid_stride_px: float = 1.0
     svf_stride_px: float = 1.0
     timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+def check_same_geometry(trained: BevConfig, node: BevConfig, what: str) -> None:
+    """Raise ValueError listing every BEV geometry field where a model (``what``) and the node disagree."""
+    mine, theirs = trained.to_dict(), node.to_dict()
+    diff = {k: (mine[k], theirs[k]) for k in mine if mine[k] != theirs[k]}
+    if diff:
+        raise ValueError(f"{what} expects another BEV geometry: "
+                         + ", ".join(f"{k}: trained {a}, node {b}" for k, (a, b) in diff.items()))
 
 
 class PlannerBackend(Protocol):

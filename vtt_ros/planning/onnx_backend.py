@@ -16,7 +16,7 @@ import numpy as np
 from vtt_ros.bev import BevConfig
 from vtt_ros.deploy.artifacts import PRECISIONS, onnx_for_checkpoint
 from vtt_ros.deploy.runtime import OnnxPlanner
-from vtt_ros.planning.backends import BackendOutput
+from vtt_ros.planning.backends import BackendOutput, check_same_geometry
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT
 
 
@@ -49,12 +49,8 @@ class OnnxBackend:
                           f"ignoring {temperature}", stacklevel=2)
 
     def check_bev(self, cfg: BevConfig) -> None:
-        """Raise ValueError when the node's BEV geometry is not the one the model was exported for."""
-        mine, theirs = self.bev_cfg.to_dict(), cfg.to_dict()
-        diff = {k: (mine[k], theirs[k]) for k in mine if mine[k] != theirs[k]}
-        if diff:
-            raise ValueError(f"model {self.onnx_path} expects another BEV geometry: "
-                             + ", ".join(f"{k}: trained {a}, node {b}" for k, (a, b) in diff.items()))
+        """Raise ValueError when the node's BEV geometry is not the one the model was trained on."""
+        check_same_geometry(self.bev_cfg, cfg, f"model {self.onnx_path}")
 
     def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
         """``bev`` uint8 ``[C, H, W]``, ``states`` float32 ``[S]`` -> plan, cost maps ``[T, hc, wc]``, route SVF."""

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from vtt_ros.bev import BevConfig
-from vtt_ros.planning.backends import BackendOutput
+from vtt_ros.planning.backends import BackendOutput, check_same_geometry
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model
 
 
@@ -33,12 +33,8 @@ class TorchBackend:
             vi.temperature = float(temperature)
 
     def check_bev(self, cfg: BevConfig) -> None:
-        """Raise ValueError when the node's BEV geometry is not the one the checkpoint was trained on."""
-        mine, theirs = self.bev_cfg.to_dict(), cfg.to_dict()
-        diff = {k: (mine[k], theirs[k]) for k in mine if mine[k] != theirs[k]}
-        if diff:
-            raise ValueError(f"checkpoint {self.checkpoint} expects another BEV geometry: "
-                             + ", ".join(f"{k}: trained {a}, node {b}" for k, (a, b) in diff.items()))
+        """Raise ValueError when the node's BEV geometry is not the one the model was trained on."""
+        check_same_geometry(self.bev_cfg, cfg, f"model {self.checkpoint}")
 
     def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
         t0 = time.perf_counter()
