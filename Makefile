@@ -43,6 +43,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_bev.py
 	$(BIN)/python bench/bench_mpc.py
 	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_suite.py
+	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_stack_latency.py --runtime torch int8
 
 clean:
 	rm -rf out build install log
