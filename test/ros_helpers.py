@@ -102,3 +102,47 @@ def param_msg(name: str, value: Any) -> ParameterMsg:
     else:
         pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
     return ParameterMsg(name=name, value=pv)
+
+
+def read_params_file(path: Path) -> dict[str, Any]:
+    """A ``/**: ros__parameters:`` YAML file as a flat dict with dotted names."""
+    import yaml
+
+    def flatten(tree: dict, prefix: str = "") -> dict:
+        out = {}
+        for key, value in tree.items():
+            if isinstance(value, dict):
+                out.update(flatten(value, f"{prefix}{key}."))
+            else:
+                out[f"{prefix}{key}"] = value
+        return out
+
+    return flatten(yaml.safe_load(Path(path).read_text())["/**"]["ros__parameters"])
+
+
+class ClientNode:
+    """A test-side rclpy node in its own context with its own executor (no global rclpy state)."""
+
+    def __init__(self, name: str) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def call(self, client: Any, request: Any, timeout_s: float = 10.0) -> Any:
+        """Call a service and spin until the answer is in."""
+        assert client.wait_for_service(timeout_sec=timeout_s), f"{client.srv_name} not available"
+        future = client.call_async(request)
+        assert spin_until(self.executor, future.done, timeout_s)
+        return future.result()
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)

@@ -8,11 +8,9 @@ import time
 from pathlib import Path as FsPath
 
 import pytest
-import rclpy
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
-from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import param_msg, spin_until, start_node, stop, udp_sockets_held
+from ros_helpers import ClientNode, param_msg, spin_until, start_node, stop, udp_sockets_held
 from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -25,15 +23,11 @@ from vtt_ros.scene import EgoState, LaneMap
 F = ma.RclpyFactory()
 
 
-class Harness:
+class Harness(ClientNode):
     """The test side: publishes the inputs, records the outputs."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("bev_test_harness", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("bev_test_harness")
         n = self.node
         self.map_pub = n.create_publisher(MarkerArray, "/map/lanes", LATCHED_QOS)
         self.route_pub = n.create_publisher(Path, "/planning/route", LATCHED_QOS)
@@ -73,16 +67,6 @@ class Harness:
             spin_until(self.executor, lambda: False, 0.1)
         return sent
 
-    def call(self, client, request, timeout_s: float = 10.0):
-        assert client.wait_for_service(timeout_sec=timeout_s), f"{client.srv_name} not available"
-        future = client.call_async(request)
-        assert spin_until(self.executor, future.done, timeout_s)
-        return future.result()
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture(scope="module")

@@ -10,13 +10,10 @@ from pathlib import Path as FsPath
 
 import numpy as np
 import pytest
-import rclpy
-import yaml
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import param_msg, spin_until, start_node, stop, udp_sockets_held
+from ros_helpers import ClientNode, param_msg, read_params_file, spin_until, start_node, stop, udp_sockets_held
 from sensor_msgs.msg import JointState
 
 import msg_adapters as ma
@@ -32,15 +29,12 @@ SPEED_MPS = 10.0
 BRAKE_MPS2 = 3.0  # params/controller.yaml brake_decel_mps2
 
 
-class Harness:
+class Harness(ClientNode):
     """The test side: publishes odometry + a straight 10 m/s plan at ~10 Hz, records the commands."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = n = rclpy.create_node("controller_test_harness", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(n)
+        super().__init__("controller_test_harness")
+        n = self.node
         self.path_pub = n.create_publisher(Path, "/planning/trajectory", STREAM_QOS)
         self.odom_pub = n.create_publisher(Odometry, "/localization/odometry", STREAM_QOS)
         self.twists: list[TwistStamped] = []
@@ -85,15 +79,7 @@ class Harness:
         raise AssertionError("no paired command received")
 
     def call(self, request, timeout_s: float = 10.0):
-        assert self.set_params.wait_for_service(timeout_sec=timeout_s), "set_parameters not available"
-        future = self.set_params.call_async(request)
-        assert spin_until(self.executor, future.done, timeout_s)
-        return future.result()
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
+        return super().call(self.set_params, request, timeout_s)
 
 
 @pytest.fixture(scope="module")
@@ -112,18 +98,8 @@ def running(tmp_path_factory):
         stop(proc)
 
 
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    out = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def test_params_file_matches_declared_defaults_and_is_valid():
-    params = _flatten(yaml.safe_load(PARAMS_FILE.read_text())["/**"]["ros__parameters"])
+    params = read_params_file(PARAMS_FILE)
     defaults = {name: default for name, (default, _d, _r) in PARAMETERS.items()}
     assert params == defaults
     assert all(type(params[k]) is type(v) for k, v in defaults.items())  # 20.0 stays a double

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-import yaml
+from ros_helpers import read_params_file
 
 from vtt_ros.nodes.write_params import FILES
 
@@ -18,22 +18,12 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
 
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    out = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 @pytest.mark.parametrize("name", sorted(FILES))
 def test_params_files_match_declared_defaults(name):
-    tree = yaml.safe_load((ROOT / "params" / name).read_text())
-    params = _flatten(tree["/**"]["ros__parameters"])
-    table = FILES[name][0]
-    assert params == {key: default for key, (default, _d, _r) in table.items()}
+    params = read_params_file(ROOT / "params" / name)
+    defaults = {key: default for key, (default, _d, _r) in FILES[name][0].items()}
+    assert params == defaults
+    assert all(type(params[k]) is type(v) for k, v in defaults.items())  # 20.0 stays a double
 
 
 def test_colcon_build_installs_an_executable_that_ros2_run_would_find(tmp_path):
