@@ -28,6 +28,7 @@
   <exec_depend>python3-osqp-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-onnxruntime-pip</exec_depend>
   <exec_depend>sumo</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
