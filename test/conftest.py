@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import random
 
+import pytest
+
 from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE
 
 # Set before anything imports rclpy / creates a participant. Tests always use the shipped SHM-only profile,
@@ -13,3 +15,14 @@ os.environ[PROFILE_ENV] = str(SHM_ONLY_PROFILE)
 os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
+
+@pytest.fixture
+def single_torch_thread():
+    """Tiny tensors: one intra-op thread is faster, and robust when other jobs share the 2 cores."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

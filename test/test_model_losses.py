@@ -15,13 +15,7 @@ from vtt_ros.model.synthetic import synthetic_batch
 CFG = preset("tiny")
 
 
-@pytest.fixture(autouse=True)
-def _single_thread():
-    """Tiny tensors: one intra-op thread is faster, and robust when other jobs share the 2 cores."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("single_torch_thread")
 
 
 def test_policy_nll_picks_the_expert_actions():

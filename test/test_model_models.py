@@ -12,13 +12,7 @@ HAS_GRID = {"vtt": True, "vtn": True, "p2t": True, "bc": False}
 HAS_COST = {"vtt": True, "vtn": True, "p2t": False, "bc": False}
 
 
-@pytest.fixture(autouse=True)
-def _single_thread():
-    """Tiny tensors: one intra-op thread is faster, and robust when other jobs share the 2 cores."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("single_torch_thread")
 
 
 @pytest.fixture(scope="module")

@@ -10,14 +10,7 @@ import torch
 from vtt_ros.model.grid import ACTION_OFFSETS, STAY_ACTION
 from vtt_ros.model.value_iteration import propagate_svf, soft_value_iteration, valid_moves
 
-
-@pytest.fixture(autouse=True)
-def _single_thread():
-    """Tiny tensors: one intra-op thread is faster, and robust when other jobs share the 2 cores."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("single_torch_thread")
 
 
 def naive_soft_vi(reward, goal, horizon, goal_miss_value):
