@@ -48,6 +48,7 @@ setup(
             "vtt-dataset = vtt_ros.logs.dataset:main",
             "vtt-train = vtt_ros.train_cli:main",
             "vtt-export = vtt_ros.deploy.export:main",
+            "vtt-dagger = vtt_ros.dagger.cli:main",
         ],
     },
 )
