@@ -15,9 +15,28 @@ through a (coarse) occupied cell keeps a finite likelihood.
 
 SVF from the ego cell: P^0 = one-hot(ego), P^{k+1}(s') = sum_{s, a: T(s,a)=s'} pi^k(a|s) P^k(s). Mass is conserved.
 
-Vectorised: V(T(s, a)) for all a is one ``F.unfold`` (3x3, zero padding, then invalid moves masked), the SVF step
-is its adjoint ``F.fold``; the only Python loops are over the K steps. Always computed in float32 (autocast off);
-invalid entries are a large finite negative (``NEG_VALUE``) so no inf / NaN reaches the gradients.
+Implementation (fast at the planner's 32 x 32 grid, where every tensor op costs a few microseconds of dispatch
+and the data sits in L2, so the number of kernels per step is what counts; see README "Benchmarks"):
+
+- no 9-channel ``unfold`` / ``fold``: the 9 neighbour values are one ``as_strided`` view of the padded value
+  map (strides (row, col, row, col): out[a, i, j] = V_pad[i + a // 3, j + a % 3]), copied once by ``reshape``;
+  the SVF step gathers the same way from the padded moved mass (strides (3 plane - row, plane - col, row, col)
+  read plane a at (i + 2 - a // 3, j + 2 - a % 3), i.e. the source cell of move a into (i, j)), then one sum;
+- off-grid moves come from the ``NEG_VALUE`` padding, not from a mask;
+- r(s) cancels in the policy (softmax over a of r(s) + V(s') = softmax of V(s')), so it is added to the
+  1-plane value only; the temperature is folded into the values (iterate U = V / tau, r / tau once), so
+  tau != 1 costs no per-step op;
+- one fused ``log_softmax`` gives pi and the logsumexp (V^k = r + V^{k+1}(s) - tau log pi^k(stay | s));
+- the SVF clamps log pi at ``EXP_FLOOR`` before ``exp``: torch's (and onnxruntime's) vectorised exp falls
+  to a slow path for inputs below about -87.3 (the ``NEG_VALUE`` of the invalid moves; 5-100x slower per
+  vector), and no probability changes by more than exp(-87) ~ 1.6e-38 (invalid moves are never read by the
+  gather: their target is off the grid).
+
+Per step: 5 kernels for the VI (pad, neighbour copy, log_softmax, + r, - log pi(stay)) and 6 for the SVF (clamp,
+exp, scale by P, pad, gather copy, sum); the only Python loops are over the K steps. Without autograd
+(``SoftValueIteration`` at inference) ``soft_vi_svf_inference`` runs the same kernels into buffers allocated once
+per call (bit-identical results, no per-step allocation). Always float32 (autocast off); invalid entries are a
+large finite negative (``NEG_VALUE``) so no inf / NaN reaches the gradients.
 """
 
 from __future__ import annotations
@@ -29,6 +48,7 @@ from torch import nn
 from vtt_ros.model.grid import NUM_ACTIONS, STAY_ACTION
 
 NEG_VALUE = -1.0e30  # log-probability / value of invalid moves (exp() == 0 in float32, finite)
+EXP_FLOOR = -87.0  # log pi clamped here before exp (exp(-87) = 1.6e-38, below it exp has a slow path)
 
 
 def valid_moves(height: int, width: int, device: torch.device | None = None) -> torch.Tensor:
@@ -40,10 +60,30 @@ def valid_moves(height: int, width: int, device: torch.device | None = None) -> 
     return (r2 >= 0) & (r2 < height) & (c2 >= 0) & (c2 < width)
 
 
+def gather_neighbours(padded: torch.Tensor) -> torch.Tensor:
+    """``[B, H + 2, W + 2]`` -> contiguous ``[B, 9, H, W]``: out[:, a, i, j] = padded[:, i + a // 3, j + a % 3]."""
+    b, hp, wp = padded.shape
+    s_b, s_r, s_c = padded.stride()
+    view = padded.as_strided((b, 3, 3, hp - 2, wp - 2), (s_b, s_r, s_c, s_r, s_c), padded.storage_offset())
+    return view.reshape(b, NUM_ACTIONS, hp - 2, wp - 2)
+
+
 def neighbour_values(values: torch.Tensor) -> torch.Tensor:
     """``[B, H, W]`` -> ``[B, 9, H, W]`` with out[:, a, i, j] = values[:, i + dr_a, j + dc_a] (0 off the grid)."""
-    b, h, w = values.shape
-    return F.unfold(values[:, None], kernel_size=3, padding=1).view(b, NUM_ACTIONS, h, w)
+    return gather_neighbours(F.pad(values, (1, 1, 1, 1)))
+
+
+def arrivals(moved: torch.Tensor) -> torch.Tensor:
+    """``[B, 9, H, W]`` mass leaving (i, j) by action a -> ``[B, H, W]`` mass arriving per cell (off-grid: lost).
+
+    The adjoint of ``neighbour_values``: out[i, j] = sum_a moved[a, i - dr_a, j - dc_a].
+    """
+    b, _, h, w = moved.shape
+    padded = F.pad(moved, (1, 1, 1, 1))  # [B, 9, H + 2, W + 2], zero mass off the grid
+    s_b, s_a, s_r, s_c = padded.stride()
+    view = padded.as_strided((b, 3, 3, h, w), (s_b, 3 * s_a - s_r, s_a - s_c, s_r, s_c),
+                             padded.storage_offset() + 2 * s_r + 2 * s_c)
+    return view.reshape(b, NUM_ACTIONS, h, w).sum(dim=1)
 
 
 def soft_value_iteration(reward: torch.Tensor, goal: torch.Tensor, horizon: int,
@@ -66,18 +106,19 @@ def soft_value_iteration(reward: torch.Tensor, goal: torch.Tensor, horizon: int,
     assert horizon >= 1
     with torch.autocast(device_type=reward.device.type, enabled=False):
         reward, goal = reward.float(), goal.float()
-        _, h, w = reward.shape
-        valid = valid_moves(h, w, reward.device)[None]
+        scaled = temperature != 1.0
+        # U = V / tau: pi^k = softmax_a U^{k+1}(T(s, a)), U^k = r / tau + logsumexp_a U^{k+1}(T(s, a))
+        step_reward = reward / temperature if scaled else reward
         value = goal_miss_value * (1.0 - goal)
+        if scaled:
+            value = value / temperature
         log_policies = []
         for _ in range(horizon):
-            q = (reward[:, None] + neighbour_values(value)).masked_fill(~valid, NEG_VALUE)
-            log_policy = torch.log_softmax(q / temperature, dim=1)  # exact also for large |q|
-            # = tau * logsumexp_a (q / tau) (stay is always valid)
-            value = q[:, STAY_ACTION] - temperature * log_policy[:, STAY_ACTION]
+            log_policy = torch.log_softmax(gather_neighbours(F.pad(value, (1, 1, 1, 1), value=NEG_VALUE)), dim=1)
+            value = (value + step_reward) - log_policy[:, STAY_ACTION]  # stay is always valid
             log_policies.append(log_policy)
         log_policies.reverse()
-        return torch.stack(log_policies, dim=1), value
+        return torch.stack(log_policies, dim=1), (value * temperature if scaled else value)
 
 
 def propagate_svf(log_policy: torch.Tensor, start_cell: torch.Tensor) -> torch.Tensor:
@@ -100,10 +141,58 @@ def propagate_svf(log_policy: torch.Tensor, start_cell: torch.Tensor) -> torch.T
         occupancy = occupancy.view(b, h, w)
         svf = []
         for step_log_policy in step_log_policies:
-            moved = (step_log_policy.exp() * occupancy[:, None]).view(b, NUM_ACTIONS, h * w)
-            occupancy = F.fold(moved, output_size=(h + 2, w + 2), kernel_size=3)[:, 0, 1:-1, 1:-1]
+            occupancy = arrivals(step_log_policy.clamp(min=EXP_FLOOR).exp() * occupancy[:, None])
             svf.append(occupancy)
         return torch.stack(svf, dim=1)
+
+
+def soft_vi_svf_inference(reward: torch.Tensor, goal: torch.Tensor, start_cell: torch.Tensor, horizon: int,
+                          goal_miss_value: float = -50.0,
+                          temperature: float = 1.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``soft_value_iteration`` + ``propagate_svf`` without autograd: the same kernels writing into buffers
+    allocated once per call (``out=`` / in place), so a step allocates nothing. Same results, same shapes:
+    (log_policy ``[B, K, 9, H, W]``, svf ``[B, K, H, W]``, value ``[B, H, W]``)."""
+    assert reward.dim() == 3 and goal.shape == reward.shape and start_cell.shape == (reward.shape[0], 2)
+    assert horizon >= 1
+    with torch.autocast(device_type=reward.device.type, enabled=False), torch.no_grad():
+        reward, goal = reward.float(), goal.float()
+        b, h, w = reward.shape
+        kw = {"dtype": torch.float32, "device": reward.device}
+        scaled = temperature != 1.0
+        step_reward = reward / temperature if scaled else reward
+        padded = torch.full((b, h + 2, w + 2), NEG_VALUE, **kw)
+        value = padded[:, 1:-1, 1:-1]  # U^k, written in place; the NEG_VALUE border stays
+        s_b, s_r, s_c = padded.stride()
+        neighbours = padded.as_strided((b, 3, 3, h, w), (s_b, s_r, s_c, s_r, s_c))
+        q = torch.empty(b, NUM_ACTIONS, h, w, **kw)
+        log_policy = torch.empty(b, horizon, NUM_ACTIONS, h, w, **kw)
+        steps = log_policy.unbind(dim=1)
+        total = torch.empty(b, h, w, **kw)
+        torch.mul(1.0 - goal, goal_miss_value, out=value)
+        if scaled:
+            value.div_(temperature)
+        for k in range(horizon - 1, -1, -1):
+            q.view(b, 3, 3, h, w).copy_(neighbours)
+            torch.log_softmax(q, 1, out=steps[k])
+            torch.add(value, step_reward, out=total)
+            torch.sub(total, steps[k][:, STAY_ACTION], out=value)
+        value = value * temperature if scaled else value.clone()
+
+        moved = torch.zeros(b, NUM_ACTIONS, h + 2, w + 2, **kw)  # zero mass off the grid
+        moved_inner = moved[:, :, 1:-1, 1:-1]
+        s_b, s_a, s_r, s_c = moved.stride()
+        sources = moved.as_strided((b, 3, 3, h, w), (s_b, 3 * s_a - s_r, s_a - s_c, s_r, s_c), 2 * s_r + 2 * s_c)
+        gathered = torch.empty(b, NUM_ACTIONS, h, w, **kw)
+        svf = torch.zeros(b, horizon, h, w, **kw)
+        occupancy = torch.zeros(b, 1, h, w, **kw)
+        occupancy.view(b, h * w).scatter_(1, (start_cell[:, 0] * w + start_cell[:, 1]).long()[:, None], 1.0)
+        for k, step in enumerate(steps):
+            torch.clamp(step, min=EXP_FLOOR, out=moved_inner)
+            moved_inner.exp_().mul_(occupancy)
+            gathered.view(b, 3, 3, h, w).copy_(sources)
+            occupancy = svf[:, k:k + 1]
+            torch.sum(gathered, 1, keepdim=True, out=occupancy)
+        return log_policy, svf, value
 
 
 class SoftValueIteration(nn.Module):
@@ -111,6 +200,9 @@ class SoftValueIteration(nn.Module):
 
     forward(reward [B, H, W], goal [B, H, W], start_cell long [B, 2])
         -> (log_policy [B, K, 9, H, W], svf [B, K, H, W], value [B, H, W])
+
+    Without a gradient to track (inference, or a reward that does not require grad) it runs
+    ``soft_vi_svf_inference`` (same results, no per-step allocations).
     """
 
     def __init__(self, horizon: int, goal_miss_value: float = -50.0) -> None:
@@ -121,5 +213,8 @@ class SoftValueIteration(nn.Module):
 
     def forward(self, reward: torch.Tensor, goal: torch.Tensor,
                 start_cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if not (torch.is_grad_enabled() and reward.requires_grad):
+            return soft_vi_svf_inference(reward, goal, start_cell, self.horizon, self.goal_miss_value,
+                                         self.temperature)
         log_policy, value = soft_value_iteration(reward, goal, self.horizon, self.goal_miss_value, self.temperature)
         return log_policy, propagate_svf(log_policy, start_cell), value
