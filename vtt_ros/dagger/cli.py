@@ -51,6 +51,7 @@ from vtt_ros.train.cache import read_index, save_samples
 from vtt_ros.train.checkpoint import CheckpointError, read_checkpoint
 
 STATE_FILE = "dagger.json"
+ROLLOUT_FILE = "rollout.json"  # next to a recorded drive: its statistics (the drive is reused on a re-run)
 
 
 @dataclasses.dataclass
@@ -100,28 +101,43 @@ def collect_round(plan: RoundPlan, k: int, policy: Path, expert: dict[str, Any])
             continue
         started = time.monotonic()
         src = read_log(expert_dir / source["log"])
-        try:
-            rollout = rollout_world_sim(src, backend, bev_cfg, plan.rollout)
-        except SimError as err:  # this world cannot be restarted (e.g. the ego is never inserted): skip it
-            tqdm.write(f"vtt-dagger: skipping {source['log']}: {err}")
+        rollout_stats = _rollout(plan, k, policy, backend, src, log_dir)
+        if rollout_stats is None:
             continue
-        rolled = time.monotonic()
-        write_rollout_log(log_dir, rollout, src, k, str(policy))
         labels = relabel_log(read_log(log_dir), src, bev_cfg, plan.relabel)
         save_labels(log_dir, labels)
         samples = relabelled_samples(log_dir, bev_cfg, plan.relabel)
         save_samples(npz, samples)
-        stats = {"rollout_s": round(rollout.duration_s, 1), "end_reason": rollout.end_reason,
-                 "max_deviation_m": round(rollout.max_deviation_m, 2), "safe_stops": rollout.safe_stops,
-                 "brakes": rollout.brakes, "labelled_states": int(len(labels["valid"])),
+        stats = {**rollout_stats, "labelled_states": int(len(labels["valid"])),
                  "labels": int(labels["valid"].sum()), "samples": int(len(samples["stamp_ns"])),
                  "mean_offset_m": round(float(np.mean(labels["offset_m"])) if len(labels["offset_m"]) else 0.0, 3),
-                 "wall_rollout_s": round(rolled - started, 1), "wall_s": round(time.monotonic() - started, 1)}
+                 "wall_s": round(time.monotonic() - started, 1)}
         entry = dagger_entry(source, log_dir, plan.out, k, splits, stats)
         result = {"entry": entry, "samples_file": str(npz), "samples": stats["samples"]}
         stats_path.write_text(json.dumps(result, indent=2))
         results.append(result)
     return results
+
+
+def _rollout(plan: RoundPlan, k: int, policy: Path, backend: object, src: object, log_dir: Path
+             ) -> dict[str, Any] | None:
+    """Drive and record one log (or reuse its recorded drive: ``rollout.json`` next to the bag); its stats,
+    or None when the world cannot be restarted."""
+    done = log_dir / ROLLOUT_FILE
+    if done.is_file() and (log_dir / "metadata.yaml").is_file():
+        return json.loads(done.read_text())
+    started = time.monotonic()
+    try:
+        rollout = rollout_world_sim(src, backend, backend.bev_cfg, plan.rollout)
+    except SimError as err:  # e.g. the ego is never inserted: skip this world
+        tqdm.write(f"vtt-dagger: skipping {src.path}: {err}")
+        return None
+    write_rollout_log(log_dir, rollout, src, k, str(policy))
+    stats = {"rollout_s": round(rollout.duration_s, 1), "end_reason": rollout.end_reason,
+             "max_deviation_m": round(rollout.max_deviation_m, 2), "safe_stops": rollout.safe_stops,
+             "brakes": rollout.brakes, "wall_rollout_s": round(time.monotonic() - started, 1)}
+    done.write_text(json.dumps(stats, indent=2))
+    return stats
 
 
 def _export(src: Path, dst: Path, info: dict[str, Any]) -> Path:

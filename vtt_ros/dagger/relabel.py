@@ -28,11 +28,19 @@ from dataclasses import dataclass, field
 import numpy as np
 import osqp
 
+from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.replay.polyline import segment_projections
 from vtt_ros.scene import EgoState
 from vtt_ros.train.augment import Augmentation, recovery_trajectory
 from vtt_ros.train.samples import SampleSpec
-from vtt_ros.traj.feasible import FeasibilityLimits
+from vtt_ros.traj.feasible import (
+    FeasibilityLimits,
+    measure_motion,
+    path_geometry,
+    resample_path,
+    smooth_path,
+    solve_speed,
+)
 
 NS_PER_S = 1_000_000_000
 
@@ -149,6 +157,49 @@ def relabel_state(ego: EgoState, expert: ExpertPath, cfg: RelabelConfig | None =
     except (osqp.OSQPException, ArithmeticError) as err:  # a degenerate QP (OSQP refuses its data): no label
         label.reason = f"recovery QP failed: {type(err).__name__}: {err}"
         return label
+    if label.target is None:  # e.g. a standing car beside the path: the smoother's free start heading fails
+        label.target = heading_pinned_recovery(ego, xy, speed, cfg)
     if label.target is None:
         label.reason = "no recovery within the kinematic bounds"
     return label
+
+
+def heading_pinned_recovery(start: EgoState, expert_xy_m: np.ndarray, expert_speed_mps: np.ndarray,
+                            cfg: RelabelConfig) -> np.ndarray | None:
+    """The same recovery as :func:`vtt_ros.train.augment.recovery_trajectory` (reference blended from the start
+    pose into the expert's positions within ``rejoin_s``), but with the path's start *heading* pinned too.
+
+    The augmentation's smoother pins only the start position; from a standing or slow car beside the path the
+    blended reference points sideways, the smoothed path starts at another heading and the bounds check (which
+    measures from the visited pose) rejects it. Pinning the heading makes the path leave along the car's axis
+    and curve back within |kappa| <= bound. Returns ``[T, 4]`` in the start's ego frame or None.
+    """
+    dt_s, limits = cfg.spec.dt_s, cfg.limits
+    t = dt_s * np.arange(0, len(expert_xy_m) + 1)
+    heading = np.array([np.cos(start.yaw_rad), np.sin(start.yaw_rad)])
+    straight = np.array([start.x_m, start.y_m]) + np.outer(start.speed_mps * t, heading)
+    blend = np.minimum(1.0, t / cfg.rejoin_s)[:, None]
+    ref = (1 - blend) * straight + blend * np.vstack([[start.x_m, start.y_m], expert_xy_m])
+    speed = np.concatenate([[start.speed_mps], expert_speed_mps])
+    ref_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref, axis=0).T))])
+    ds_m = 0.5
+    if ref_s[-1] < 4 * ds_m:
+        return None  # (almost) standing: the augmentation's recovery already handles it
+    try:
+        path_ref = resample_path(ref, ref_s, ds_m)
+        path = smooth_path(path_ref, ds_m, limits, pin_start=True, start_yaw_rad=start.yaw_rad)
+        path_s, path_heading, curvature = path_geometry(path)
+        s_ref = np.interp(ref_s, np.linspace(0.0, ref_s[-1], len(path_ref)), path_s)
+        s = solve_speed(s_ref, speed, dt_s, path_s, curvature, limits)
+    except (ValueError, ArithmeticError, osqp.OSQPException):
+        return None
+    x, y = np.interp(s, path_s, path[:, 0]), np.interp(s, path_s, path[:, 1])
+    yaw = np.interp(s, path_s, path_heading)
+    yaw[0] = start.yaw_rad
+    peaks = measure_motion(x, y, yaw, dt_s).max_abs()
+    if not np.all(np.isfinite([x, y, yaw])) or peaks["accel_mps2"] > limits.max_accel_mps2 * 1.05 or \
+            peaks["curvature_per_m"] > limits.max_curvature_per_m * 1.05:
+        return None
+    local = world_to_ego(np.stack([x[1:], y[1:]], axis=1), start)
+    rel_yaw = np.angle(np.exp(1j * (yaw[1:] - start.yaw_rad)))
+    return np.column_stack([local, rel_yaw, np.gradient(s, dt_s)[1:]]).astype(np.float32)
