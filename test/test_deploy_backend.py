@@ -92,8 +92,62 @@ def test_onnx_file_can_be_given_directly_and_geometry_is_checked(checkpoint):
     backend = OnnxBackend(onnx_for_checkpoint(checkpoint, "fp32"), num_threads=1)
     with pytest.raises(ValueError, match="BEV geometry"):
         backend.check_bev(preset("paper"))
-    with pytest.warns(UserWarning, match="temperature"):
+
+
+@pytest.mark.parametrize("precision, trajectory_m, svf", [("fp32", 1e-4, 1e-5), ("int8", 0.05, 0.02)])
+def test_vi_temperature_acts_on_the_onnx_backends_like_on_torch(checkpoint, frames, precision, trajectory_m, svf):
+    torch_backend = TorchBackend(checkpoint, num_threads=1)
+    onnx_backend = OnnxBackend(checkpoint, precision, num_threads=1)
+    sample = frames[0]
+    at_one = onnx_backend.infer(sample["bev"], sample["states"])
+    for temperature in (0.3, 4.0):
+        torch_backend.set_temperature(temperature)
+        onnx_backend.set_temperature(temperature)
+        reference = torch_backend.infer(sample["bev"], sample["states"])
+        candidate = onnx_backend.infer(sample["bev"], sample["states"])
+        assert np.abs(candidate.trajectory_ego - reference.trajectory_ego).max() <= trajectory_m
+        assert np.abs(candidate.route_svf - reference.route_svf).max() <= svf
+        assert np.abs(candidate.route_svf - at_one.route_svf).max() > 0.05  # it is not ignored
+    onnx_backend.set_threads(1)  # a reopened session keeps the temperature
+    assert np.abs(onnx_backend.infer(sample["bev"], sample["states"]).route_svf - candidate.route_svf).max() < 1e-6
+
+
+def test_cached_export_of_an_older_graph_version_is_redone(checkpoint):
+    import onnx
+
+    from vtt_ros.deploy.artifacts import graph_version
+    from vtt_ros.deploy.runtime import GRAPH_VERSION, META_GRAPH_VERSION
+
+    path = onnx_for_checkpoint(checkpoint, "fp32")
+    proto = onnx.load(str(path))
+    kept = [p for p in proto.metadata_props if p.key != META_GRAPH_VERSION]  # as written before versioning
+    del proto.metadata_props[:]
+    proto.metadata_props.extend(kept)
+    onnx.save(proto, str(path))
+    assert graph_version(path) == "1"
+    assert graph_version(onnx_for_checkpoint(checkpoint, "fp32")) == GRAPH_VERSION
+    assert OnnxBackend(checkpoint, "int8", num_threads=1).planner.has_temperature
+
+
+def test_graph_with_fixed_temperature_gives_a_clear_error(checkpoint, tmp_path):
+    import onnx
+    from onnx import numpy_helper
+
+    from vtt_ros.deploy.runtime import META_GRAPH_VERSION, TEMPERATURE_INPUT
+
+    proto = onnx.load(str(onnx_for_checkpoint(checkpoint, "fp32")))
+    entry = next(i for i in proto.graph.input if i.name == TEMPERATURE_INPUT)
+    proto.graph.input.remove(entry)  # what vtt-export wrote before the temperature became an input
+    proto.graph.initializer.append(numpy_helper.from_array(np.ones(1, np.float32), TEMPERATURE_INPUT))
+    kept = [p for p in proto.metadata_props if p.key != META_GRAPH_VERSION]
+    del proto.metadata_props[:]
+    proto.metadata_props.extend(kept)
+    onnx.save(proto, str(tmp_path / "old.onnx"))
+    backend = OnnxBackend(tmp_path / "old.onnx", num_threads=1)
+    backend.set_temperature(1.0)
+    with pytest.raises(ValueError, match="re-export it with vtt-export"):
         backend.set_temperature(2.0)
+    assert backend.temperature == 1.0
 
 
 @pytest.mark.parametrize("runtime, kind", [("torch", TorchBackend), ("onnx", OnnxBackend), ("int8", OnnxBackend)])

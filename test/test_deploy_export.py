@@ -1,4 +1,5 @@
-"""vtt-export: the conv-form soft VI equals the training one; onnxruntime equals torch on a tiny checkpoint."""
+"""vtt-export: the conv-form soft VI equals the training one; onnxruntime equals torch on a tiny checkpoint, at
+any soft-VI temperature (a graph input); graphs exported before that input still load."""
 
 from __future__ import annotations
 
@@ -9,9 +10,18 @@ import pytest
 import torch
 
 from vtt_ros.bev import preset
-from vtt_ros.deploy.export import PARITY_TOLERANCE, check_parity, export_onnx, main
+from vtt_ros.deploy.export import (
+    PARITY_TOLERANCE,
+    check_parity,
+    compare_outputs,
+    export_onnx,
+    main,
+    sample_frames,
+    set_metadata,
+    torch_outputs,
+)
 from vtt_ros.deploy.graph import ConvSoftValueIteration, ExportGraph, output_names
-from vtt_ros.deploy.runtime import OnnxPlanner
+from vtt_ros.deploy.runtime import GRAPH_VERSION, META_GRAPH_VERSION, TEMPERATURE_INPUT, OnnxPlanner
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
 from vtt_ros.model.synthetic import synthetic_batch
@@ -34,15 +44,18 @@ def exported(tmp_path_factory):
     return checkpoint, out, main(["--checkpoint", str(checkpoint), "--out", str(out), "--check-frames", "2"])
 
 
-@pytest.mark.parametrize("start", [(5, 7), (0, 0), (11, 15)])
-def test_conv_value_iteration_equals_unfold_fold(start):
+@pytest.mark.parametrize(("start", "temperature"), [((5, 7), 1.0), ((0, 0), 1.0), ((11, 15), 1.0), ((5, 7), 0.3),
+                                                    ((11, 0), 4.0)])
+def test_conv_value_iteration_equals_training_one(start, temperature):
     torch.manual_seed(1)
     h, w, k = 12, 16, 9
-    reward = -torch.rand(2, h, w) * 3.0
+    reward = -torch.rand(2, h, w) * 3.0 - 10.0 * (torch.rand(2, h, w) > 0.85)
     goal = (torch.rand(2, h, w) > 0.9).float()
     cell = torch.tensor([start, start])
-    ref_policy, ref_svf, ref_value = SoftValueIteration(k, -50.0)(reward, goal, cell)
-    none, svf, value = ConvSoftValueIteration(k, -50.0, h, w)(reward, goal, cell)
+    training, conv = SoftValueIteration(k, -50.0), ConvSoftValueIteration(k, -50.0, h, w)
+    training.temperature = conv.temperature = temperature
+    ref_policy, ref_svf, ref_value = training(reward, goal, cell)
+    none, svf, value = conv(reward, goal, cell)
     assert none is None
     torch.testing.assert_close(value, ref_value, atol=1e-4, rtol=1e-6)
     torch.testing.assert_close(svf, ref_svf, atol=1e-6, rtol=1e-5)
@@ -102,4 +115,69 @@ def test_every_model_kind_exports_with_parity(tmp_path, kind):
     path = export_onnx(model, FAST, tmp_path / f"{kind}.onnx")
     report = check_parity(model, path, frames=1)
     assert report.passed, report.to_dict()
-    assert OnnxPlanner(path).output_names == output_names(model)
+    planner = OnnxPlanner(path)
+    assert planner.output_names == output_names(model)
+    assert planner.has_temperature == (kind != "bc")
+
+
+def test_vi_temperature_input_changes_the_onnx_output_and_matches_torch(exported):
+    checkpoint, out, _ = exported
+    planner = OnnxPlanner(out)
+    assert planner.has_temperature and planner.graph_version == int(GRAPH_VERSION)
+    assert [i.name for i in planner.session.get_inputs()] == ["bev", "states", TEMPERATURE_INPUT]
+    model, _, _, _ = load_model(checkpoint)
+    frames = sample_frames(model, 2, seed=11)
+    at_one = [planner.run(bev, states) for bev, states in frames]
+    assert all(np.array_equal(a["svf"], planner.run(bev, states, 1.0)["svf"]) for a, (bev, states) in
+               zip(at_one, frames, strict=True))
+    for temperature in (0.25, 3.0):
+        onnx_out = [planner.run(bev, states, temperature) for bev, states in frames]
+        torch_out = [torch_outputs(model, bev, states, temperature) for bev, states in frames]
+        report = compare_outputs(torch_out, onnx_out, PARITY_TOLERANCE)
+        assert report.passed, (temperature, report.to_dict())
+        assert report.max_abs_error["svf"] < 1e-4  # float reassociation, amplified by 1 / tau
+        # the temperature really acts: visitation and values move far beyond the parity tolerance
+        assert max(np.abs(o["svf"] - a["svf"]).max() for o, a in zip(onnx_out, at_one, strict=True)) > 1e-2
+        assert max(np.abs(o["value"] - a["value"]).max() for o, a in zip(onnx_out, at_one, strict=True)) > 1e-1
+    assert model.planner.vi.temperature == 1.0  # torch_outputs restores the knob
+
+
+def _as_version_1(path, out):
+    """The graph of ``path`` as exported before version 2: temperature fixed at 1.0, no version key."""
+    import onnx
+    from onnx import numpy_helper
+
+    proto = onnx.load(str(path))
+    entry = next(i for i in proto.graph.input if i.name == TEMPERATURE_INPUT)
+    proto.graph.input.remove(entry)
+    proto.graph.initializer.append(numpy_helper.from_array(np.ones(1, np.float32), TEMPERATURE_INPUT))
+    kept = [p for p in proto.metadata_props if p.key != META_GRAPH_VERSION]
+    del proto.metadata_props[:]
+    proto.metadata_props.extend(kept)
+    onnx.save(proto, str(out))
+    return out
+
+
+def test_graph_without_temperature_input_still_loads_and_refuses_other_temperatures(exported, tmp_path):
+    checkpoint, out, _ = exported
+    old = OnnxPlanner(_as_version_1(out, tmp_path / "v1.onnx"))
+    assert not old.has_temperature and old.graph_version == 1
+    bev, states = sample_frames(load_model(checkpoint)[0], 1, seed=2)[0]
+    new = OnnxPlanner(out).run(bev, states, 1.0)
+    for temperature in (None, 1.0):
+        for name, value in old.run(bev, states, temperature).items():
+            np.testing.assert_array_equal(value, new[name])
+    with pytest.raises(ValueError, match="re-export it with vtt-export"):
+        old.run(bev, states, 2.0)
+
+
+def test_metadata_records_the_graph_version(exported, tmp_path):
+    import onnx
+
+    _, out, _ = exported
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert props[META_GRAPH_VERSION] == GRAPH_VERSION
+    proto = onnx.load(str(out))
+    set_metadata(proto, {META_GRAPH_VERSION: "7"})
+    onnx.save(proto, str(tmp_path / "v7.onnx"))
+    assert OnnxPlanner(tmp_path / "v7.onnx").graph_version == 7

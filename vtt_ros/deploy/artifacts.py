@@ -2,7 +2,8 @@
 
 Location: ``$XDG_CACHE_HOME/vtt_ros/onnx/<hash of the checkpoint path>/<stem>.onnx`` and ``<stem>.int8.onnx``
 (never beside the checkpoint: no stray files in the source tree or an installed package). Files are written to a
-temporary name and renamed, so concurrent nodes never read a half-written model.
+temporary name and renamed, so concurrent nodes never read a half-written model. A cached file of an older graph
+version (``vtt_ros.deploy.runtime.GRAPH_VERSION``, e.g. one without the ``vi_temperature`` input) is redone.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 import hashlib
 import os
 from pathlib import Path
+
+from vtt_ros.deploy.runtime import GRAPH_VERSION
 
 PRECISIONS = ("fp32", "int8")
 DEFAULT_INT8_MODE = "dynamic"  # needs no calibration data at run time; `vtt-export --int8` does static too
@@ -29,8 +32,19 @@ def artifact_path(checkpoint: Path, precision: str) -> Path:
     return cache_root() / digest / name
 
 
-def _fresh(path: Path, checkpoint: Path) -> bool:
-    return path.is_file() and path.stat().st_mtime >= checkpoint.stat().st_mtime
+def _fresh(path: Path, source: Path) -> bool:
+    """``path`` exists, is not older than ``source`` and was written by this graph version."""
+    return path.is_file() and path.stat().st_mtime >= source.stat().st_mtime and graph_version(path) == GRAPH_VERSION
+
+
+def graph_version(path: Path) -> str:
+    """The ``vtt_ros.graph_version`` metadata of an ONNX file ('1' when absent: exported before versioning)."""
+    import onnx
+
+    from vtt_ros.deploy.runtime import META_GRAPH_VERSION
+
+    props = onnx.load(str(path), load_external_data=False).metadata_props
+    return next((p.value for p in props if p.key == META_GRAPH_VERSION), "1")
 
 
 def onnx_for_checkpoint(checkpoint: Path | str, precision: str = "fp32") -> Path:

@@ -3,10 +3,11 @@
 The graph holds everything from the uint8 BEV to the waypoints: encoder, reward head, soft VI + SVF (as fixed
 convolutions, :mod:`vtt_ros.deploy.graph`), cost-map decoder, cross-attention + LSTM head and the bicycle rollout.
 Batch size is fixed at export (1, the planner's case). Inputs ``bev`` uint8 ``[1, C, H, W]``, ``states`` float32
-``[1, S]``; outputs ``output_names(model)`` (waypoints, controls, cost_logits, svf, value for VTT / VTN).
+``[1, S]`` and, for kinds with a soft VI, ``vi_temperature`` float32 ``[1]`` (1 = as trained; planner_node's
+``vi_temperature``); outputs ``output_names(model)`` (waypoints, controls, cost_logits, svf, value for VTT / VTN).
 
-Parity (``check_parity``): onnxruntime vs the torch model on synthetic frames, per output
-``max |ort - torch| <= atol + rtol * max |torch|`` with ``PARITY_TOLERANCE``.
+Parity (``check_parity``): onnxruntime vs the torch model on synthetic frames at temperature 1 and at
+``PARITY_TEMPERATURE``, per output ``max |ort - torch| <= atol + rtol * max |torch|`` with ``PARITY_TOLERANCE``.
 
     vtt-export --checkpoint vtt_ros/resources/vtt_default.pt --out out/vtt.onnx [--int8 out/vtt_int8.onnx]
 """
@@ -25,7 +26,14 @@ import torch
 
 from vtt_ros.bev import BevConfig
 from vtt_ros.deploy.graph import ExportGraph, output_names
-from vtt_ros.deploy.runtime import META_BEV_CONFIG, META_MODEL_CONFIG, META_PRECISION, OnnxPlanner
+from vtt_ros.deploy.runtime import (
+    GRAPH_VERSION,
+    META_BEV_CONFIG,
+    META_GRAPH_VERSION,
+    META_MODEL_CONFIG,
+    META_PRECISION,
+    OnnxPlanner,
+)
 from vtt_ros.model.output import PlannerModel
 from vtt_ros.model.synthetic import synthetic_sample
 
@@ -38,6 +46,7 @@ PARITY_TOLERANCE: dict[str, tuple[float, float]] = {
     "svf": (1e-4, 1e-4),  # probability per cell
     "value": (1e-3, 1e-4),  # soft value (magnitude up to |goal_miss_value| + K * reward)
 }
+PARITY_TEMPERATURE = 0.5  # the second temperature the parity check runs at (models with a soft VI)
 
 
 @dataclass
@@ -76,14 +85,16 @@ def export_onnx(model: PlannerModel, bev_cfg: BevConfig, out_path: Path | str,
     graph = ExportGraph(model)
     bev, states = (torch.from_numpy(x) for x in sample_frames(model, 1)[0])
     graph.freeze_pools(bev, states)
+    inputs = (bev, states, torch.ones(1))[:len(graph.input_names)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # tracer warnings about the shape asserts (constant at batch 1)
-        torch.onnx.export(graph, (bev, states), str(out_path), dynamo=False,
-                          opset_version=opset, input_names=["bev", "states"], output_names=list(graph.names),
+        torch.onnx.export(graph, inputs, str(out_path), dynamo=False,
+                          opset_version=opset, input_names=list(graph.input_names), output_names=list(graph.names),
                           do_constant_folding=True)
     proto = onnx.load(str(out_path))
     set_metadata(proto, {META_MODEL_CONFIG: json.dumps(model.cfg.to_dict()),
-                         META_BEV_CONFIG: json.dumps(bev_cfg.to_dict()), META_PRECISION: "fp32"})
+                         META_BEV_CONFIG: json.dumps(bev_cfg.to_dict()), META_PRECISION: "fp32",
+                         META_GRAPH_VERSION: GRAPH_VERSION})
     onnx.checker.check_model(proto)
     onnx.save(proto, str(out_path))
     return out_path
@@ -99,10 +110,19 @@ def set_metadata(proto: object, values: dict[str, str]) -> None:
         entry.key, entry.value = key, value
 
 
-def torch_outputs(model: PlannerModel, bev: np.ndarray, states: np.ndarray) -> dict[str, np.ndarray]:
-    """The torch model's outputs for one frame, named like the ONNX outputs."""
-    with torch.inference_mode():
-        out = model(torch.from_numpy(bev), torch.from_numpy(states))
+def torch_outputs(model: PlannerModel, bev: np.ndarray, states: np.ndarray,
+                  temperature: float = 1.0) -> dict[str, np.ndarray]:
+    """The torch model's outputs for one frame at soft-VI ``temperature``, named like the ONNX outputs."""
+    vi = getattr(getattr(model, "planner", None), "vi", None)
+    kept = getattr(vi, "temperature", 1.0)
+    if vi is not None:
+        vi.temperature = float(temperature)
+    try:
+        with torch.inference_mode():
+            out = model(torch.from_numpy(bev), torch.from_numpy(states))
+    finally:
+        if vi is not None:
+            vi.temperature = kept
     return {name: getattr(out, name).numpy() for name in output_names(model)}
 
 
@@ -119,12 +139,18 @@ def compare_outputs(reference: list[dict[str, np.ndarray]], candidate: list[dict
 
 
 def check_parity(model: PlannerModel, onnx_path: Path | str, frames: int = 4, seed: int = 1,
-                 tolerance: dict[str, tuple[float, float]] | None = None, num_threads: int = 1) -> ParityReport:
-    """onnxruntime (``onnx_path``) vs torch on ``frames`` synthetic frames."""
+                 tolerance: dict[str, tuple[float, float]] | None = None, num_threads: int = 1,
+                 temperatures: tuple[float, ...] | None = None) -> ParityReport:
+    """onnxruntime (``onnx_path``) vs torch on ``frames`` synthetic frames at each of ``temperatures``
+    (default: 1 and ``PARITY_TEMPERATURE`` when the graph takes a temperature, else 1)."""
     planner = OnnxPlanner(onnx_path, num_threads)
+    if temperatures is None:
+        temperatures = (1.0, PARITY_TEMPERATURE) if planner.has_temperature else (1.0,)
     inputs = sample_frames(model, frames, seed)
-    reference = [torch_outputs(model, bev, states) for bev, states in inputs]
-    candidate = [planner.run(bev, states) for bev, states in inputs]
+    reference, candidate = [], []
+    for temperature in temperatures:
+        reference += [torch_outputs(model, bev, states, temperature) for bev, states in inputs]
+        candidate += [planner.run(bev, states, temperature) for bev, states in inputs]
     return compare_outputs(reference, candidate, tolerance or PARITY_TOLERANCE)
 
 

@@ -1,23 +1,30 @@
 """Export-friendly view of a planner model: the same weights, soft VI / SVF rewritten with fixed convolutions.
 
-The training implementation (:mod:`vtt_ros.model.value_iteration`) gathers the 9 neighbour values with
-``F.unfold`` and scatters the SVF with ``F.fold``. ONNX has no ``fold`` before opset 18 and onnxruntime runs
-``Col2Im`` slowly, so for deployment both become one fixed one-hot 3x3 convolution each:
+The training implementation (:mod:`vtt_ros.model.value_iteration`) gathers the 9 neighbour values and the SVF
+arrivals with ``as_strided`` views, which the ONNX exporter turns into ``Gather`` nodes with index tables
+(slow in onnxruntime); ``F.fold`` has no ONNX op before opset 18. For deployment both become one fixed one-hot
+3x3 convolution each:
 
-- neighbour values ``V(T(s, a))`` = ``conv2d(pad(V [B, 1, h, w]), E [9, 1, 3, 3])`` with
-  ``E[a, 0, a // 3, a % 3] = 1`` (what ``unfold`` gathers);
+- neighbour values ``U(T(s, a))`` = ``conv2d(pad(U [B, 1, h, w]), E [9, 1, 3, 3])`` with
+  ``E[a, 0, a // 3, a % 3] = 1``; their max is one ``max_pool2d`` (3x3, stride 1) of the same padded map;
 - SVF step ``P'(s') = sum_{s, a: T(s, a) = s'} pi(a|s) P(s)`` = ``conv_transpose2d(pi * P, E, padding=1)``
   (the adjoint, identical to ``fold`` + crop).
 
 Invalid moves: the value map is padded with ``NEG_VALUE`` (not 0) before the tap convolution, so an off-grid
-neighbour's Q is ``r + NEG_VALUE`` = ``NEG_VALUE`` in float32, exactly what ``masked_fill`` gives, with no mask
-constant in the graph; ``logsumexp`` is the max-shifted form (the stay action is always valid, max is finite).
-The policy of each step is used by the SVF pass and never stacked into ``[B, K, 9, h, w]``: the deployed graph
-does not output ``log_policy`` (the training loss needs it, the planner does not).
+neighbour is ``NEG_VALUE`` in float32, with no mask constant in the graph; ``logsumexp`` is the max-shifted
+form (the stay action is always valid, the max is finite). As in the training code, r(s) is added to the
+1-plane value only (it cancels in the policy), the shifted values are clamped at ``EXP_FLOOR`` before ``Exp``
+(onnxruntime's exp is slow below -87 too; the invalid moves' 1.6e-38 is lost in the sum and lands off the grid),
+and pi = e / z is applied as e * (P / z) (a 1-plane division). The policy of each step is used by the SVF pass
+and never stacked into ``[B, K, 9, h, w]``: the deployed graph does not output ``log_policy``.
 
-``ExportGraph(model)(bev uint8 [B, C, H, W], states float32 [B, S])`` returns the tuple named by
-``output_names(model)``: waypoints ``[B, T, 4]``, controls ``[B, T, 2]``, cost_logits ``[B, T, hc, wc]``,
-svf ``[B, K, h, w]``, value ``[B, h, w]`` (the heads a model kind has).
+Temperature: the recursion runs in U = V / tau (r / tau once, V^0 = tau U^0), so tau is a graph input
+(``vi_temperature``, float32 ``[1]``) at the cost of two 1-plane multiplications, not a per-step op.
+
+``ExportGraph(model)(bev uint8 [B, C, H, W], states float32 [B, S], vi_temperature float32 [1])`` returns the
+tuple named by ``output_names(model)``: waypoints ``[B, T, 4]``, controls ``[B, T, 2]``, cost_logits
+``[B, T, hc, wc]``, svf ``[B, K, h, w]``, value ``[B, h, w]`` (the heads a model kind has); kinds without a
+soft VI (``bc``) have no ``vi_temperature`` input.
 """
 
 from __future__ import annotations
@@ -28,9 +35,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from vtt_ros.deploy.runtime import INPUT_NAMES, TEMPERATURE_INPUT
 from vtt_ros.model.grid import NUM_ACTIONS
 from vtt_ros.model.output import PlannerModel
-from vtt_ros.model.value_iteration import NEG_VALUE, SoftValueIteration
+from vtt_ros.model.value_iteration import EXP_FLOOR, NEG_VALUE, SoftValueIteration
 
 OUTPUT_FIELDS = ("waypoints", "controls", "cost_logits", "svf", "value")
 
@@ -47,63 +55,77 @@ class ConvSoftValueIteration(nn.Module):
     """Drop-in for :class:`SoftValueIteration` on a fixed ``h x w`` grid (same maths, conv form, no log_policy).
 
     forward(reward [B, h, w], goal [B, h, w], start_cell long [B, 2]) -> (None, svf [B, K, h, w], value [B, h, w])
+
+    ``temperature`` (float, or a float tensor: the ``vi_temperature`` graph input when exported) is read at
+    every call, like ``SoftValueIteration.temperature``.
     """
 
     def __init__(self, horizon: int, goal_miss_value: float, height: int, width: int) -> None:
         super().__init__()
         self.horizon, self.goal_miss_value = horizon, goal_miss_value
         self.height, self.width = height, width
+        self.temperature: float | torch.Tensor = 1.0
         self.register_buffer("taps", one_hot_taps(), persistent=False)
 
-    def step_policies(self, reward: torch.Tensor, goal: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
-        """Backward soft VI: (pi^0 .. pi^{K-1}, each ``[B, 9, h, w]`` probabilities; V^0 ``[B, h, w]``)."""
-        value = (self.goal_miss_value * (1.0 - goal))[:, None]  # [B, 1, h, w]
-        reward = reward[:, None]
-        policies = []
+    def step_policies(self, reward: torch.Tensor, goal: torch.Tensor,
+                      temperature: float | torch.Tensor = 1.0) -> tuple[list[tuple[torch.Tensor, torch.Tensor]],
+                                                                     torch.Tensor]:
+        """Backward soft VI in U = V / tau: ((e^k, z^k) for k = 0 .. K-1, V^0 ``[B, h, w]``).
+
+        pi^k = e^k / z^k with e^k ``[B, 9, h, w]`` = exp(U^{k+1}(T(s, a)) - max_a), z^k ``[B, 1, h, w]`` their sum
+        (the division is left to the SVF step, where it touches one plane: pi * P = e * (P / z)).
+        """
+        inv_tau = 1.0 / temperature
+        step_reward = (reward * inv_tau)[:, None]  # r / tau, once
+        value = (self.goal_miss_value * (1.0 - goal) * inv_tau)[:, None]  # U^K [B, 1, h, w]
+        steps = []
         for _ in range(self.horizon):
             off_grid = F.pad(value, (1, 1, 1, 1), value=NEG_VALUE)  # off-grid moves: value -1e30 (= invalid)
-            q = reward + F.conv2d(off_grid, self.taps)  # [B, 9, h, w]; one-hot taps: exact, 0 * -1e30 = 0
-            q_max = q.amax(dim=1, keepdim=True)
-            shifted = torch.exp(q - q_max)
+            neighbours = F.conv2d(off_grid, self.taps)  # [B, 9, h, w]; one-hot taps: exact, 0 * -1e30 = 0
+            best = F.max_pool2d(off_grid, 3, stride=1)  # = max over the 9 neighbours (one MaxPool node)
+            shifted = torch.exp((neighbours - best).clamp(min=EXP_FLOOR))  # off exp's slow path; see EXP_FLOOR
             total = shifted.sum(dim=1, keepdim=True)
-            value = q_max + torch.log(total)
-            policies.append(shifted / total)
-        policies.reverse()
-        return policies, value[:, 0]
+            value = (step_reward + best) + torch.log(total)  # U^k = r / tau + logsumexp
+            steps.append((shifted, total))
+        steps.reverse()
+        return steps, (value * temperature)[:, 0]
 
-    def propagate(self, policies: list[torch.Tensor], start_cell: torch.Tensor) -> torch.Tensor:
+    def propagate(self, steps: list[tuple[torch.Tensor, torch.Tensor]], start_cell: torch.Tensor) -> torch.Tensor:
         """Forward SVF from ``start_cell`` (long ``[B, 2]``) -> ``[B, K, h, w]``."""
         b, h, w = start_cell.shape[0], self.height, self.width
         flat_index = (start_cell[:, 0] * w + start_cell[:, 1])[:, None]
         cells = torch.arange(h * w, device=start_cell.device)[None]
         occupancy = (cells == flat_index).float().view(b, 1, h, w)
         svf = []
-        for policy in policies:
-            occupancy = F.conv_transpose2d(policy * occupancy, self.taps, padding=1)
+        for shifted, total in steps:
+            occupancy = F.conv_transpose2d(shifted * (occupancy / total), self.taps, padding=1)
             svf.append(occupancy)
         return torch.cat(svf, dim=1)
 
     def forward(self, reward: torch.Tensor, goal: torch.Tensor,
                 start_cell: torch.Tensor) -> tuple[None, torch.Tensor, torch.Tensor]:
-        policies, value = self.step_policies(reward.float(), goal.float())
-        return None, self.propagate(policies, start_cell), value
+        steps, value = self.step_policies(reward.float(), goal.float(), self.temperature)
+        return None, self.propagate(steps, start_cell), value
 
 
 class ExportGraph(nn.Module):
     """A deep copy of ``model`` whose soft VI is :class:`ConvSoftValueIteration`; forward returns a tuple.
 
-    forward(bev uint8 ``[B, C, H, W]``, states float32 ``[B, S]``) -> tensors in ``output_names(model)`` order.
+    forward(bev uint8 ``[B, C, H, W]``, states float32 ``[B, S]``, vi_temperature float32 ``[1]`` (optional,
+    default 1)) -> tensors in ``output_names(model)`` order. ``input_names`` are the graph's inputs.
     """
 
     def __init__(self, model: PlannerModel) -> None:
         super().__init__()
         self.model = copy.deepcopy(model).eval()
         planner = getattr(self.model, "planner", None)
+        self.vi: ConvSoftValueIteration | None = None
         if planner is not None and isinstance(getattr(planner, "vi", None), SoftValueIteration):
             grid = self.model.cfg.vi_grid
-            planner.vi = ConvSoftValueIteration(planner.vi.horizon, planner.vi.goal_miss_value,
-                                                grid.height, grid.width)
+            self.vi = ConvSoftValueIteration(planner.vi.horizon, planner.vi.goal_miss_value, grid.height, grid.width)
+            planner.vi = self.vi
         self.names = output_names(model)
+        self.input_names = INPUT_NAMES + ((TEMPERATURE_INPUT,) if self.vi is not None else ())
 
     def freeze_pools(self, bev: torch.Tensor, states: torch.Tensor) -> None:
         """Replace every ``AdaptiveAvgPool2d`` by the equal fixed ``AvgPool2d`` for the sizes seen on one frame.
@@ -128,8 +150,15 @@ class ExportGraph(nn.Module):
             parent_name, _, child = name.rpartition(".")
             setattr(self.model.get_submodule(parent_name), child, fixed)
 
-    def forward(self, bev: torch.Tensor, states: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        out = self.model(bev, states)
+    def forward(self, bev: torch.Tensor, states: torch.Tensor,
+                vi_temperature: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
+        if self.vi is not None:
+            self.vi.temperature = 1.0 if vi_temperature is None else vi_temperature
+        try:
+            out = self.model(bev, states)
+        finally:
+            if self.vi is not None:
+                self.vi.temperature = 1.0
         return tuple(getattr(out, name) for name in self.names)
 
 

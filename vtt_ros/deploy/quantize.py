@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vtt_ros.deploy.runtime import META_PRECISION
+from vtt_ros.deploy.runtime import META_PRECISION, TEMPERATURE_INPUT
 from vtt_ros.model.output import PlannerModel
 
 QUANT_MODES = ("static", "dynamic")
@@ -24,17 +24,22 @@ Frame = tuple[np.ndarray, np.ndarray]  # (bev uint8 [1, C, H, W], states float32
 
 
 class FrameReader:
-    """``onnxruntime.quantization.CalibrationDataReader`` over (bev, states) frames."""
+    """``onnxruntime.quantization.CalibrationDataReader`` over (bev, states) frames (at VI temperature 1 when
+    the graph has a ``vi_temperature`` input)."""
 
-    def __init__(self, frames: Iterable[Frame]) -> None:
+    def __init__(self, frames: Iterable[Frame], with_temperature: bool = False) -> None:
         self._frames: Iterator[Frame] = iter(list(frames))
+        self._with_temperature = with_temperature
 
     def get_next(self) -> dict[str, np.ndarray] | None:
         frame = next(self._frames, None)
         if frame is None:
             return None
-        return {"bev": np.ascontiguousarray(frame[0], dtype=np.uint8),
-                "states": np.ascontiguousarray(frame[1], dtype=np.float32)}
+        feeds = {"bev": np.ascontiguousarray(frame[0], dtype=np.uint8),
+                 "states": np.ascontiguousarray(frame[1], dtype=np.float32)}
+        if self._with_temperature:
+            feeds[TEMPERATURE_INPUT] = np.ones(1, np.float32)
+        return feeds
 
 
 def cached_frames(cache_dir: Path, count: int, split: str = "train") -> list[Frame]:
@@ -75,6 +80,12 @@ def fp32_nodes(onnx_path: Path) -> list[str]:
     return [n.name for n in graph.node if any(scope in n.name for scope in FP32_SCOPES)]
 
 
+def _has_temperature_input(onnx_path: Path) -> bool:
+    import onnx
+
+    return any(i.name == TEMPERATURE_INPUT for i in onnx.load(str(onnx_path), load_external_data=False).graph.input)
+
+
 def quantize_int8(fp32_path: Path | str, out_path: Path | str, mode: str = "static",
                   frames: Iterable[Frame] | None = None) -> Path:
     """Write an int8 copy of an exported fp32 model; ``frames`` calibrate ``mode='static'`` (required there)."""
@@ -95,7 +106,8 @@ def quantize_int8(fp32_path: Path | str, out_path: Path | str, mode: str = "stat
             quantize_dynamic(str(prepared), str(out_path), op_types_to_quantize=["MatMul", "Gemm"],
                              weight_type=QuantType.QInt8, per_channel=True, nodes_to_exclude=excluded)
         else:
-            quantize_static(str(prepared), str(out_path), FrameReader(frames), quant_format=QuantFormat.QDQ,
+            reader = FrameReader(frames, _has_temperature_input(prepared))
+            quantize_static(str(prepared), str(out_path), reader, quant_format=QuantFormat.QDQ,
                             op_types_to_quantize=QUANTISED_OPS, per_channel=True, activation_type=QuantType.QUInt8,
                             weight_type=QuantType.QInt8, nodes_to_exclude=excluded)
     _mark_precision(out_path, f"int8-{mode}")

@@ -13,7 +13,11 @@ from vtt_ros.model.config import ModelConfig
 META_MODEL_CONFIG = "vtt_ros.model_config"
 META_BEV_CONFIG = "vtt_ros.bev_config"
 META_PRECISION = "vtt_ros.precision"  # fp32 | int8-dynamic | int8-static
+META_GRAPH_VERSION = "vtt_ros.graph_version"
+# 2: ``vi_temperature`` is a graph input (1: fixed at 1.0; files without the key are version 1)
+GRAPH_VERSION = "2"
 INPUT_NAMES = ("bev", "states")
+TEMPERATURE_INPUT = "vi_temperature"  # float32 [1], soft-VI temperature (models with a soft VI, version >= 2)
 
 
 def session_options(num_threads: int = 1) -> object:
@@ -31,7 +35,9 @@ def session_options(num_threads: int = 1) -> object:
 class OnnxPlanner:
     """One onnxruntime CPU session of an exported planner.
 
-    ``run(bev uint8 [B, C, H, W], states float32 [B, S])`` -> dict output name -> array (batch = the export's, 1).
+    ``run(bev uint8 [B, C, H, W], states float32 [B, S], temperature=None)`` -> dict output name -> array
+    (batch = the export's, 1). ``temperature`` feeds ``vi_temperature`` (default 1); a graph without that input
+    (no soft VI, or exported before graph version 2) runs only at 1 and raises ValueError for anything else.
     """
 
     def __init__(self, path: Path | str, num_threads: int = 1) -> None:
@@ -48,9 +54,22 @@ class OnnxPlanner:
         self.model_cfg = ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG]))
         self.bev_cfg = BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG]))
         self.precision = meta.get(META_PRECISION, "fp32")
+        self.graph_version = int(meta.get(META_GRAPH_VERSION, "1"))
         self.output_names = tuple(o.name for o in self.session.get_outputs())
+        self.has_temperature = TEMPERATURE_INPUT in {i.name for i in self.session.get_inputs()}
 
-    def run(self, bev: np.ndarray, states: np.ndarray) -> dict[str, np.ndarray]:
+    def fixed_temperature_reason(self) -> str:
+        """Why this graph cannot take a temperature other than 1 (for error messages)."""
+        if self.model_cfg.kind == "bc":
+            return f"{self.path}: model kind 'bc' has no soft VI (no '{TEMPERATURE_INPUT}' input)"
+        return (f"{self.path} has the soft-VI temperature fixed at 1.0 (graph version {self.graph_version}, "
+                f"exported before '{TEMPERATURE_INPUT}' became an input); re-export it with vtt-export")
+
+    def run(self, bev: np.ndarray, states: np.ndarray, temperature: float | None = None) -> dict[str, np.ndarray]:
         feeds = {"bev": np.ascontiguousarray(bev, dtype=np.uint8),
                  "states": np.ascontiguousarray(states, dtype=np.float32)}
+        if self.has_temperature:
+            feeds[TEMPERATURE_INPUT] = np.array([1.0 if temperature is None else temperature], np.float32)
+        elif temperature is not None and float(temperature) != 1.0:
+            raise ValueError(self.fixed_temperature_reason())
         return dict(zip(self.output_names, self.session.run(None, feeds), strict=True))

@@ -8,7 +8,6 @@ checkpoint (:func:`vtt_ros.deploy.artifacts.onnx_for_checkpoint`).
 from __future__ import annotations
 
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +33,7 @@ class OnnxBackend:
         self.checkpoint = source
         self.onnx_path = source if source.suffix == ".onnx" else onnx_for_checkpoint(source, precision)
         self.precision = precision
+        self.temperature = 1.0
         self.set_threads(num_threads)
 
     def set_threads(self, num_threads: int) -> None:
@@ -43,10 +43,16 @@ class OnnxBackend:
         self.name = f"onnx-{self.planner.precision}:{self.model_cfg.kind}"
 
     def set_temperature(self, temperature: float) -> None:
-        """The VI temperature is fixed in the exported graph (1.0); other values are ignored with a warning."""
-        if abs(float(temperature) - 1.0) > 1e-9:
-            warnings.warn(f"{self.name}: soft VI temperature is fixed at 1.0 in the ONNX graph, "
-                          f"ignoring {temperature}", stacklevel=2)
+        """Soft value-iteration temperature at run time (1.0 = as trained), fed to the graph's ``vi_temperature``.
+
+        Like the torch backend, a model without a soft VI (``bc``) ignores it. A graph exported before the
+        temperature became an input (graph version 1, only when an ``.onnx`` file is given directly: cached
+        exports are redone) raises ValueError for anything but 1.
+        """
+        temperature = float(temperature)
+        if not self.planner.has_temperature and temperature != 1.0 and self.model_cfg.kind != "bc":
+            raise ValueError(self.planner.fixed_temperature_reason())
+        self.temperature = temperature
 
     def check_bev(self, cfg: BevConfig) -> None:
         """Raise ValueError when the node's BEV geometry is not the one the model was trained on."""
@@ -55,7 +61,8 @@ class OnnxBackend:
     def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
         """``bev`` uint8 ``[C, H, W]``, ``states`` float32 ``[S]`` -> plan, cost maps ``[T, hc, wc]``, route SVF."""
         t0 = time.perf_counter()
-        out = self.planner.run(np.asarray(bev)[None], np.asarray(states, dtype=np.float32)[None])
+        out = self.planner.run(np.asarray(bev)[None], np.asarray(states, dtype=np.float32)[None],
+                               self.temperature if self.planner.has_temperature else None)
         t1 = time.perf_counter()
         cost_maps = _sigmoid(out["cost_logits"][0]) if "cost_logits" in out else None
         route_svf = np.minimum(out["svf"][0].sum(axis=0), 1.0) if "svf" in out else None
