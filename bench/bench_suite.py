@@ -39,7 +39,7 @@ from vtt_ros.bev.states import EgoPose  # noqa: E402
 from vtt_ros.control import MpcController  # noqa: E402
 from vtt_ros.deploy.artifacts import DEFAULT_INT8_MODE, onnx_for_checkpoint  # noqa: E402
 from vtt_ros.deploy.graph import ConvSoftValueIteration  # noqa: E402
-from vtt_ros.deploy.runtime import session_options  # noqa: E402
+from vtt_ros.deploy.runtime import TEMPERATURE_INPUT, session_options  # noqa: E402
 from vtt_ros.model import build_model, compute_losses  # noqa: E402
 from vtt_ros.model.config import ModelConfig  # noqa: E402
 from vtt_ros.model.encoder import normalize_bev  # noqa: E402
@@ -185,6 +185,8 @@ def bench_model_stages(cfg_name: str, checkpoint: Path, repeats: int) -> dict[st
     torch_fns = torch_stage_fns(model, bev, states)
     torch_ms = interleaved_ms({k: v for k, v in torch_fns.items() if k != "model"}, repeats)
     feeds = {"bev": bev.numpy(), "states": states.numpy()}
+    if backends["onnx"].planner.has_temperature:
+        feeds[TEMPERATURE_INPUT] = np.ones(1, np.float32)
     profiles = {rt: profiled_stage_ms(backends[rt].onnx_path, feeds, repeats) for rt in ("onnx", "int8")}
     whole = interleaved_ms({"torch": torch_fns["model"],
                             "onnx": lambda: backends["onnx"].planner.session.run(None, feeds),
