@@ -1,0 +1,157 @@
+"""Held-out evaluation of DAgger rounds with the ROS harness, and the before / after table.
+
+``python -m vtt_ros.dagger.evaluate run --name NAME --checkpoint C --out DIR [--max-seconds 30]``: the closed-loop
+world-sim harness (``vtt-replay LOG --mode world-sim``, the real nodes in lock-step, run as a subprocess so this
+module stays ROS-free) on every test-map log of the expert manifest, **one log per call** into
+``DIR/NAME/<log>/``: a log that already has its ``metrics.json`` is not run again, and a run that fails (a lost
+answer, a stack that died) is retried once, so a long evaluation survives interruptions and is resumable. The
+world-sim is deterministic per log (the log's saved SUMO state), so every model meets the same traffic at the
+start ("same harness, same seeds"); what differs is only how the traffic reacts to each model's drive.
+
+``python -m vtt_ros.dagger.evaluate table --names A B ... --out DIR``: closed-loop DS per scenario type, collision
+rate and off-road rate per model over the logs that *every* model finished (printed as Markdown, and
+``DIR/table.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vtt_ros.replay.closed_loop import SCENARIO_TYPES
+from vtt_ros.replay.report import markdown_table
+
+
+def test_logs(manifest_path: Path, split: str = "test") -> list[Path]:
+    """The manifest's logs of ``split`` (held-out maps), in manifest order."""
+    manifest = json.loads(Path(manifest_path).read_text())
+    return [Path(manifest_path).parent / e["log"] for e in manifest["logs"]
+            if e["split"] == split and e.get("source", "expert") == "expert"]
+
+
+def run_log(log: Path, checkpoint: Path, out: Path, max_seconds: float | None, sensor_range_m: float,
+            pythonpath: str | None) -> bool:
+    """One ``vtt-replay --mode world-sim`` call on one log; True when its metrics.json was written."""
+    args = [sys.executable, "-m", "vtt_ros.harness.cli", str(log), "--mode", "world-sim", "--planners", "vtt",
+            "--checkpoint", str(Path(checkpoint).resolve()), "--out", str(Path(out).resolve()), "--threads", "1",
+            "--sensor-range-m", str(sensor_range_m), "--no-figures"]
+    if max_seconds is not None:
+        args += ["--max-seconds", str(max_seconds)]
+    out = Path(out).resolve()  # the harness runs in ``pythonpath``'s directory
+    if (out / "bags").exists():
+        shutil.rmtree(out / "bags")  # a failed attempt's bag: the recorder never overwrites
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "replay.log", "a") as log_file:
+        result = subprocess.run(args, env=env, cwd=pythonpath or None, stdout=log_file, stderr=subprocess.STDOUT,
+                                check=False)
+    return result.returncode == 0 and (out / "metrics.json").is_file()
+
+
+def evaluate(name: str, checkpoint: Path, out: Path, manifest: Path, max_seconds: float | None,
+             sensor_range_m: float, pythonpath: str | None, limit: int | None = None) -> list[str]:
+    """Run every held-out log not yet done (retry once); the names of the logs that failed twice."""
+    from tqdm import tqdm
+
+    failed = []
+    for log in tqdm(test_logs(manifest)[:limit], desc=f"eval {name}", unit="log"):
+        target = out / name / log.name
+        if (target / "metrics.json").is_file():
+            continue
+        if not any(run_log(log, checkpoint, target, max_seconds, sensor_range_m, pythonpath) for _ in range(2)):
+            failed.append(log.name)
+    return failed
+
+
+def episodes(out: Path, name: str) -> dict[str, dict[str, Any]]:
+    """log name -> the scored episode (``metrics.json`` ``vtt.episodes[0]``) of one evaluated model."""
+    found = {}
+    for path in sorted((out / name).glob("*/metrics.json")):
+        for episode in json.loads(path.read_text())["vtt"]["episodes"]:
+            found[episode["name"]] = episode
+    return found
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """DS %, collision rate (% of routes with a collision), off-road rate (% of routes ended off the road)."""
+    if not rows:
+        return {"routes": 0}
+    return {"routes": len(rows),
+            "ds_pct": 100.0 * float(np.mean([r["driving_score"] for r in rows])),
+            "rc_pct": 100.0 * float(np.mean([r["route_completion"] for r in rows])),
+            "collision_rate_pct": 100.0 * float(np.mean([sum(r["collisions"].values()) > 0 for r in rows])),
+            "offroad_rate_pct": 100.0 * float(np.mean([r["status"] == "off_road" for r in rows])),
+            "offroad_time_pct": 100.0 * sum(r["offroad_time_s"] for r in rows) / max(1e-9, sum(r["end_time_s"]
+                                                                                          for r in rows))}
+
+
+def comparison(out: Path, names: list[str]) -> dict[str, Any]:
+    """Per model: overall and per-scenario summaries over the logs every model finished."""
+    per_model = {name: episodes(out, name) for name in names}
+    common = sorted(set.intersection(*(set(e) for e in per_model.values()))) if per_model else []
+    table: dict[str, Any] = {"logs": common, "models": {}}
+    for name, found in per_model.items():
+        rows = [found[log] for log in common]
+        table["models"][name] = {"overall": summarize(rows), "per_scenario": {
+            s: summarize([r for r in rows if s in r["scenario_types"]]) for s in SCENARIO_TYPES}}
+    return table
+
+
+def markdown(table: dict[str, Any]) -> str:
+    """DS per scenario type, overall DS / RC, collision and off-road rates, one row per model."""
+    scenarios = [s for s in SCENARIO_TYPES if any(m["per_scenario"][s].get("routes", 0)
+                                                  for m in table["models"].values())]
+    first = next(iter(table["models"].values()), None)
+    header = ["model", "routes"] + [f"DS {s} ({first['per_scenario'][s]['routes']})" for s in scenarios] + \
+        ["DS all %", "RC %", "collision rate %", "off-road rate %", "off-road time %"]
+    rows = []
+    for name, m in table["models"].items():
+        o = m["overall"]
+        rows.append([name, o.get("routes", 0)] + [m["per_scenario"][s].get("ds_pct") for s in scenarios]
+                    + [o.get("ds_pct"), o.get("rc_pct"), o.get("collision_rate_pct"), o.get("offroad_rate_pct"),
+                       o.get("offroad_time_pct")])
+    formats = {h: "{:.1f}" for h in header[2:]}
+    return markdown_table(header, rows, formats)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="evaluate one checkpoint on the held-out maps (resumable)")
+    run.add_argument("--name", required=True)
+    run.add_argument("--checkpoint", required=True, type=Path)
+    run.add_argument("--out", required=True, type=Path)
+    run.add_argument("--manifest", type=Path, default=Path("data/expert/manifest.json"))
+    run.add_argument("--max-seconds", type=float, default=30.0)
+    run.add_argument("--sensor-range-m", type=float, default=60.0, help="the expert logs were recorded with 60 m")
+    run.add_argument("--limit", type=int, default=None)
+    run.add_argument("--pythonpath", default=None,
+                     help="run the harness from this source tree (e.g. a frozen snapshot) instead of this one")
+    tab = sub.add_parser("table", help="the comparison table of evaluated models")
+    tab.add_argument("--names", nargs="+", required=True)
+    tab.add_argument("--out", required=True, type=Path)
+    args = parser.parse_args(argv)
+    if args.command == "run":
+        failed = evaluate(args.name, args.checkpoint, args.out, args.manifest.resolve(), args.max_seconds,
+                          args.sensor_range_m, args.pythonpath, args.limit)
+        print(f"{args.name}: done; failed twice: {failed or 'none'}")
+        return 1 if failed else 0
+    table = comparison(args.out, args.names)
+    (args.out / "table.json").write_text(json.dumps(table, indent=2))
+    print(markdown(table))
+    print(f"\n{len(table['logs'])} held-out logs finished by every model")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
