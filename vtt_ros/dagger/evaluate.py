@@ -30,7 +30,7 @@ from vtt_ros.replay.closed_loop import SCENARIO_TYPES
 from vtt_ros.replay.report import markdown_table
 
 
-def test_logs(manifest_path: Path, split: str = "test") -> list[Path]:
+def held_out_logs(manifest_path: Path, split: str = "test") -> list[Path]:
     """The manifest's logs of ``split`` (held-out maps), in manifest order."""
     manifest = json.loads(Path(manifest_path).read_text())
     return [Path(manifest_path).parent / e["log"] for e in manifest["logs"]
@@ -64,7 +64,7 @@ def evaluate(name: str, checkpoint: Path, out: Path, manifest: Path, max_seconds
     from tqdm import tqdm
 
     failed = []
-    for log in tqdm(test_logs(manifest)[:limit], desc=f"eval {name}", unit="log"):
+    for log in tqdm(held_out_logs(manifest)[:limit], desc=f"eval {name}", unit="log"):
         target = out / name / log.name
         if (target / "metrics.json").is_file():
             continue

@@ -2,6 +2,8 @@
 
 Run: ``python -m vtt_ros.train.model_card --checkpoints out/train/vtt_default/best.pt out/train/vtn_default/best.pt
 ... --cache data/cache_fast --out vtt_ros/resources/MODEL_CARD.md`` (ROS-free; the cache holds the samples).
+``--dagger-table out/dagger/eval/table.json [--dagger-notes NOTES.md]`` adds the closed-loop DAgger section
+(alone, without ``--checkpoints``, it only rewrites that section of an existing card).
 """
 
 from __future__ import annotations
@@ -112,6 +114,26 @@ def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], in
     return "\n".join(lines)
 
 
+DAGGER_HEADING = "## Closed loop: DAgger round vs perturbation-only (held-out maps, world-sim)"
+
+
+def dagger_section(table: dict[str, Any], notes: str = "") -> str:
+    """The closed-loop before / after table of ``vtt_ros.dagger.evaluate table`` (its ``table.json``) as a card
+    section; ``notes`` (Markdown) says what was run and what the numbers mean."""
+    from vtt_ros.dagger.evaluate import markdown as dagger_markdown
+
+    return "\n".join([DAGGER_HEADING, "", dagger_markdown(table), notes.strip(), ""])
+
+
+def with_dagger_section(card_text: str, section: str) -> str:
+    """``card_text`` with its DAgger section replaced by ``section`` (appended when it has none)."""
+    start = card_text.find(DAGGER_HEADING)
+    if start < 0:
+        return card_text.rstrip("\n") + "\n\n" + section
+    end = card_text.find("\n## ", start + len(DAGGER_HEADING))
+    return card_text[:start] + section + ("" if end < 0 else "\n" + card_text[end + 1:])
+
+
 def _epoch_one(meta: dict[str, Any]) -> float:
     history = meta.get("history", [])
     return float(history[0]["fde_6s_m"]) if history else float("nan")
@@ -119,11 +141,25 @@ def _epoch_one(meta: dict[str, Any]) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--checkpoints", nargs="+", type=Path, required=True, help="the first is the shipped one")
+    parser.add_argument("--checkpoints", nargs="+", type=Path, help="the first is the shipped one")
     parser.add_argument("--cache", type=Path, default=Path("data/cache_fast"))
     parser.add_argument("--split", default="test")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--dagger-table", type=Path, help="table.json of `python -m vtt_ros.dagger.evaluate table`")
+    parser.add_argument("--dagger-notes", type=Path, help="Markdown under the DAgger table")
     args = parser.parse_args(argv)
+    if args.dagger_table is not None and not args.checkpoints:  # only (re)write the DAgger section
+        table = json.loads(args.dagger_table.read_text())
+        notes = args.dagger_notes.read_text() if args.dagger_notes else ""
+        args.out.write_text(with_dagger_section(args.out.read_text(), dagger_section(table, notes)))
+        card_json = args.out.with_suffix(".json")
+        rows = json.loads(card_json.read_text()) if card_json.is_file() else {}
+        rows["dagger_closed_loop"] = table
+        card_json.write_text(json.dumps(rows, indent=2))
+        print(f"wrote the DAgger section of {args.out}")
+        return 0
+    if not args.checkpoints:
+        parser.error("--checkpoints is required (or --dagger-table alone to update the DAgger section)")
     rows, metas = {}, {}
     for path in args.checkpoints:
         metrics, meta = evaluate_checkpoint(path, args.cache, args.split)
@@ -132,8 +168,15 @@ def main(argv: list[str] | None = None) -> int:
         print(name, {k: round(v, 3) for k, v in metrics.items()})
     rows["constant_velocity"] = constant_velocity_metrics(args.cache, args.split)
     shipped = metas[next(iter(metas))]["model_config"]["kind"]
-    args.out.write_text(card(rows, metas, read_index(args.cache), shipped, args.split))
-    (args.out.with_suffix(".json")).write_text(json.dumps(rows, indent=2))
+    text = card(rows, metas, read_index(args.cache), shipped, args.split)
+    payload: dict[str, Any] = dict(rows)
+    if args.dagger_table is not None:
+        table = json.loads(args.dagger_table.read_text())
+        notes = args.dagger_notes.read_text() if args.dagger_notes else ""
+        text = with_dagger_section(text, dagger_section(table, notes))
+        payload["dagger_closed_loop"] = table
+    args.out.write_text(text)
+    (args.out.with_suffix(".json")).write_text(json.dumps(payload, indent=2))
     print(f"wrote {args.out}")
     return 0
 
