@@ -100,11 +100,31 @@ def comparison(out: Path, names: list[str]) -> dict[str, Any]:
     per_model = {name: episodes(out, name) for name in names}
     common = sorted(set.intersection(*(set(e) for e in per_model.values()))) if per_model else []
     table: dict[str, Any] = {"logs": common, "models": {}}
+    reference = None
     for name, found in per_model.items():
         rows = [found[log] for log in common]
         table["models"][name] = {"overall": summarize(rows), "per_scenario": {
             s: summarize([r for r in rows if s in r["scenario_types"]]) for s in SCENARIO_TYPES}}
+        ds = np.array([r["driving_score"] for r in rows])
+        if reference is None:
+            reference = ds
+        else:
+            table["models"][name]["vs_first"] = paired_difference(ds, reference)
     return table
+
+
+def paired_difference(ds: np.ndarray, reference: np.ndarray, resamples: int = 10000, seed: int = 0
+                      ) -> dict[str, float]:
+    """Mean per-route DS difference (percentage points) to the first model, its 95 % paired-bootstrap interval
+    over routes, and how many routes got better / worse (by more than 1 point)."""
+    diff = 100.0 * (np.asarray(ds, float) - np.asarray(reference, float))
+    if len(diff) == 0:
+        return {}
+    rng = np.random.default_rng(seed)
+    means = diff[rng.integers(0, len(diff), size=(resamples, len(diff)))].mean(axis=1)
+    return {"ds_diff_pp": float(diff.mean()), "ci95_low_pp": float(np.percentile(means, 2.5)),
+            "ci95_high_pp": float(np.percentile(means, 97.5)), "better_routes": int((diff > 1.0).sum()),
+            "worse_routes": int((diff < -1.0).sum())}
 
 
 def markdown(table: dict[str, Any]) -> str:
@@ -121,7 +141,15 @@ def markdown(table: dict[str, Any]) -> str:
                     + [o.get("ds_pct"), o.get("rc_pct"), o.get("collision_rate_pct"), o.get("offroad_rate_pct"),
                        o.get("offroad_time_pct")])
     formats = {h: "{:.1f}" for h in header[2:]}
-    return markdown_table(header, rows, formats)
+    text = markdown_table(header, rows, formats)
+    names = list(table["models"])
+    for name in names[1:]:
+        d = table["models"][name].get("vs_first")
+        if d:
+            text += (f"\n{name} vs {names[0]}: DS {d['ds_diff_pp']:+.1f} points per route (95 % paired bootstrap "
+                     f"[{d['ci95_low_pp']:+.1f}, {d['ci95_high_pp']:+.1f}]), {d['better_routes']} routes better, "
+                     f"{d['worse_routes']} worse (> 1 point).\n")
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:
