@@ -181,3 +181,25 @@ def test_metadata_records_the_graph_version(exported, tmp_path):
     set_metadata(proto, {META_GRAPH_VERSION: "7"})
     onnx.save(proto, str(tmp_path / "v7.onnx"))
     assert OnnxPlanner(tmp_path / "v7.onnx").graph_version == 7
+
+
+@pytest.mark.parametrize("preset_name", ["tiny", "default"])
+def test_eval_encoder_layers_equal_nn_transformer_encoder(preset_name):
+    """The eval-mode encoder (SDPA attention, or the fused node the export uses) is nn.TransformerEncoder's maths."""
+    from vtt_ros.deploy.graph import fused_attention
+    from vtt_ros.model.encoder import normalize_bev
+
+    cfg = ModelConfig.from_bev_config(FAST, preset_name)
+    torch.manual_seed(6)
+    encoder = build_model(cfg).encoder.eval()
+    bev = normalize_bev(synthetic_batch(cfg, 2, seed=4)["bev"])
+    with torch.no_grad():
+        tokens = (encoder.stem(bev) + encoder.pos_embed).flatten(2).transpose(1, 2)
+        reference = encoder.body(tokens)  # torch's own encoder layers
+        fast = encoder(bev)
+        encoder.attention = fused_attention
+        fused = encoder(bev)
+    torch.testing.assert_close(fast, reference, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(fused, reference, atol=1e-5, rtol=1e-5)
+    encoder.train()
+    assert encoder.body.layers[0].training  # training keeps nn.TransformerEncoder (dropout)

@@ -90,7 +90,7 @@ def export_onnx(model: PlannerModel, bev_cfg: BevConfig, out_path: Path | str,
         warnings.simplefilter("ignore")  # tracer warnings about the shape asserts (constant at batch 1)
         torch.onnx.export(graph, inputs, str(out_path), dynamo=False,
                           opset_version=opset, input_names=list(graph.input_names), output_names=list(graph.names),
-                          do_constant_folding=True)
+                          do_constant_folding=True, custom_opsets={"com.microsoft": 1})
     proto = onnx.load(str(out_path))
     set_metadata(proto, {META_MODEL_CONFIG: json.dumps(model.cfg.to_dict()),
                          META_BEV_CONFIG: json.dumps(bev_cfg.to_dict()), META_PRECISION: "fp32",

@@ -36,6 +36,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from vtt_ros.deploy.runtime import INPUT_NAMES, TEMPERATURE_INPUT
+from vtt_ros.model.encoder import BevEncoder, multi_head_attention
 from vtt_ros.model.grid import NUM_ACTIONS
 from vtt_ros.model.output import PlannerModel
 from vtt_ros.model.value_iteration import EXP_FLOOR, NEG_VALUE, SoftValueIteration
@@ -108,6 +109,27 @@ class ConvSoftValueIteration(nn.Module):
         return None, self.propagate(steps, start_cell), value
 
 
+class _FusedAttention(torch.autograd.Function):
+    """``multi_head_attention`` that exports as onnxruntime's ``com.microsoft.MultiHeadAttention`` (one fused CPU
+    kernel; paper size, 1 thread: 13 ms vs 19 ms for the MatMul / Softmax / MatMul the exporter writes for SDPA)."""
+
+    @staticmethod
+    def forward(ctx: object, query: torch.Tensor, key: torch.Tensor, value: torch.Tensor,  # noqa: ARG004
+                heads: int) -> torch.Tensor:
+        return multi_head_attention(query, key, value, heads)
+
+    @staticmethod
+    def symbolic(g: object, query: object, key: object, value: object, heads: int) -> object:
+        out = g.op("com.microsoft::MultiHeadAttention", query, key, value, num_heads_i=heads)
+        out.setType(query.type())  # same shape and dtype as the query
+        return out
+
+
+def fused_attention(query: torch.Tensor, key: torch.Tensor, value: torch.Tensor, heads: int) -> torch.Tensor:
+    """``[B, N, D]`` q, k, v -> ``[B, N, D]``, as ``multi_head_attention`` (exported as one fused node)."""
+    return _FusedAttention.apply(query, key, value, heads)
+
+
 class ExportGraph(nn.Module):
     """A deep copy of ``model`` whose soft VI is :class:`ConvSoftValueIteration`; forward returns a tuple.
 
@@ -124,6 +146,9 @@ class ExportGraph(nn.Module):
             grid = self.model.cfg.vi_grid
             self.vi = ConvSoftValueIteration(planner.vi.horizon, planner.vi.goal_miss_value, grid.height, grid.width)
             planner.vi = self.vi
+        for module in self.model.modules():
+            if isinstance(module, BevEncoder):
+                module.attention = fused_attention
         self.names = output_names(model)
         self.input_names = INPUT_NAMES + ((TEMPERATURE_INPUT,) if self.vi is not None else ())
 

@@ -7,8 +7,10 @@ row-major over the token grid, so every head can use either (VTT vs VTN differ o
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from vtt_ros.model.config import ModelConfig
@@ -59,10 +61,38 @@ class ResidualBlock(nn.Module):
         return self.act(x + self.body(x))
 
 
+def multi_head_attention(query: torch.Tensor, key: torch.Tensor, value: torch.Tensor, heads: int) -> torch.Tensor:
+    """Scaled dot-product attention of ``[B, N, D]`` projections split into ``heads`` heads -> ``[B, N, D]``."""
+    b, n, d = query.shape
+
+    def split(t: torch.Tensor) -> torch.Tensor:
+        return t.view(b, t.shape[1], heads, d // heads).transpose(1, 2)
+
+    return F.scaled_dot_product_attention(split(query), split(key), split(value)).transpose(1, 2).reshape(b, n, d)
+
+
+def encoder_layer_inference(layer: nn.TransformerEncoderLayer, x: torch.Tensor,
+                            attention: Callable[..., torch.Tensor] = multi_head_attention) -> torch.Tensor:
+    """``layer(x)`` of a pre-norm GELU ``TransformerEncoderLayer`` in eval mode (no dropout, no mask), with the
+    attention as one ``F.scaled_dot_product_attention`` call (or ``attention(q, k, v, heads)``: the ONNX export
+    swaps in onnxruntime's fused ``MultiHeadAttention``).
+
+    Same weights and maths; it exists for speed: torch's fused encoder-layer path materialises the
+    ``[B, heads, N, N]`` attention matrix (N = 1024 tokens at the paper size: 32 MB per layer), SDPA's CPU
+    flash kernel does not (paper size, 1 thread: 42 -> 27 ms per layer). ``x [B, N, D]`` -> ``[B, N, D]``.
+    """
+    attn = layer.self_attn
+    query, key, value = F.linear(layer.norm1(x), attn.in_proj_weight, attn.in_proj_bias).chunk(3, dim=-1)
+    x = x + attn.out_proj(attention(query, key, value, attn.num_heads))
+    return x + layer.linear2(F.gelu(layer.linear1(layer.norm2(x))))
+
+
 class BevEncoder(nn.Module):
     """BEV -> tokens ``[B, N, D]``. ``backbone='transformer'`` (VTT) or ``'cnn'`` (VTN / P2T).
 
     Transformer: patch stem, learned 2-D position embedding, ``depth`` pre-norm encoder layers, final LayerNorm.
+    In eval mode the layers run as :func:`encoder_layer_inference` (same maths, fused attention); in training
+    ``nn.TransformerEncoder`` (dropout).
     CNN: the same stem and position embedding, then ``depth`` residual conv blocks at token resolution.
     """
 
@@ -76,6 +106,7 @@ class BevEncoder(nn.Module):
         self.grid_hw = (grid.height, grid.width)
         d = cfg.embed_dim
         self.stem = PatchStem(cfg.in_channels, d, cfg.patch_px)
+        self.attention: Callable[..., torch.Tensor] = multi_head_attention  # eval-mode attention (see above)
         self.pos_embed = nn.Parameter(torch.zeros(1, d, grid.height, grid.width))
         nn.init.trunc_normal_(self.pos_embed, std=0.02)
         if backbone == "transformer":
@@ -92,7 +123,12 @@ class BevEncoder(nn.Module):
         assert x.shape[-2:] == self.grid_hw, (x.shape, self.grid_hw)
         if self.backbone == "cnn":
             return self.body(x).flatten(2).transpose(1, 2)
-        return self.body(x.flatten(2).transpose(1, 2))
+        tokens = x.flatten(2).transpose(1, 2)
+        if self.training:
+            return self.body(tokens)
+        for layer in self.body.layers:
+            tokens = encoder_layer_inference(layer, tokens, self.attention)
+        return self.body.norm(tokens)
 
 
 class StateEmbedding(nn.Module):
