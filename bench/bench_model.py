@@ -4,7 +4,15 @@ Prints a table and writes bench/model.json (with machine info). Target: default 
 0.5 s per training step on 2 CPU cores. Timings are the median of ``--repeats`` steps after warm-up;
 CPU time (all threads of this process) is also given: with 1 thread it is the step's cost on one uncontended core
 even when other jobs share the machine, while wall time then is not.
-Run: .venv/bin/python bench/bench_model.py [--repeats N] [--threads 1 2]
+
+``paper frame stages`` (1 thread, torch inference, batch 1): where a 512 x 512 frame's time goes, stage by stage,
+interleaved, with the encoder's transformer both ways (fused SDPA attention as the model runs it in eval mode,
+and torch's ``nn.TransformerEncoder`` path it replaced).
+
+``--suite-rows``: instead, re-run bench_suite's model-stage (torch / ONNX / int8), in-process full-stack and
+soft-VI-bound rows at both configs and replace exactly those rows of bench/results.json (replay, MPC, training
+and accuracy rows are left as they are).
+Run: .venv/bin/python bench/bench_model.py [--repeats N] [--threads 1 2] [--suite-rows]
 """
 
 from __future__ import annotations
@@ -14,12 +22,16 @@ import json
 import os
 import platform
 import statistics
+import sys
+import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
 from vtt_ros.model import MODEL_KINDS, build_model, compute_losses, count_parameters, preset
+from vtt_ros.model.encoder import encoder_layer_inference, normalize_bev
 from vtt_ros.model.synthetic import synthetic_batch
 
 TARGET_STEP_S = 0.5
@@ -56,12 +68,115 @@ def time_paper_forward(repeats: int) -> tuple[int, float]:
     return count_parameters(model), statistics.median(times)
 
 
+def interleaved_cpu_ms(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
+    """Median thread-CPU ms of each callable, all run in every repeat (rotating order), after one warm-up."""
+    names = list(fns)
+    for name in names:
+        fns[name]()
+    samples: dict[str, list[float]] = {name: [] for name in names}
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            t0 = time.thread_time()
+            fns[name]()
+            samples[name].append((time.thread_time() - t0) * 1e3)
+    return {name: statistics.median(v) for name, v in samples.items()}
+
+
+def paper_frame_stages(repeats: int) -> dict[str, float]:
+    """Median ms per stage of one paper-size frame (torch inference, batch 1, random init)."""
+    cfg = preset("paper")
+    torch.manual_seed(0)
+    model = build_model(cfg).eval()
+    batch = synthetic_batch(cfg, 1, seed=0)
+    bev, states = normalize_bev(batch["bev"]), batch["states"]
+    encoder, planner = model.encoder, model.planner
+    with torch.inference_mode():
+        tokens_in = (encoder.stem(bev) + encoder.pos_embed).flatten(2).transpose(1, 2)
+        tokens = encoder(bev)
+        goal, obstacles = planner.pooled_inputs(bev)
+        reward = -torch.nn.functional.softplus(planner.reward_head(tokens)) - planner.obstacle_penalty * obstacles
+        start = planner.ego_cell.expand(1, 2)
+        svf = planner.vi(reward, goal, start)[1]
+        cost_logits = model.decoder(svf)
+
+    def transformer_eval() -> torch.Tensor:
+        x = tokens_in
+        for layer in encoder.body.layers:
+            x = encoder_layer_inference(layer, x)
+        return encoder.body.norm(x)
+
+    fns = {
+        "uint8 -> float": lambda: normalize_bev(batch["bev"]),
+        "stem (4 stride-2 convs) + position": lambda: encoder.stem(bev) + encoder.pos_embed,
+        "transformer, fused SDPA attention (now)": transformer_eval,
+        "transformer, nn.TransformerEncoder (before)": lambda: encoder.body(tokens_in),
+        "reward head + goal / obstacle pooling": lambda: (planner.reward_head(tokens), planner.pooled_inputs(bev)),
+        "soft VI + SVF": lambda: planner.vi(reward, goal, start),
+        "cost-map decoder": lambda: model.decoder(svf),
+        "low level (tokens, cross-attention, LSTM, bicycle)": lambda: model.head(
+            model.tokenizer(cost_logits), tokens, model.state_embed(states), states[:, 0]),
+        "whole frame (model forward)": lambda: model(batch["bev"], batch["states"]),
+    }
+    with torch.inference_mode():
+        return interleaved_cpu_ms(fns, repeats)
+
+
+def suite_rows(repeats: int, results_path: Path) -> None:
+    """Re-run bench_suite's model-stage, in-process full-stack and soft-VI-bound rows (both configs, 1 thread)
+    and replace those rows / entries of ``results_path``; all other rows are kept."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_suite as suite
+
+    suite.THREADS = 1
+    torch.set_num_threads(1)
+    result = json.loads(results_path.read_text())
+    rows: list[dict] = []
+    extra: dict[str, object] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for cfg_name in suite.CONFIGS:  # as bench_suite.run_config, without the replay rows
+            checkpoint = suite.random_checkpoint(Path(tmp), cfg_name)
+            t0 = time.perf_counter()
+            suite.onnx_for_checkpoint(checkpoint, "int8")
+            extra[f"export_and_quantise_s_{cfg_name}"] = time.perf_counter() - t0
+            stages = suite.bench_model_stages(cfg_name, checkpoint, repeats)
+            stack = suite.bench_full_stack(cfg_name, checkpoint, max(5, repeats // 2))
+            suite.add(rows, "BEV rasterization", cfg_name, "ms", {"torch": stack["raster_ms"]}, "runtime-independent")
+            for stage, values in stages.items():
+                conv = values.pop("torch (conv form)", None)
+                suite.add(rows, stage, cfg_name, "ms", values, "" if conv is None else f"torch conv form {conv:.2f} ms")
+            suite.add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"],
+                      "raster+states+planner+gate+MPC")
+            suite.add(rows, "full stack (in-process)", cfg_name, "Hz",
+                      {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
+            cfg = suite.ModelConfig.from_bev_config(suite.bev_presets.preset(suite.CONFIGS[cfg_name]), cfg_name)
+            extra[f"soft_vi_bound_{cfg_name}"] = suite.vi_bound_row(
+                cfg, {rt: stages["soft_vi_svf"][rt] for rt in suite.RUNTIMES})
+    suite.print_table(rows)
+    for cfg_name in suite.CONFIGS:
+        print(suite.vi_bound_line(cfg_name, extra[f"soft_vi_bound_{cfg_name}"]))
+    new = {(r["row"], r["config"], r["unit"]): r for r in rows}
+    merged = [new.pop((r["row"], r["config"], r["unit"]), r) for r in result["rows"]]
+    result["rows"] = merged + list(new.values())
+    result.update(extra)
+    result["model_rows_rerun"] = {"by": "bench/bench_model.py --suite-rows", "repeats": repeats,
+                                  "machine": {**suite.machine_info(), "load_avg_end": list(os.getloadavg())},
+                                  "rows": sorted({f"{r['row']} [{r['config']}]" for r in rows})}
+    results_path.write_text(json.dumps(result, indent=2, default=float) + "\n")
+    print(f"updated {results_path}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--suite-rows", action="store_true",
+                        help="re-run bench_suite's model / full-stack / soft-VI rows into bench/results.json")
+    parser.add_argument("--stage-repeats", type=int, default=7, help="repeats of the paper frame stage table")
     args = parser.parse_args()
+    if args.suite_rows:
+        suite_rows(args.repeats, Path(__file__).with_name("results.json"))
+        return
     rows = []
     for threads in args.threads:
         torch.set_num_threads(threads)
@@ -76,10 +191,15 @@ def main() -> None:
         rows.append({"preset": "paper", "kind": "vtt", "threads": threads, "params": params, "batch": 1,
                      "forward_s": round(fwd_s, 4)})
         print(f"paper   vtt  threads={threads} params={params:>9,d} forward b1: {fwd_s * 1000:7.1f} ms")
+    torch.set_num_threads(1)
+    stages = paper_frame_stages(args.stage_repeats)
+    print("paper frame stages (torch inference, batch 1, 1 thread, median CPU ms):")
+    for name, ms in stages.items():
+        print(f"  {name:52s} {ms:8.2f}")
     info = {"machine": platform.machine(), "python": platform.python_version(), "torch": torch.__version__,
             "cpus": os.cpu_count(), "load_avg": os.getloadavg(), "target_train_step_s": TARGET_STEP_S}
     out = Path(__file__).with_name("model.json")
-    out.write_text(json.dumps({"info": info, "results": rows}, indent=2) + "\n")
+    out.write_text(json.dumps({"info": info, "results": rows, "paper_frame_stages_ms": stages}, indent=2) + "\n")
     print(f"wrote {out}")
 
 

@@ -301,6 +301,9 @@ def replay_with_retry(cfg_name: str, checkpoint: Path, runtime: str, backend: st
 
 
 # --- soft VI memory-traffic bound ---------------------------------------------------------------------------
+VI_KERNELS_PER_STEP = 9  # torch no-grad path per VI + SVF step (value_iteration.soft_vi_svf_inference): 4 + 5
+
+
 def bandwidth_gbps(n_bytes: int, repeats: int = 20) -> float:
     """Copy bandwidth (read + write bytes / s) of a ``n_bytes`` float32 buffer, GB/s (median)."""
     src = np.ones(n_bytes // 4, np.float32)
@@ -310,21 +313,59 @@ def bandwidth_gbps(n_bytes: int, repeats: int = 20) -> float:
 
 
 def vi_bytes_per_iteration(h: int, w: int) -> int:
-    """Minimum float32 traffic of one VI step + one SVF step on an ``h x w`` grid, 9 actions:
-    VI reads V^{k+1} and r, writes V^k and pi^k (9 maps): 12 maps; SVF reads pi^k and P^k, writes P^{k+1}: 11."""
+    """Float32 traffic of one VI step + one SVF step on an ``h x w`` grid, 9 actions, each map read or written
+    once: VI reads V^{k+1} and r, writes V^k and pi^k (9 maps): 12 maps; SVF reads pi^k and P^k, writes P^{k+1}:
+    11. pi^k is materialised because the backward pass finishes before the forward one starts (and training
+    needs it); a fused kernel that recomputed pi from V^k, V^{k+1} and r would need 8 maps."""
     return (12 + 11) * h * w * 4
 
 
+def vi_working_set_bytes(h: int, w: int, horizon: int) -> int:
+    """Bytes live during one VI + SVF call: the K policies (9 maps each) + value, reward, occupancy, scratch."""
+    return (horizon * 9 + 2 * 9 + 4) * h * w * 4
+
+
+def dispatch_floor_ms(h: int, w: int, horizon: int, repeats: int = 300) -> float:
+    """``VI_KERNELS_PER_STEP`` x K x the median cost of one trivial torch kernel on a ``[1, 9, h, w]`` tensor
+    (``add`` into a preallocated output): the time the step count alone costs in eager torch."""
+    a, b, out = torch.ones(1, 9, h, w), torch.ones(1, 9, h, w), torch.empty(1, 9, h, w)
+    with torch.inference_mode():
+        one = interleaved_ms({"add": lambda: torch.add(a, b, out=out)}, repeats)["add"]
+    return VI_KERNELS_PER_STEP * horizon * one
+
+
 def vi_bound_row(cfg: ModelConfig, measured_ms: dict[str, float]) -> dict[str, object]:
+    """Soft VI + SVF against a memory-traffic bound, stated two ways.
+
+    bytes = ``vi_bytes_per_iteration`` x K. The working set (``vi_working_set_bytes``: 0.9 MB at 32 x 32, K = 24)
+    fits the L2 of one core (2-4 MB on current x86), so the honest bandwidth is the L2 copy bandwidth measured
+    at that size ("l2" bound); the DRAM copy bandwidth (64 MB buffers) gives the looser "dram" bound the suite
+    used first. ``dispatch_floor_ms`` is what the eager step count costs by itself.
+    """
     grid = cfg.vi_grid
     per_iter = vi_bytes_per_iteration(grid.height, grid.width)
+    working_set = vi_working_set_bytes(grid.height, grid.width, cfg.vi_horizon)
     dram = bandwidth_gbps(64 << 20, 10)
-    cache = bandwidth_gbps(max(per_iter, 4096), 200)
-    bound_ms = {"dram": per_iter * cfg.vi_horizon / (dram * 1e9) * 1e3,
-                "cache": per_iter * cfg.vi_horizon / (cache * 1e9) * 1e3}
+    l2 = bandwidth_gbps(working_set, 200)
+    total = per_iter * cfg.vi_horizon
+    bound_ms = {"dram": total / (dram * 1e9) * 1e3, "l2": total / (l2 * 1e9) * 1e3}
     return {"grid": [grid.height, grid.width], "horizon": cfg.vi_horizon, "bytes_per_iteration": per_iter,
-            "dram_copy_gbps": dram, "cache_copy_gbps": cache, "bound_ms": bound_ms, "measured_ms": measured_ms,
-            "measured_over_dram_bound": {k: v / bound_ms["dram"] for k, v in measured_ms.items()}}
+            "working_set_bytes": working_set, "dram_copy_gbps": dram, "l2_copy_gbps": l2, "bound_ms": bound_ms,
+            "dispatch_floor_ms_torch": dispatch_floor_ms(grid.height, grid.width, cfg.vi_horizon),
+            "kernels_per_step_torch": VI_KERNELS_PER_STEP, "measured_ms": measured_ms,
+            "measured_over_dram_bound": {k: v / bound_ms["dram"] for k, v in measured_ms.items()},
+            "measured_over_l2_bound": {k: v / bound_ms["l2"] for k, v in measured_ms.items()}}
+
+
+def vi_bound_line(cfg_name: str, b: dict) -> str:
+    """One printed line of a ``vi_bound_row``."""
+    return (f"soft VI+SVF {cfg_name}: {b['bytes_per_iteration']} B/iteration x {b['horizon']}, working set "
+            f"{b['working_set_bytes'] / 1e6:.2f} MB; L2 {b['l2_copy_gbps']:.1f} GB/s -> bound "
+            f"{b['bound_ms']['l2']:.3f} ms, DRAM {b['dram_copy_gbps']:.1f} GB/s -> {b['bound_ms']['dram']:.3f} ms; "
+            f"torch dispatch floor {b['dispatch_floor_ms_torch']:.3f} ms; measured/L2-bound: "
+            + ", ".join(f"{k} {v:.1f}x" for k, v in b["measured_over_l2_bound"].items())
+            + "; measured/DRAM-bound: " + ", ".join(f"{k} {v:.1f}x" for k, v in b["measured_over_dram_bound"].items())
+            + " (target <= 2x)")
 
 
 # --- report ------------------------------------------------------------------------------------------------
@@ -471,12 +512,7 @@ def main() -> None:
                  "note": "NOT MEASURED: the controller ticks on sim time; the row above stops at the plan"})
     print_table(rows)
     for cfg_name in (("default",) if args.quick else tuple(CONFIGS)):
-        b = extra[f"soft_vi_bound_{cfg_name}"]
-        print(f"soft VI+SVF {cfg_name}: {b['bytes_per_iteration']} B/iteration x {b['horizon']}; "
-              f"DRAM {b['dram_copy_gbps']:.1f} GB/s -> bound {b['bound_ms']['dram']:.3f} ms, cache "
-              f"{b['cache_copy_gbps']:.1f} GB/s -> {b['bound_ms']['cache']:.3f} ms; measured/DRAM-bound: "
-              + ", ".join(f"{k} {v:.1f}x" for k, v in b["measured_over_dram_bound"].items())
-              + " (target <= 2x)")
+        print(vi_bound_line(cfg_name, extra[f"soft_vi_bound_{cfg_name}"]))
     result = {"machine": {**machine_info(), "load_avg_end": list(os.getloadavg())}, "repeats": repeats,
               "rows": rows, **extra}
     Path(args.out).write_text(json.dumps(result, indent=2, default=float) + "\n")
