@@ -1,11 +1,21 @@
 """Benchmark: end-to-end latency from input stamp to command through the running vtt-stack over DDS.
 
-A sample bag is replayed in real time (10 Hz, wall clock, stamps rewritten to "now") into a ``vtt-stack``
-process (bev_node trigger=odometry, planner_node, controller_node at 20 Hz). For each frame: input stamp ->
-plan received (the plan's header stamp is the input stamp), and input stamp -> the first /control/actuation
-received after that plan (so it includes the wait for the controller's next tick). Prints a table and writes
-bench/stack_latency.json. Goal: >= 20 Hz planning at the default config (plan latency < 50 ms).
-Run: .venv/bin/python bench/bench_stack_latency.py [--runtime torch|onnx|int8] [--seconds 15]
+A sample bag is replayed in real time into a ``vtt-stack`` process (bev_node trigger=odometry, planner_node,
+controller_node at 20 Hz), at ``--rate-hz`` input frames per second (default 20: the 10 Hz bag at double speed,
+stamps rewritten to "now"). For each frame: input stamp -> plan received (the plan's header stamp is the input
+stamp), and input stamp -> the first /control/actuation received after that plan (so it includes the wait for
+the controller's next tick, up to 50 ms). Frames with no plan within one second count as dropped.
+
+Variants, timed one after the other in one run (the machine is noisy; compare rows of the same run):
+- stack ``one-process`` (vtt-stack: three nodes, one multi-threaded executor), ``one-process-st`` (the same
+  with --executor single-threaded) and ``isolated`` (--isolated: one process per node);
+- ``vehicle`` harness (subscribes the plan and the commands only) vs ``visualiser`` (also the 12 cost maps +
+  aggregate + route SVF, as RViz would: the planner then builds and sends 14 grids per frame).
+
+Goal (issue: >= 20 Hz on 2 cores at the default config): every frame of a 20 Hz input planned (<= 2 % dropped)
+with a median input -> plan latency below one frame period (50 ms). Prints a table, writes
+bench/stack_latency.json.
+Run: .venv/bin/python bench/bench_stack_latency.py [--runtime torch int8] [--seconds 15] [--rate-hz 20]
 """
 
 from __future__ import annotations
@@ -23,24 +33,61 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 import msg_adapters as ma
-from vtt_ros.harness.runner import Harness, StackOptions, StackProcess
-from vtt_ros.logs.reader import read_log
+from vtt_ros.harness.runner import OUTPUT_TOPICS, Harness, StackOptions, StackProcess
+from vtt_ros.logs.reader import LogData, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 NS_PER_S = 1_000_000_000
+VEHICLE_OUTPUTS = {t: OUTPUT_TOPICS[t] for t in ("/planning/trajectory", "/control/actuation")}
+MAX_DROPPED = 0.02
+STACKS = {"one-process": "vtt-stack (multi-threaded executor)", "one-process-st": "vtt-stack --executor "
+          "single-threaded", "isolated": "vtt-stack --isolated (one process per node)"}
 
 
-def run(runtime: str, seconds: float, bag: Path, out_dir: Path) -> dict:
-    log = read_log(bag)
-    options = StackOptions(extra_params={"use_sim_time": "false", "runtime": runtime, "max_odometry_age_s": "1.0"})
-    stack = StackProcess(options, out_dir / f"stack_latency_{runtime}.log")
-    harness = Harness(out_dir / f"latency_{runtime}", answer_timeout_s=30.0)
+def process_cpu_s(pid: int) -> dict[str, float]:
+    """User + system CPU seconds of ``pid`` and of its live child processes (vtt-stack --isolated's nodes), by
+    process (``stack`` or the node module name)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    cpu: dict[str, float] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        this, parent = int(stat.parent.name), int(fields[1])
+        if this == pid or parent == pid:
+            name = "stack" if this == pid else next((a.decode().rsplit(".", 1)[-1] for a in cmdline
+                                                     if a.startswith(b"vtt_ros.nodes.")), str(this))
+            cpu[name] = (int(fields[11]) + int(fields[12])) / tick
+    return cpu
+
+
+def publish_frame(harness: Harness, log: LogData, k: int, stamp_ns: int, factory: ma.RclpyFactory) -> None:
+    """Frame ``k`` of the log (perception, lights, odometry) restamped to ``stamp_ns``."""
+    for frames, topic, convert in ((log.objects, "/perception/objects", ma.objects_to_markers),
+                                   (log.lights, "/perception/traffic_lights", ma.lights_to_markers)):
+        if k < len(frames):
+            msg = convert(replace(frames[k], stamp_ns=stamp_ns), factory)
+            harness.publish_raw(topic, stamp_ns, bytes(serialize_message(msg)))
+    odom = ma.ego_to_odometry(replace(log.ego[k], stamp_ns=stamp_ns), factory)
+    harness.publish_raw("/localization/odometry", stamp_ns, bytes(serialize_message(odom)))
+
+
+def run(runtime: str, stack_kind: str, visualiser: bool, seconds: float, rate_hz: float, log: LogData,
+        out_dir: Path) -> dict:
+    name = f"{runtime}_{stack_kind}_{'vis' if visualiser else 'veh'}"
+    options = StackOptions(extra_params={"use_sim_time": "false", "runtime": runtime, "max_odometry_age_s": "1.0"},
+                           isolated=stack_kind == "isolated",
+                           executor="single-threaded" if stack_kind == "one-process-st" else "multi-threaded")
+    stack = StackProcess(options, out_dir / f"stack_{name}.log")
+    harness = Harness(out_dir / f"latency_{name}", answer_timeout_s=30.0,
+                      outputs=OUTPUT_TOPICS if visualiser else VEHICLE_OUTPUTS)
     factory = ma.RclpyFactory()
-    commands: list[tuple[int, int]] = []  # (receive wall ns, header stamp ns)
+    commands: list[int] = []  # receive wall ns of /control/actuation
     harness.node.create_subscription(ma.factory.rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
-                                     lambda m: commands.append((time.time_ns(), ma.stamp_to_ns(m.header.stamp))),
-                                     10)
-    plan_latency, command_latency = [], []
+                                     lambda _m: commands.append(time.time_ns()), 10)
+    sent: list[int] = []
     try:
         harness.wait_ready(stack)
         now = time.time_ns()
@@ -48,59 +95,91 @@ def run(runtime: str, seconds: float, bag: Path, out_dir: Path) -> dict:
                                                                                                  factory))))
         harness.publish_raw("/planning/route", now, bytes(serialize_message(ma.route_to_path(log.route, factory))))
         harness.spin_until(lambda: False, 1.0)
-        frames = min(len(log.ego), int(seconds * 10))
-        offset = time.time_ns() - log.ego[0].stamp_ns
+        cpu_start_s = process_cpu_s(stack.proc.pid)
+        frames = min(len(log.ego), int(seconds * rate_hz))
+        start = time.time_ns() + NS_PER_S // 10
         for k in range(frames):
-            due = log.ego[k].stamp_ns + offset
+            due = start + int(k * NS_PER_S / rate_hz)
             harness.spin_until(lambda d=due: time.time_ns() >= d, 1.0)
             stamp = time.time_ns()
-            shift = stamp - log.ego[k].stamp_ns
-            for frame, topic, convert in ((log.objects, "/perception/objects", ma.objects_to_markers),
-                                          (log.lights, "/perception/traffic_lights", ma.lights_to_markers)):
-                if k < len(frame):
-                    msg = convert(replace(frame[k], stamp_ns=stamp), factory)
-                    harness.publish_raw(topic, stamp, bytes(serialize_message(msg)))
-            odom = ma.ego_to_odometry(replace(log.ego[k], stamp_ns=log.ego[k].stamp_ns + shift), factory)
-            harness.publish_raw("/localization/odometry", stamp, bytes(serialize_message(odom)))
-            if harness.spin_until(lambda s=stamp: s in harness.plans, 0.5):
-                received = time.time_ns()
-                plan_latency.append((received - stamp) / 1e6)
-                if harness.spin_until(lambda r=received: any(t >= r for t, _ in commands), 0.2):
-                    first = min(t for t, _ in commands if t >= received)
-                    command_latency.append((first - stamp) / 1e6)
+            sent.append(stamp)
+            publish_frame(harness, log, k, stamp, factory)
+        harness.spin_until(lambda: False, 1.0)  # the last answers
+        cpu_end_s = process_cpu_s(stack.proc.pid)
+        cpu_ms_per_frame = {k: (v - cpu_start_s.get(k, 0.0)) * 1e3 / max(1, frames) for k, v in cpu_end_s.items()}
     finally:
         harness.close()
         stack.stop()
+    row = summarise(name, runtime, stack_kind, visualiser, rate_hz, sent, harness, commands)
+    row["stack_cpu_ms_per_frame"] = sum(cpu_ms_per_frame.values())
+    row["cpu_ms_per_frame_by_process"] = cpu_ms_per_frame
+    return row
 
-    def stats(values: list[float]) -> dict:
-        if not values:
-            return {"median_ms": None, "p90_ms": None, "n": 0}
-        return {"median_ms": statistics.median(values), "p90_ms": float(np.percentile(values, 90)), "n": len(values)}
 
-    return {"runtime": runtime, "frames": frames, "input_to_plan": stats(plan_latency),
-            "input_to_command": stats(command_latency)}
+def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_hz: float, sent: list[int],
+              harness: Harness, commands: list[int]) -> dict:
+    plan_ms, command_ms = [], []
+    received = harness.plan_received_ns
+    command_ns = np.array(sorted(commands), dtype=np.int64)
+    for stamp in sent:
+        got = received.get(stamp)
+        if got is None or got - stamp > NS_PER_S:
+            continue
+        plan_ms.append((got - stamp) / 1e6)
+        after = np.searchsorted(command_ns, got)
+        if after < len(command_ns):
+            command_ms.append((command_ns[after] - stamp) / 1e6)
+    dropped = 1.0 - len(plan_ms) / max(1, len(sent))
+    plan = stats(plan_ms)
+    ok = dropped <= MAX_DROPPED and plan["median_ms"] is not None and plan["median_ms"] < 1e3 / rate_hz
+    return {"name": name, "runtime": runtime, "stack": stack_kind,
+            "harness": "visualiser" if visualiser else "vehicle", "input_rate_hz": rate_hz, "frames": len(sent),
+            "dropped_fraction": dropped, "input_to_plan": plan, "input_to_command": stats(command_ms),
+            "goal_met": bool(ok)}
+
+
+def stats(values: list[float]) -> dict:
+    if not values:
+        return {"median_ms": None, "p90_ms": None, "n": 0}
+    return {"median_ms": statistics.median(values), "p90_ms": float(np.percentile(values, 90)), "n": len(values)}
+
+
+def print_table(rows: list[dict]) -> None:
+    def fmt(v: float | None) -> str:
+        return f"{v:.1f}" if v is not None else "-"
+
+    print(f"{'runtime':>7} | {'stack':>11} | {'harness':>10} | {'in Hz':>5} | {'frames':>6} | {'dropped':>7} | "
+          f"{'plan med':>8} | {'plan p90':>8} | {'cmd med':>7} | {'cmd p90':>7} | {'cpu/frame':>9} | goal (>= 20 Hz)")
+    for r in rows:
+        p, c = r["input_to_plan"], r["input_to_command"]
+        verdict = "met" if r["goal_met"] else \
+            f"MISSED (median {fmt(p['median_ms'])} ms vs {1e3 / r['input_rate_hz']:.0f}; " \
+            f"{100 * r['dropped_fraction']:.0f} % dropped)"
+        print(f"{r['runtime']:>7} | {r['stack']:>11} | {r['harness']:>10} | {r['input_rate_hz']:>5g} | "
+              f"{r['frames']:>6} | {100 * r['dropped_fraction']:>6.1f}% | {fmt(p['median_ms']):>8} | "
+              f"{fmt(p['p90_ms']):>8} | {fmt(c['median_ms']):>7} | {fmt(c['p90_ms']):>7} | "
+              f"{r['stack_cpu_ms_per_frame']:>7.1f}ms | {verdict}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runtime", nargs="+", default=["torch"], choices=["torch", "onnx", "int8"])
-    parser.add_argument("--seconds", type=float, default=15.0)
+    parser.add_argument("--stack", nargs="+", default=list(STACKS), choices=list(STACKS))
+    parser.add_argument("--harness", nargs="+", default=["vehicle", "visualiser"], choices=["vehicle", "visualiser"])
+    parser.add_argument("--seconds", type=float, default=15.0, help="input duration per variant, s")
+    parser.add_argument("--rate-hz", type=float, default=20.0, help="input frames per second")
     parser.add_argument("--bag", type=Path, default=ROOT / "bags" / "lane_change")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "stack_latency.json")
     args = parser.parse_args()
     work = Path("/tmp") / f"vtt_bench_latency_{os.getpid()}"
     work.mkdir(parents=True, exist_ok=True)
-    rows = [run(r, args.seconds, args.bag, work) for r in args.runtime]
-    print(f"{'runtime':>8} | {'frames':>6} | {'plan med ms':>11} | {'plan p90 ms':>11} | {'cmd med ms':>10} | "
-          f"{'cmd p90 ms':>10} | {'plans':>5}")
-    for r in rows:
-        p, c = r["input_to_plan"], r["input_to_command"]
-        fmt = lambda v: f"{v:.1f}" if v is not None else "-"  # noqa: E731
-        print(f"{r['runtime']:>8} | {r['frames']:>6} | {fmt(p['median_ms']):>11} | {fmt(p['p90_ms']):>11} | "
-              f"{fmt(c['median_ms']):>10} | {fmt(c['p90_ms']):>10} | {p['n']:>5}")
-        ok = p["median_ms"] is not None and p["median_ms"] < 50.0
-        print(f"  planning at >= 20 Hz (input -> plan < 50 ms): {'met' if ok else 'MISSED'}")
-    result = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()}, "rows": rows,
+    log = read_log(args.bag)
+    rows = [run(runtime, stack, harness == "visualiser", args.seconds, args.rate_hz, log, work)
+            for runtime in args.runtime for stack in args.stack for harness in args.harness]
+    print_table(rows)
+    result = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                          "load_average_1min": os.getloadavg()[0]},
+              "rows": rows,
               "note": "bev_node draws per odometry; controller_node runs at 20 Hz, so input->command includes "
                       "up to 50 ms of waiting for its next tick"}
     args.out.write_text(json.dumps(result, indent=2))

@@ -44,6 +44,9 @@ class RclpyFactory:
 
     def new(self, msgtype: str, **fields: Any) -> Any:
         cls = rclpy_class(msgtype)
+        if not any(isinstance(value, np.ndarray) for value in fields.values()) and \
+                not _rclpy_octet_fields(msgtype).intersection(fields):
+            return cls(**fields)  # the common case (poses, headers): a message is built per field per pose
         field_types = _rclpy_field_types(msgtype)
         arrays = {name: _to_rclpy_sequence(value, field_types.get(name, ""))
                   for name, value in fields.items() if isinstance(value, np.ndarray)}
@@ -66,6 +69,11 @@ def rclpy_class(msgtype: str) -> type:
 @cache
 def _rclpy_field_types(msgtype: str) -> dict[str, str]:
     return dict(rclpy_class(msgtype).get_fields_and_field_types())
+
+
+@cache
+def _rclpy_octet_fields(msgtype: str) -> frozenset[str]:
+    return frozenset(name for name, kind in _rclpy_field_types(msgtype).items() if kind == "octet")
 
 
 def _to_rclpy_scalar(value: Any, field_type: str) -> Any:

@@ -50,6 +50,18 @@ def udp_sockets_held(pid: int) -> set[int]:
     return socket_inodes(pid) & udp_inodes(pid)
 
 
+def child_pids(pid: int) -> list[int]:
+    """Live direct children of ``pid`` (vtt-stack --isolated's node processes)."""
+    children = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                children.append(int(stat.parent.name))
+        except (OSError, ValueError):
+            continue
+    return children
+
+
 def node_env() -> dict[str, str]:
     """Environment for node subprocesses: always the shipped SHM-only profile and this test run's domain."""
     env = confined_env(override=True)

@@ -154,3 +154,24 @@ def test_geometry_change_at_run_time_takes_effect(running):
     harness.images.clear()
     harness.drive(2)
     assert harness.images and ma.bev_from_image(harness.images[-1])[1].shape == (12, 128, 128)
+
+
+def test_trigger_switches_at_run_time_between_odometry_and_the_rate_timer(running):
+    _, harness, _ = running
+
+    def images_during(seconds: float) -> int:
+        start = len(harness.images)
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:  # odometry at ~10 Hz
+            harness.publish_frame()
+            spin_until(harness.executor, lambda: False, 0.1)
+        spin_until(harness.executor, lambda: False, 0.3)
+        return len(harness.images) - start
+
+    params = [param_msg("trigger", "timer"), param_msg("raster_rate_hz", 2.0)]
+    assert all(r.successful for r in harness.call(harness.set_params, SetParameters.Request(parameters=params)).results)
+    timed = images_during(3.0)
+    assert 3 <= timed <= 8  # ~2 Hz, not one per odometry message (~30)
+    params = [param_msg("trigger", "odometry")]
+    assert harness.call(harness.set_params, SetParameters.Request(parameters=params)).results[0].successful
+    assert images_during(2.0) >= 12  # one per odometry again

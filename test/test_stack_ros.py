@@ -1,4 +1,5 @@
-"""vtt-stack (bev_node + planner_node + controller_node in one process) driven by a bag over SHM-only DDS."""
+"""vtt-stack (bev_node + planner_node + controller_node in one process, or one process per node with
+--isolated) driven by a bag over SHM-only DDS."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import node_env, param_msg, spin_until, stop, udp_sockets_held
+from ros_helpers import child_pids, node_env, param_msg, spin_until, stop, udp_sockets_held
 
 import msg_adapters as ma
 from vtt_ros.bev import preset
@@ -27,15 +28,17 @@ from vtt_ros.train.checkpoint import save_checkpoint
 BAG = Path(__file__).resolve().parents[1] / "bags" / "lane_change"
 
 
-@pytest.fixture(scope="module")
-def stack(tmp_path_factory):
+@pytest.fixture(scope="module", params=["one-process", "isolated"])
+def stack(request, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("stack")
     ckpt = tmp / "tiny.pt"
     cfg = ModelConfig.from_bev_config(preset("fast"), "tiny")
     save_checkpoint(ckpt, build_model(cfg), cfg, preset("fast"), {"data_hash": "test"})
     log = open(tmp / "stack.log", "w")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", "--ros-args", "-p", "use_sim_time:=true",
-                             "-p", "trigger:=odometry", "-p", f"checkpoint:={ckpt}", "-p", "num_threads:=1"],
+    mode = ["--isolated"] if request.param == "isolated" else []
+    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", *mode, "--ros-args",
+                             "-p", "use_sim_time:=true", "-p", "trigger:=odometry", "-p", f"checkpoint:={ckpt}",
+                             "-p", "num_threads:=1"],
                             env=node_env(), stdout=log, stderr=subprocess.STDOUT)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -86,7 +89,9 @@ def test_bag_through_the_stack_gives_plans_cost_maps_and_commands(stack):
     assert grid.header.frame_id == "map" and grid.info.width * grid.info.height == len(grid.data)
     twist = out["twists"][-1]
     assert twist.header.frame_id == "base_link" and np.isfinite(twist.twist.linear.x)
-    assert udp_sockets_held(proc.pid) == set()
+    pids = [proc.pid] + child_pids(proc.pid)
+    assert len(pids) == (4 if "--isolated" in proc.args else 1)
+    assert all(udp_sockets_held(pid) == set() for pid in pids)
 
 
 def test_parameter_change_through_the_service_changes_the_plan(stack):
@@ -101,3 +106,11 @@ def test_parameter_change_through_the_service_changes_the_plan(stack):
     traj = ma.trajectory_from_path(out["paths"][planned[-1]])
     assert np.ptp(traj.speed_mps) < 1e-6  # constant velocity: the same speed at every pose
     assert proc.poll() is None
+
+
+def test_stop_stops_every_node_process(stack):
+    proc, *_rest = stack
+    children = child_pids(proc.pid)
+    assert stop(proc) == 0
+    assert not any(Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text()
+                   for pid in children)

@@ -84,6 +84,8 @@ class StackOptions:
     num_threads: int = 1
     extra_params: dict[str, str] = field(default_factory=dict)
     domain_id: int = HARNESS_DOMAIN_ID
+    isolated: bool = False  # vtt-stack --isolated: one process per node
+    executor: str = "multi-threaded"  # vtt-stack --executor (one-process stack)
 
 
 @dataclass
@@ -106,7 +108,8 @@ class StackProcess:
     harness's ROS domain."""
 
     def __init__(self, options: StackOptions, log_path: Path) -> None:
-        args = [sys.executable, "-m", "vtt_ros.nodes.stack"]
+        args = [sys.executable, "-m", "vtt_ros.nodes.stack", "--executor", options.executor]
+        args += ["--isolated"] if options.isolated else []
         for params_file in options.params_files:
             args += ["--params-file", params_file]
         params = {"use_sim_time": "true", "trigger": "odometry", "backend": options.backend,
@@ -137,7 +140,10 @@ class StackProcess:
 class Harness:
     """The harness node: publishes inputs, records outputs into ``out_bag``, waits for the stack's answers."""
 
-    def __init__(self, out_bag: Path, domain_id: int = HARNESS_DOMAIN_ID, answer_timeout_s: float = 20.0) -> None:
+    def __init__(self, out_bag: Path, domain_id: int = HARNESS_DOMAIN_ID, answer_timeout_s: float = 20.0,
+                 outputs: dict[str, tuple[str, QoSProfile]] | None = None) -> None:
+        """``outputs``: the stack topics to subscribe and record (default: all of ``OUTPUT_TOPICS``); the plan
+        and the actuation are always subscribed, the cost maps only when listed."""
         confine_this_process()  # the same DDS profile as the stack process, or the user's own for both
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
@@ -147,20 +153,25 @@ class Harness:
         self.answer_timeout_s = answer_timeout_s
         self.now_ns = 0
         self.plans: dict[int, Any] = {}
+        self.plan_received_ns: dict[int, int] = {}  # plan stamp -> wall time it arrived (latency benchmarks)
         self.commands: dict[int, Any] = {}
         self.cost_maps: dict[int, dict[int, Any]] = {}  # stamp -> step index -> OccupancyGrid
         self.node.create_subscription(rclpy_class("nav_msgs/msg/Path"), "/planning/trajectory", self._on_plan,
                                       LATCHED_QOS)
         self.node.create_subscription(rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
                                       self._on_command, STREAM_QOS)
+        outputs = OUTPUT_TOPICS if outputs is None else outputs
         for k, topic in enumerate(COST_TOPICS[:12]):
-            self.node.create_subscription(rclpy_class("nav_msgs/msg/OccupancyGrid"), topic,
-                                          lambda m, k=k: self._on_cost_map(k, m), RECORD_QOS)
-        self.recorder = BagRecorder(self.node, out_bag, OUTPUT_TOPICS, lambda: self.now_ns, INPUT_TYPES)
+            if topic in outputs:
+                self.node.create_subscription(rclpy_class("nav_msgs/msg/OccupancyGrid"), topic,
+                                              lambda m, k=k: self._on_cost_map(k, m), RECORD_QOS)
+        self.recorder = BagRecorder(self.node, out_bag, outputs, lambda: self.now_ns, INPUT_TYPES)
         self.player = BagPlayer(self.node, INPUT_TYPES)
 
     def _on_plan(self, msg: Any) -> None:
-        self.plans[ma.stamp_to_ns(msg.header.stamp)] = msg
+        stamp_ns = ma.stamp_to_ns(msg.header.stamp)
+        self.plans[stamp_ns] = msg
+        self.plan_received_ns.setdefault(stamp_ns, time.time_ns())
 
     def _on_cost_map(self, step: int, msg: Any) -> None:
         self.cost_maps.setdefault(ma.stamp_to_ns(msg.header.stamp), {})[step] = msg

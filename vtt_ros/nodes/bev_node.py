@@ -15,6 +15,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.timer import Timer
 from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -44,6 +45,7 @@ PARAMETERS: ParameterTable = {
     "max_objects_age_s": (1.0, "draw no obstacles when perception is older than this", float_range(0.0, 60.0)),
     "max_lights_age_s": (2.0, "treat lights as unknown when older than this", float_range(0.0, 60.0)),
 }
+SYNC_POLL_S = 0.02  # how often a frame waiting for its perception checks sync_timeout_s (wall clock)
 
 
 class BevNode(Node):
@@ -64,11 +66,14 @@ class BevNode(Node):
         self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
         self.create_subscription(MarkerArray, "/perception/traffic_lights", self.on_lights, STREAM_QOS)
         self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
-        self.timer = self.create_timer(1.0 / self.param("raster_rate_hz"), self.on_timer)
-        # wall-clock timer: with use_sim_time the ROS clock stands still while a replay waits for us
-        self.create_timer(0.02, self.on_sync_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.frames_published = 0
         self._pending_since_ns: int | None = None
+        self.timer = self._raster_timer()
+        # wall-clock timer: with use_sim_time the ROS clock stands still while a replay waits for us. It exists
+        # only while a frame waits for its perception: every timer wake-up costs the executor (and in vtt-stack
+        # the other nodes) a pass over all entities. Timers are destroyed, never cancelled: rclpy's executor
+        # tolerates a destroyed ready timer but raises on a cancelled one (a race in multi-threaded executors).
+        self.sync_timer: Timer | None = None
 
     # -- parameters ---------------------------------------------------------------------------------------
     def param(self, name: str) -> Any:
@@ -89,9 +94,16 @@ class BevNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self._configure()
-        if any(p.name == "raster_rate_hz" for p in params):
-            self.timer.cancel()
-            self.timer = self.create_timer(1.0 / self.param("raster_rate_hz"), self.on_timer)
+        if any(p.name in ("raster_rate_hz", "trigger") for p in params):
+            if self.timer is not None:
+                self.destroy_timer(self.timer)
+            self.timer = self._raster_timer()
+
+    def _raster_timer(self) -> Timer | None:
+        """The raster_rate_hz timer, only with trigger=timer (trigger=odometry draws from the callbacks)."""
+        if self.param("trigger") != "timer":
+            return None
+        return self.create_timer(1.0 / self.param("raster_rate_hz"), self.on_timer)
 
     def _configure(self) -> None:
         values = self._values()
@@ -157,12 +169,21 @@ class BevNode(Node):
         if warning is None and self.param("trigger") == "odometry":
             self._pending_since_ns = time.monotonic_ns()
             self._draw_if_synced()
+            if self._pending_since_ns is not None and self.sync_timer is None:
+                self.sync_timer = self.create_timer(SYNC_POLL_S, self.on_sync_timeout,
+                                                    clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _draw_if_synced(self) -> None:
         # Topics are not ordered against each other in DDS: on a bag replay the odometry of stamp t may arrive
         # before the perception of stamp t. Wait for it (ExactTime-like), but never longer than sync_timeout_s.
         if self._pending_since_ns is not None and self.inputs.inputs_caught_up() and self.publish_frame():
-            self._pending_since_ns = None
+            self._done_pending()
+
+    def _done_pending(self) -> None:
+        self._pending_since_ns = None
+        if self.sync_timer is not None:
+            self.destroy_timer(self.sync_timer)
+            self.sync_timer = None
 
     @guarded
     def on_timer(self) -> None:
@@ -175,7 +196,7 @@ class BevNode(Node):
                 time.monotonic_ns() - self._pending_since_ns > self.param("sync_timeout_s") * 1e9:
             # draw without the late stream; a frame that cannot be drawn yet (no map) stays pending
             if self.publish_frame():
-                self._pending_since_ns = None
+                self._done_pending()
 
     # -- output -------------------------------------------------------------------------------------------
     def publish_frame(self) -> bool:

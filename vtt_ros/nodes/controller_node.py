@@ -7,7 +7,8 @@ with the identical header (stamp = now, ``base_link``):
 - ``/control/cmd_twist`` geometry_msgs/TwistStamped: ``linear.x`` target speed (m/s), ``angular.z`` yaw rate;
 - ``/control/actuation`` sensor_msgs/JointState: ``name = [accel_mps2, steering_angle_rad, curvature_1pm]``,
   ``position`` = the values;
-- ``/control/predicted_path`` nav_msgs/Path (``map``): the MPC prediction, for display (not when braking).
+- ``/control/predicted_path`` nav_msgs/Path (``map``): the MPC prediction, for display (not when braking;
+  only built while someone subscribes).
 
 Safety: no / stale / malformed / future-stamped path, or no / stale odometry -> brake to a stop at
 ``brake_decel_mps2`` with the steering held (logged, throttled per reason). A malformed path also drops the
@@ -148,7 +149,7 @@ class ControllerNode(Node):
         self.controller.configure(mpc_config_from_values(values))
         self.limits = limits_from_values(values)
         if any(p.name == "rate_hz" for p in params):
-            self.timer.cancel()
+            self.destroy_timer(self.timer)  # not cancel(): a cancelled ready timer raises in the executor
             self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
 
     # -- inputs -------------------------------------------------------------------------------------------
@@ -196,7 +197,8 @@ class ControllerNode(Node):
         base = self.param("base_frame")
         self.twist_pub.publish(command_to_twist(cmd, self.factory, base))
         self.actuation_pub.publish(command_to_actuation(cmd, self.factory, base))
-        if len(cmd.predicted_states) >= 2:
+        # display only: a ~40-pose Path costs more to build than the MPC solve, so only for a subscriber
+        if len(cmd.predicted_states) >= 2 and self.predicted_pub.get_subscription_count():
             self.predicted_pub.publish(self._predicted_path(cmd))
 
     def _predicted_path(self, cmd: ControlCommand) -> Path:

@@ -12,7 +12,9 @@ their identical stamp, and ``/perception/objects`` (for the safety gate's collis
 - ``/diagnostics`` diagnostic_msgs/DiagnosticArray: per-stage milliseconds, safety verdict and reasons.
 
 QoS: trajectory and cost maps are reliable + transient-local, depth 1 (like nav2's map / costmap topics), so a
-visualiser that joins late gets the newest plan at once. All inference and checks live in vtt_ros.planning.
+visualiser that joins late gets the newest plan at once. A grid topic without subscribers is not built or
+published (it costs a frame's budget); a visualiser joining gets the grids of the next frame. All inference and
+checks live in vtt_ros.planning.
 """
 
 from __future__ import annotations
@@ -209,15 +211,19 @@ class PlannerNode(Node):
         self._publish_health(level, message, timings)
 
     def _publish_grids(self, result: PlanResult) -> None:
+        # A grid nobody subscribes to is not built: 14 grids per frame are a large share of a frame's budget.
+        # A late-joining visualiser gets the next frame's grids (latched from then on).
         out, frame = result.backend_output, self.param("map_frame")
         if out.cost_maps is not None and result.grid is not None:
             for k, pub in enumerate(self.cost_pubs[:len(out.cost_maps)]):
-                values = to_occupancy_values(out.cost_maps[k], max_value=1.0)
-                pub.publish(ma.grid_to_occupancy(values, result.grid, result.stamp_ns, self.factory, frame))
-            aggregate = to_occupancy_values(out.cost_maps.max(axis=0), max_value=1.0)
-            self.aggregate_pub.publish(ma.grid_to_occupancy(aggregate, result.grid, result.stamp_ns, self.factory,
-                                                            frame))
-        if out.route_svf is not None and result.svf_grid is not None:
+                if pub.get_subscription_count():
+                    values = to_occupancy_values(out.cost_maps[k], max_value=1.0)
+                    pub.publish(ma.grid_to_occupancy(values, result.grid, result.stamp_ns, self.factory, frame))
+            if self.aggregate_pub.get_subscription_count():
+                aggregate = to_occupancy_values(out.cost_maps.max(axis=0), max_value=1.0)
+                self.aggregate_pub.publish(ma.grid_to_occupancy(aggregate, result.grid, result.stamp_ns,
+                                                                self.factory, frame))
+        if out.route_svf is not None and result.svf_grid is not None and self.svf_pub.get_subscription_count():
             values = to_occupancy_values(out.route_svf, max_value=1.0)
             self.svf_pub.publish(ma.grid_to_occupancy(values, result.svf_grid, result.stamp_ns, self.factory, frame))
 

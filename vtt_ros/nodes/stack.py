@@ -1,5 +1,10 @@
 """vtt-stack: bev_node, planner_node and controller_node in one process (multi-threaded executor).
 
+``--isolated`` runs them as three processes instead (what a launch file does): the nodes then no longer share
+one Python interpreter lock and one executor's wake-ups, which is what keeps the one-process stack from
+planning at 20 Hz on two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three;
+when one dies the others are stopped and its exit code is returned.
+
 Each node keeps its own parameters; the params files (``/**: ros__parameters:`` form) apply to all three.
 Default files: params/bev.yaml, params/bev_fast.yaml (the shipped checkpoint's raster), params/planner.yaml,
 params/controller.yaml - from the installed share/vtt_ros/params or this checkout. Every node still runs alone
@@ -9,7 +14,10 @@ params/controller.yaml - from the installed share/vtt_ros/params or this checkou
 from __future__ import annotations
 
 import argparse
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 DEFAULT_FILES = ("bev.yaml", "bev_fast.yaml", "planner.yaml", "controller.yaml")
@@ -42,6 +50,10 @@ def build_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument("--params-file", action="append", default=None,
                         help="params file(s) instead of the defaults (repeatable, later files win)")
     parser.add_argument("--no-controller", action="store_true", help="run bev_node and planner_node only")
+    parser.add_argument("--executor", choices=["multi-threaded", "single-threaded"], default="multi-threaded",
+                        help="executor of the one-process stack")
+    parser.add_argument("--isolated", action="store_true",
+                        help="one process per node (no shared interpreter lock; lower latency on few cores)")
     args = parser.parse_args(remove_ros_args(argv)[1:])
     files = args.params_file or [str(params_dir() / name) for name in DEFAULT_FILES]
     for name in files:
@@ -54,21 +66,33 @@ def build_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     return args, rcl_args
 
 
+def node_names(args: argparse.Namespace) -> list[str]:
+    return ["bev_node", "planner_node"] + ([] if args.no_controller else ["controller_node"])
+
+
 def main(argv: list[str] | None = None) -> int:
+    args, rcl_args = build_args(sys.argv if argv is None else argv)
+    if args.isolated:
+        return run_isolated(node_names(args), rcl_args)
+    return run_one_process(node_names(args), rcl_args, args.executor)
+
+
+def run_one_process(names: list[str], rcl_args: list[str], executor_kind: str = "multi-threaded") -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 
     from vtt_ros.dds import confine_this_process
 
-    args, rcl_args = build_args(sys.argv if argv is None else argv)
     confine_this_process()
     rclpy.init(args=rcl_args)
     from vtt_ros.nodes.bev_node import BevNode
     from vtt_ros.nodes.controller_node import ControllerNode
     from vtt_ros.nodes.planner_node import PlannerNode
 
-    nodes = [BevNode(), PlannerNode()] + ([] if args.no_controller else [ControllerNode()])
-    executor = MultiThreadedExecutor(num_threads=len(nodes) + 1)
+    classes = {"bev_node": BevNode, "planner_node": PlannerNode, "controller_node": ControllerNode}
+    nodes = [classes[name]() for name in names]
+    executor = MultiThreadedExecutor(num_threads=len(nodes) + 1) if executor_kind == "multi-threaded" else \
+        SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)
     try:
@@ -81,6 +105,39 @@ def main(argv: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def run_isolated(names: list[str], rcl_args: list[str], stop_timeout_s: float = 10.0) -> int:
+    """Start one ``python -m vtt_ros.nodes.<name>`` per node with the same ROS arguments; supervise them."""
+    from vtt_ros.dds import confine_this_process
+
+    confine_this_process()  # the children inherit the DDS profile
+    children = [subprocess.Popen([sys.executable, "-m", f"vtt_ros.nodes.{name}", *rcl_args[1:]]) for name in names]
+    stopping = False
+
+    def request_stop(_signum: int, _frame: object) -> None:
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    while not stopping and all(child.poll() is None for child in children):
+        time.sleep(0.1)
+    failed = [(name, child.returncode) for name, child in zip(names, children, strict=True)
+              if child.returncode not in (None, 0)]
+    for name, code in failed:
+        print(f"vtt-stack: {name} exited with code {code}; stopping the others", file=sys.stderr)
+    for child in children:
+        if child.poll() is None:
+            child.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + stop_timeout_s
+    for child in children:
+        try:
+            child.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+    return failed[0][1] if failed else 0
 
 
 if __name__ == "__main__":
