@@ -11,7 +11,7 @@ and torch's ``nn.TransformerEncoder`` path it replaced).
 
 ``--suite-rows``: instead, re-run bench_suite's model-stage (torch / ONNX / int8), in-process full-stack and
 soft-VI-bound rows at both configs and replace exactly those rows of bench/results.json (replay, MPC, training
-and accuracy rows are left as they are).
+and accuracy rows are left as they are), timed by the thread's CPU clock (the machine is shared).
 Run: .venv/bin/python bench/bench_model.py [--repeats N] [--threads 1 2] [--suite-rows]
 """
 
@@ -121,6 +121,17 @@ def paper_frame_stages(repeats: int) -> dict[str, float]:
         return interleaved_cpu_ms(fns, repeats)
 
 
+class _ThreadClock:
+    """``time`` for bench_suite with ``perf_counter`` = ``thread_time``: torch and onnxruntime run one intra-op
+    thread, in the calling thread, so its CPU time is the work's cost on one core even while other jobs share
+    the two cores (wall time then also counts the time the thread waits for a core)."""
+
+    perf_counter = staticmethod(time.thread_time)
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(time, name)
+
+
 def suite_rows(repeats: int, results_path: Path) -> None:
     """Re-run bench_suite's model-stage, in-process full-stack and soft-VI-bound rows (both configs, 1 thread)
     and replace those rows / entries of ``results_path``; all other rows are kept."""
@@ -128,8 +139,10 @@ def suite_rows(repeats: int, results_path: Path) -> None:
     import bench_suite as suite
 
     suite.THREADS = 1
+    suite.time = _ThreadClock()  # the suite's timers read this thread's CPU time (see _ThreadClock)
     torch.set_num_threads(1)
     result = json.loads(results_path.read_text())
+    load_start = list(os.getloadavg())
     rows: list[dict] = []
     extra: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -159,7 +172,10 @@ def suite_rows(repeats: int, results_path: Path) -> None:
     result["rows"] = merged + list(new.values())
     result.update(extra)
     result["model_rows_rerun"] = {"by": "bench/bench_model.py --suite-rows", "repeats": repeats,
-                                  "machine": {**suite.machine_info(), "load_avg_end": list(os.getloadavg())},
+                                  "clock": "thread CPU time (time.thread_time), 1 intra-op thread; ONNX per-stage "
+                                           "rows: onnxruntime node profiler",
+                                  "machine": {**suite.machine_info(), "load_avg_start": load_start,
+                                              "load_avg_end": list(os.getloadavg())},
                                   "rows": sorted({f"{r['row']} [{r['config']}]" for r in rows})}
     results_path.write_text(json.dumps(result, indent=2, default=float) + "\n")
     print(f"updated {results_path}")

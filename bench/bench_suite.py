@@ -334,15 +334,54 @@ def dispatch_floor_ms(h: int, w: int, horizon: int, repeats: int = 300) -> float
     return VI_KERNELS_PER_STEP * horizon * one
 
 
+class _ViOnly(torch.nn.Module):
+    """The graph's soft VI + SVF alone: (reward, goal, start, temperature) -> (svf, value)."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        grid = cfg.vi_grid
+        self.vi = ConvSoftValueIteration(cfg.vi_horizon, cfg.goal_miss_value, grid.height, grid.width)
+
+    def forward(self, reward: torch.Tensor, goal: torch.Tensor, start: torch.Tensor,
+                temperature: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        self.vi.temperature = temperature
+        _, svf, value = self.vi(reward, goal, start)
+        return svf, value
+
+
+def onnx_vi_only_ms(cfg: ModelConfig, repeats: int = 200) -> float:
+    """Median ms of the exported soft VI + SVF alone in onnxruntime, unprofiled (the per-stage numbers of the
+    table come from the node profiler, which adds its own cost to each of the ~300 small VI nodes)."""
+    import warnings
+
+    import onnxruntime as ort
+
+    grid = cfg.vi_grid
+    torch.manual_seed(0)
+    args = (-torch.rand(1, grid.height, grid.width) * 3.0, (torch.rand(1, grid.height, grid.width) > 0.95).float(),
+            torch.tensor([list(grid.ego_cell)]), torch.ones(1))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = str(Path(tmp) / "vi.onnx")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(_ViOnly(cfg), args, path, dynamo=False, opset_version=17,
+                              input_names=["reward", "goal", "start", "vi_temperature"], output_names=["svf", "value"])
+        session = ort.InferenceSession(path, session_options(THREADS), providers=["CPUExecutionProvider"])
+    feeds = dict(zip(("reward", "goal", "start", "vi_temperature"), (a.numpy() for a in args), strict=True))
+    return interleaved_ms({"vi": lambda: session.run(None, feeds)}, repeats)["vi"]
+
+
 def vi_bound_row(cfg: ModelConfig, measured_ms: dict[str, float]) -> dict[str, object]:
     """Soft VI + SVF against a memory-traffic bound, stated two ways.
 
     bytes = ``vi_bytes_per_iteration`` x K. The working set (``vi_working_set_bytes``: 0.9 MB at 32 x 32, K = 24)
     fits the L2 of one core (2-4 MB on current x86), so the honest bandwidth is the L2 copy bandwidth measured
     at that size ("l2" bound); the DRAM copy bandwidth (64 MB buffers) gives the looser "dram" bound the suite
-    used first. ``dispatch_floor_ms`` is what the eager step count costs by itself.
+    used first. ``dispatch_floor_ms`` is what the eager step count costs by itself. ``measured_ms`` (the
+    table's soft_vi_svf stage per runtime) gains the unprofiled ``onnx_vi_only_ms``.
     """
     grid = cfg.vi_grid
+    measured_ms = {**measured_ms, "onnx VI-only graph (unprofiled; int8 runs the same fp32 VI)": onnx_vi_only_ms(cfg)}
     per_iter = vi_bytes_per_iteration(grid.height, grid.width)
     working_set = vi_working_set_bytes(grid.height, grid.width, cfg.vi_horizon)
     dram = bandwidth_gbps(64 << 20, 10)

@@ -1,9 +1,9 @@
 """Export-friendly view of a planner model: the same weights, soft VI / SVF rewritten with fixed convolutions.
 
 The training implementation (:mod:`vtt_ros.model.value_iteration`) gathers the 9 neighbour values and the SVF
-arrivals with ``as_strided`` views, which the ONNX exporter turns into ``Gather`` nodes with index tables
-(slow in onnxruntime); ``F.fold`` has no ONNX op before opset 18. For deployment both become one fixed one-hot
-3x3 convolution each:
+arrivals with ``as_strided`` views; ONNX has no strided views, a ``Gather`` with index tables runs 2-3x slower
+in onnxruntime than convolutions, and ``F.fold`` has no ONNX op before opset 18. For deployment both become one
+fixed one-hot 3x3 convolution each:
 
 - neighbour values ``U(T(s, a))`` = ``conv2d(pad(U [B, 1, h, w]), E [9, 1, 3, 3])`` with
   ``E[a, 0, a // 3, a % 3] = 1``; their max is one ``max_pool2d`` (3x3, stride 1) of the same padded map;
