@@ -62,8 +62,10 @@ def test_a_relabelled_log_inherits_its_maps_split_and_held_out_maps_are_refused(
     m = manifest()
     splits = map_splits(m)
     source = next(e for e in m["logs"] if e["map_id"] == "map_a")
-    entry = dagger_entry(source, tmp_path / "round_1" / "logs" / "x", tmp_path, 1, splits, {"labels": 3})
+    entry = dagger_entry(source, tmp_path / "round_1" / "logs" / "x", tmp_path, 1, splits,
+                         {"labels": 3, "rollout_s": 12.5})
     assert entry["split"] == "train" and entry["source"] == "dagger" and entry["round"] == 1
+    assert entry["duration_s"] == 12.5 and entry["labels"] == 3  # the drive's duration, not the expert log's
     assert entry["source_log"] == source["log"] and entry["log"] == "round_1/logs/x"
     for held_out in ("map_v", "map_t"):
         bad = next(e for e in m["logs"] if e["map_id"] == held_out)

@@ -49,14 +49,16 @@ def rollout_candidates(manifest: dict[str, Any], count: int | None, seed: int) -
 
 def dagger_entry(source: dict[str, Any], log_dir: Path, manifest_dir: Path, round_number: int,
                  splits: dict[str, str], stats: dict[str, Any]) -> dict[str, Any]:
-    """The manifest entry of a relabelled log: the source's fields, its map's split, marked as DAgger data."""
+    """The manifest entry of a relabelled log: the source's fields (scenario types are the expert log's: what
+    the route asks for, not necessarily what the policy's drive did), its map's split, marked as DAgger data."""
     split = splits.get(source["map_id"])
     if split != "train":
         raise LeakError(f"{source['log']} is on map {source['map_id']} ({split}): only training maps are driven")
     return {**{k: v for k, v in source.items() if k not in ("end_reason", "max_deviation_from_sumo_m",
                                                              "motion_peaks")},
             "log": os.path.relpath(Path(log_dir).resolve(), Path(manifest_dir).resolve()), "split": split,
-            "source": SOURCE_DAGGER, "round": round_number, "source_log": source["log"], **stats}
+            "source": SOURCE_DAGGER, "round": round_number, "source_log": source["log"], **stats,
+            "duration_s": stats.get("rollout_s", source.get("duration_s"))}  # the drive's, not the expert's
 
 
 def aggregated_manifest(expert: dict[str, Any], expert_dir: Path, dagger: list[dict[str, Any]],
