@@ -9,9 +9,9 @@ even when other jobs share the machine, while wall time then is not.
 interleaved, with the encoder's transformer both ways (fused SDPA attention as the model runs it in eval mode,
 and torch's ``nn.TransformerEncoder`` path it replaced).
 
-``--suite-rows``: instead, re-run bench_suite's model-stage (torch / ONNX / int8), in-process full-stack and
-soft-VI-bound rows at both configs and replace exactly those rows of bench/results.json (replay, MPC, training
-and accuracy rows are left as they are), timed by the thread's CPU clock (the machine is shared).
+``--suite-rows``: instead, re-run bench_suite's model-stage (torch / ONNX / int8), in-process full-stack,
+training samples/s and soft-VI-bound rows at both configs and replace exactly those rows of bench/results.json
+(replay, MPC and accuracy rows are left as they are), timed by the thread's CPU clock (the machine is shared).
 Run: .venv/bin/python bench/bench_model.py [--repeats N] [--threads 1 2] [--suite-rows]
 """
 
@@ -133,7 +133,7 @@ class _ThreadClock:
 
 
 def suite_rows(repeats: int, results_path: Path) -> None:
-    """Re-run bench_suite's model-stage, in-process full-stack and soft-VI-bound rows (both configs, 1 thread)
+    """Re-run bench_suite's model-stage, in-process full-stack, training and soft-VI-bound rows (both configs)
     and replace those rows / entries of ``results_path``; all other rows are kept."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import bench_suite as suite
@@ -164,6 +164,10 @@ def suite_rows(repeats: int, results_path: Path) -> None:
             cfg = suite.ModelConfig.from_bev_config(suite.bev_presets.preset(suite.CONFIGS[cfg_name]), cfg_name)
             extra[f"soft_vi_bound_{cfg_name}"] = suite.vi_bound_row(
                 cfg, {rt: stages["soft_vi_svf"][rt] for rt in suite.RUNTIMES})
+        for cfg_name in suite.CONFIGS:  # the soft VI's backward is in every training step too
+            batch = 8 if cfg_name == "default" else 2
+            suite.add(rows, "training samples/s", cfg_name, "1/s", {"torch": suite.bench_training(cfg_name, batch, 3)},
+                      f"batch {batch}, forward+losses+backward")
     suite.print_table(rows)
     for cfg_name in suite.CONFIGS:
         print(suite.vi_bound_line(cfg_name, extra[f"soft_vi_bound_{cfg_name}"]))

@@ -250,6 +250,7 @@ def test_inference_path_is_bit_identical_to_the_autograd_path(temperature):
         assert torch.equal(got, want)
     needs_grad = reward.clone().requires_grad_()
     assert vi(needs_grad, goal, start)[1].requires_grad  # training takes the autograd path
+    assert vi(reward, goal.clone().requires_grad_(), start)[1].requires_grad
 
 
 def test_neighbour_values_zero_off_the_grid():

@@ -201,7 +201,7 @@ class SoftValueIteration(nn.Module):
     forward(reward [B, H, W], goal [B, H, W], start_cell long [B, 2])
         -> (log_policy [B, K, 9, H, W], svf [B, K, H, W], value [B, H, W])
 
-    Without a gradient to track (inference, or a reward that does not require grad) it runs
+    Without a gradient to track (inference, or neither reward nor goal requires grad) it runs
     ``soft_vi_svf_inference`` (same results, no per-step allocations).
     """
 
@@ -213,7 +213,7 @@ class SoftValueIteration(nn.Module):
 
     def forward(self, reward: torch.Tensor, goal: torch.Tensor,
                 start_cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        if not (torch.is_grad_enabled() and reward.requires_grad):
+        if not (torch.is_grad_enabled() and (reward.requires_grad or goal.requires_grad)):
             return soft_vi_svf_inference(reward, goal, start_cell, self.horizon, self.goal_miss_value,
                                          self.temperature)
         log_policy, value = soft_value_iteration(reward, goal, self.horizon, self.goal_miss_value, self.temperature)
