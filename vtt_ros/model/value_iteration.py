@@ -182,13 +182,15 @@ def soft_vi_svf_inference(reward: torch.Tensor, goal: torch.Tensor, start_cell: 
         moved_inner = moved[:, :, 1:-1, 1:-1]
         s_b, s_a, s_r, s_c = moved.stride()
         sources = moved.as_strided((b, 3, 3, h, w), (s_b, 3 * s_a - s_r, s_a - s_c, s_r, s_c), 2 * s_r + 2 * s_c)
+        policy = torch.empty(b, NUM_ACTIONS, h, w, **kw)
         gathered = torch.empty(b, NUM_ACTIONS, h, w, **kw)
         svf = torch.zeros(b, horizon, h, w, **kw)
         occupancy = torch.zeros(b, 1, h, w, **kw)
         occupancy.view(b, h * w).scatter_(1, (start_cell[:, 0] * w + start_cell[:, 1]).long()[:, None], 1.0)
         for k, step in enumerate(steps):
-            torch.clamp(step, min=EXP_FLOOR, out=moved_inner)
-            moved_inner.exp_().mul_(occupancy)
+            # clamp and exp on a contiguous buffer: in place on the strided interior they are 1.5x slower
+            torch.clamp(step, min=EXP_FLOOR, out=policy)
+            torch.mul(policy.exp_(), occupancy, out=moved_inner)
             gathered.view(b, 3, 3, h, w).copy_(sources)
             occupancy = svf[:, k:k + 1]
             torch.sum(gathered, 1, keepdim=True, out=occupancy)
