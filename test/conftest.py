@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import os
-import random
 
 import pytest
 
-from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE
+from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE, reserve_private_domain
 
 # Set before anything imports rclpy / creates a participant. Tests always use the shipped SHM-only profile,
-# whatever the developer's shell says, and a random domain so parallel runs on one machine do not cross-talk.
+# whatever the developer's shell says, and a reserved private domain so parallel runs on one machine do not
+# cross-talk (random alone collided now and then).
 os.environ[PROFILE_ENV] = str(SHM_ONLY_PROFILE)
 os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)))
+os.environ["ROS_DOMAIN_ID"] = str(reserve_private_domain(1, 100))
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
 

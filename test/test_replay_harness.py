@@ -7,6 +7,7 @@ import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
@@ -63,6 +64,26 @@ def test_open_loop_reports_table_one_columns(setup):
     vtt = metrics["vtt"]["open_loop"]
     assert vtt["samples"] == table["samples"] and 0.0 < vtt["svf_diff_pct"] < 100.0  # from the published cost maps
     assert "SVF diff" in (out / "summary.md").read_text()
+
+
+def test_pipelined_open_loop_gives_the_lock_step_plans_on_an_isolated_stack(setup):
+    from vtt_ros.harness.runner import Harness, StackOptions, StackProcess, run_open_loop
+
+    plans = {}
+    for in_flight, isolated in ((1, False), (3, True)):
+        options = StackOptions(checkpoint=str(setup / "tiny.pt"), isolated=isolated)
+        stack = StackProcess(options, setup / f"stack_{in_flight}.log")
+        harness = Harness(setup / f"pipelined_{in_flight}", options.domain_id)
+        try:
+            harness.wait_ready(stack)
+            plans[in_flight] = run_open_loop(harness, stack, setup / "logs" / "lane_change", 4.0, in_flight).plans
+        finally:
+            harness.close()
+            stack.stop()
+    assert len(plans[1]) >= 35 and plans[3].keys() == plans[1].keys()
+    for stamp, lock_step in plans[1].items():  # same inputs per frame: the same plan, up to float rounding of
+        # the model's kernels between two processes (seen: 5e-5 m)
+        assert np.abs(plans[3][stamp].xy_m - lock_step.xy_m).max() < 1e-2
 
 
 def test_a_dropped_message_fails_loudly():

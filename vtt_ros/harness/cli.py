@@ -103,7 +103,7 @@ class Evaluation:
     def stack_options(self, planner: str) -> StackOptions:
         params = [str(p) for p in self.args.params] if self.args.params else []
         return StackOptions(backend=planner, checkpoint=self.args.checkpoint or "", params_files=params,
-                            num_threads=self.args.threads)
+                            num_threads=self.args.threads, isolated=self.args.isolated)
 
     def run(self, logs: list[Path]) -> None:
         planners = [p for p in self.args.planners if not (p == "expert" and self.args.mode == "open-loop")]
@@ -121,7 +121,8 @@ class Evaluation:
             try:
                 harness.wait_ready(stack)
                 if self.args.mode == "open-loop":
-                    result = run_open_loop(harness, stack, log_path, self.args.max_seconds)
+                    result = run_open_loop(harness, stack, log_path, self.args.max_seconds,
+                                           self.args.frames_in_flight)
                     self._add_open_loop(planner, log, result.plans, result.cost_maps)
                 elif self.args.mode == "log-sim":
                     result = run_log_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m, self.args.max_seconds)
@@ -262,6 +263,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--limit", type=int, default=None, help="at most this many logs")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the planner")
     parser.add_argument("--max-seconds", type=float, default=None, help="replay at most this much of each log")
+    parser.add_argument("--isolated", action="store_true", help="run the stack as one process per node "
+                        "(vtt-stack --isolated): faster on few cores")
+    parser.add_argument("--frames-in-flight", type=int, default=2,
+                        help="open-loop: frames published ahead of their plan (1 = strict lock-step; the plans "
+                             "are the same, more overlaps BEV drawing with inference)")
     parser.add_argument("--sensor-range-m", type=float, default=50.0,
                         help="world-sim: perception range (the sample bags were recorded with 50 m)")
     parser.add_argument("--no-figures", action="store_true")
@@ -269,7 +275,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not 1 <= args.frames_in_flight <= 8:
+        parser.error(f"--frames-in-flight must be 1..8 (the stack's queues hold 8 frames), not {args.frames_in_flight}")
     started = time.monotonic()
     try:
         logs = find_logs(Path(args.logs), args.split)[:args.limit]

@@ -13,7 +13,6 @@ No wall-clock sleeps pace the replay; a missing answer within ``answer_timeout_s
 
 from __future__ import annotations
 
-import random
 import subprocess
 import sys
 import time
@@ -32,7 +31,7 @@ from msg_adapters.control import command_from_msgs
 from msg_adapters.factory import rclpy_class
 from vtt_ros.bev.costmap import grid_to_bev
 from vtt_ros.control.bicycle import KinematicBicycle
-from vtt_ros.dds import confine_this_process, confined_env
+from vtt_ros.dds import confine_this_process, confined_env, reserve_private_domain
 from vtt_ros.harness.player import BagPlayer, read_raw
 from vtt_ros.harness.recorder import BagRecorder
 from vtt_ros.logs.reader import LogData
@@ -61,8 +60,8 @@ INPUT_TYPES = {"/map/lanes": "visualization_msgs/msg/MarkerArray", "/planning/ro
 
 
 def private_domain_id() -> int:
-    """A random ROS domain in 1..100 (0 and 101+ are left to the user)."""
-    return random.SystemRandom().randint(1, 100)
+    """A ROS domain in 1..100 (0 and 101+ are left to the user) reserved for this process on this machine."""
+    return reserve_private_domain(1, 100)
 
 
 # One private domain per harness process (harness node + the stacks it starts), so concurrent replays and other
@@ -156,10 +155,14 @@ class Harness:
         self.plan_received_ns: dict[int, int] = {}  # plan stamp -> wall time it arrived (latency benchmarks)
         self.commands: dict[int, Any] = {}
         self.cost_maps: dict[int, dict[int, Any]] = {}  # stamp -> step index -> OccupancyGrid
+        # a deep queue: with frames in flight several plans can arrive between two spins (depth 1 would drop them)
         self.node.create_subscription(rclpy_class("nav_msgs/msg/Path"), "/planning/trajectory", self._on_plan,
-                                      LATCHED_QOS)
+                                      RECORD_QOS)
         self.node.create_subscription(rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
                                       self._on_command, STREAM_QOS)
+        self.drawn_stamps: set[int] = set()  # stamps bev_node has drawn (its /planning/bev_states)
+        self.node.create_subscription(rclpy_class("sensor_msgs/msg/JointState"), "/planning/bev_states",
+                                      lambda m: self.drawn_stamps.add(ma.stamp_to_ns(m.header.stamp)), STREAM_QOS)
         outputs = OUTPUT_TOPICS if outputs is None else outputs
         for k, topic in enumerate(COST_TOPICS[:12]):
             if topic in outputs:
@@ -216,6 +219,13 @@ class Harness:
                                   f"(stack {'alive' if stack.alive() else 'DEAD'}; log: {stack.log_path})")
         return self.plans[stamp_ns]
 
+    def wait_drawn(self, stamp_ns: int, stack: StackProcess) -> None:
+        """Wait until bev_node has published the BEV states of ``stamp_ns``."""
+        if not self.spin_until(lambda: stamp_ns in self.drawn_stamps or not stack.alive(), self.answer_timeout_s) \
+                or stamp_ns not in self.drawn_stamps:
+            raise ReplayLossError(f"no /planning/bev_states for stamp {stamp_ns} within {self.answer_timeout_s} s "
+                                  f"(stack {'alive' if stack.alive() else 'DEAD'}; log: {stack.log_path})")
+
     def wait_command(self, after_ns: int, stack: StackProcess) -> Any:
         def ready() -> bool:
             return any(s >= after_ns for s in self.commands) or not stack.alive()
@@ -244,15 +254,24 @@ class Harness:
         rclpy.shutdown(context=self.context)
 
 
-def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float | None = None) -> ReplayResult:
-    """Publish the bag's inputs in lock-step and collect one plan per odometry stamp (the first ``max_s``)."""
+def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float | None = None,
+                  frames_in_flight: int = 1) -> ReplayResult:
+    """Publish the bag's inputs and collect one plan per odometry stamp (the first ``max_s``).
+
+    ``frames_in_flight = 1``: lock-step (the next stamp goes out when the plan of this one is in).
+    ``frames_in_flight = n > 1``: pipelined - the next stamp goes out as soon as bev_node has drawn this one
+    (its /planning/bev_states arrived, so inputs of different stamps never mix in one BEV), with at most ``n``
+    frames waiting for their plan; bev_node and the harness then work while planner_node infers, so the
+    replay runs at the planner's speed. The plans are the same: every frame is still planned on its own inputs.
+    """
     start = time.monotonic()
     messages = list(read_raw(bag))
     if max_s is not None and messages:
         end_ns = messages[0][2] + int(max_s * NS_PER_S)
         messages = [m for m in messages if m[2] <= end_ns]
     result = ReplayResult()
-    odometry_stamps = []
+    odometry_stamps: list[int] = []
+    waiting: list[int] = []  # published odometry stamps whose plan has not been collected
     for k, (topic, _msgtype, t_ns, raw) in enumerate(messages):
         harness.publish_raw(topic, t_ns, raw)
         result.published[topic] = result.published.get(topic, 0) + 1
@@ -262,17 +281,27 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float
             harness.spin_until(lambda: False, 0.5)  # latched map + route reach the nodes before the first frame
         last_of_stamp = k + 1 == len(messages) or messages[k + 1][2] != t_ns
         if last_of_stamp and odometry_stamps and odometry_stamps[-1] == t_ns:
-            result.plans[t_ns] = ma.trajectory_from_path(harness.wait_plan(t_ns, stack))
-            if harness.cost_maps or result.cost_maps or len(result.plans) == 1:  # a backend without cost maps:
-                harness.spin_until(lambda t=t_ns: len(harness.cost_maps.get(t, {})) == 12, 0.5)  # no wait
-            maps = harness.cost_maps_at(t_ns)
-            if maps is not None:
-                result.cost_maps[t_ns] = maps
+            waiting.append(t_ns)
+            if frames_in_flight > 1:
+                harness.wait_drawn(t_ns, stack)
+            while len(waiting) >= frames_in_flight:
+                _collect_plan(harness, stack, result, waiting.pop(0))
+    while waiting:
+        _collect_plan(harness, stack, result, waiting.pop(0))
     result.wall_s = time.monotonic() - start
     result.sim_s = (odometry_stamps[-1] - odometry_stamps[0]) / NS_PER_S if len(odometry_stamps) > 1 else 0.0
     result.recorded = dict(harness.recorder.counts)
     check_no_loss(harness, result, len(odometry_stamps))
     return result
+
+
+def _collect_plan(harness: Harness, stack: StackProcess, result: ReplayResult, t_ns: int) -> None:
+    result.plans[t_ns] = ma.trajectory_from_path(harness.wait_plan(t_ns, stack))
+    if harness.cost_maps or result.cost_maps or len(result.plans) == 1:  # a backend without cost maps: no wait
+        harness.spin_until(lambda: len(harness.cost_maps.get(t_ns, {})) == 12, 0.5)
+    maps = harness.cost_maps_at(t_ns)
+    if maps is not None:
+        result.cost_maps[t_ns] = maps
 
 
 def check_no_loss(harness: Harness, result: ReplayResult, frames: int) -> None:

@@ -52,6 +52,7 @@ BACKENDS = ("vtt", "constant_velocity")
 RUNTIMES = ("torch", "onnx", "int8")
 NUM_COST_MAPS = 12
 PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
+OBJECTS_BUFFER = 20  # perception frames kept so a frame is checked against the objects of its own stamp
 
 _LIMITS = SafetyLimits()
 PARAMETERS: ParameterTable = {
@@ -107,7 +108,7 @@ class PlannerNode(Node):
         self._configure(make_backend_safely=True)
         self.images: dict[int, Image] = {}
         self.states: dict[int, JointState] = {}
-        self.objects: Any = None
+        self.objects: dict[int, Any] = {}  # stamp -> ObjectsFrame
         self.plans_published = 0
         self.safe_stops = 0
         self.path_pub = self.create_publisher(Path, "/planning/trajectory", LATCHED_QOS)
@@ -170,7 +171,10 @@ class PlannerNode(Node):
     @guarded
     def on_objects(self, msg: MarkerArray) -> None:
         try:
-            self.objects, _warnings = ma.objects_from_markers(msg, self.param("map_frame"))
+            frame, _warnings = ma.objects_from_markers(msg, self.param("map_frame"))
+            self.objects[frame.stamp_ns] = frame
+            while len(self.objects) > OBJECTS_BUFFER:
+                self.objects.pop(min(self.objects))
         except ma.AdapterError as err:
             self._warn(f"objects ignored by the safety gate: {err}")
 
@@ -185,13 +189,19 @@ class PlannerNode(Node):
             for old in [s for s in self.states if s < stamp_ns]:
                 self.states.pop(old)
 
+    def objects_at(self, stamp_ns: int) -> Any:
+        """The newest perception frame not newer than ``stamp_ns`` (None if none): the gate never looks at
+        objects the BEV of this frame could not have seen (frames may queue while the model runs)."""
+        usable = [s for s in self.objects if s <= stamp_ns]
+        return self.objects[max(usable)] if usable else None
+
     # -- planning -----------------------------------------------------------------------------------------
     def plan(self, image: Image, states_msg: JointState) -> None:
         t0 = time.perf_counter()
         try:
             stamp, raster = ma.bev_from_image(image)
             _stamp, states, pose = ma.states_from_msg(states_msg)
-            result = self.pipeline.plan(raster, states, pose, stamp, self.objects)
+            result = self.pipeline.plan(raster, states, pose, stamp, self.objects_at(stamp))
         except (ma.AdapterError, ValueError) as err:
             self._warn(f"frame skipped: {err}")
             return self._publish_health(ERROR, f"frame skipped: {err}", {})
