@@ -59,12 +59,19 @@ def run_log(log: Path, checkpoint: Path, out: Path, max_seconds: float | None, s
 
 
 def evaluate(name: str, checkpoint: Path, out: Path, manifest: Path, max_seconds: float | None,
-             sensor_range_m: float, pythonpath: str | None, limit: int | None = None) -> list[str]:
-    """Run every held-out log not yet done (retry once); the names of the logs that failed twice."""
+             sensor_range_m: float, pythonpath: str | None, limit: int | None = None,
+             shuffle_seed: int | None = None) -> list[str]:
+    """Run every held-out log not yet done (retry once); the names of the logs that failed twice.
+
+    ``shuffle_seed`` runs the logs in a seeded random order, so that an evaluation stopped early (the table
+    uses the logs every model finished) covers a random subset of maps and scenarios, not the first maps."""
     from tqdm import tqdm
 
+    logs = held_out_logs(manifest)
+    if shuffle_seed is not None:
+        logs = [logs[i] for i in np.random.default_rng(shuffle_seed).permutation(len(logs))]
     failed = []
-    for log in tqdm(held_out_logs(manifest)[:limit], desc=f"eval {name}", unit="log"):
+    for log in tqdm(logs[:limit], desc=f"eval {name}", unit="log"):
         target = out / name / log.name
         if (target / "metrics.json").is_file():
             continue
@@ -163,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--max-seconds", type=float, default=30.0)
     run.add_argument("--sensor-range-m", type=float, default=60.0, help="the expert logs were recorded with 60 m")
     run.add_argument("--limit", type=int, default=None)
+    run.add_argument("--shuffle-seed", type=int, default=None, help="run the logs in this seeded random order")
     run.add_argument("--pythonpath", default=None,
                      help="run the harness from this source tree (e.g. a frozen snapshot) instead of this one")
     tab = sub.add_parser("table", help="the comparison table of evaluated models")
@@ -171,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "run":
         failed = evaluate(args.name, args.checkpoint, args.out, args.manifest.resolve(), args.max_seconds,
-                          args.sensor_range_m, args.pythonpath, args.limit)
+                          args.sensor_range_m, args.pythonpath, args.limit, args.shuffle_seed)
         print(f"{args.name}: done; failed twice: {failed or 'none'}")
         return 1 if failed else 0
     table = comparison(args.out, args.names)
