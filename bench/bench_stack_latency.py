@@ -15,7 +15,9 @@ Variants, timed one after the other in one run (the machine is noisy; compare ro
 Goal (issue: >= 20 Hz on 2 cores at the default config): every frame of a 20 Hz input planned (<= 2 % dropped)
 with a median input -> plan latency below one frame period (50 ms). Prints a table, writes
 bench/stack_latency.json.
-Run: .venv/bin/python bench/bench_stack_latency.py [--runtime torch int8] [--seconds 15] [--rate-hz 20]
+At ``--config paper`` the stack runs a random-init paper-size model on the 512 x 512 BEV (params/bev.yaml).
+Run: .venv/bin/python bench/bench_stack_latency.py [--config default paper] [--runtime torch int8]
+     [--stack one-process isolated] [--harness vehicle visualiser] [--seconds 15] [--rate-hz 20]
 """
 
 from __future__ import annotations
@@ -74,12 +76,40 @@ def publish_frame(harness: Harness, log: LogData, k: int, stamp_ns: int, factory
     harness.publish_raw("/localization/odometry", stamp_ns, bytes(serialize_message(odom)))
 
 
-def run(runtime: str, stack_kind: str, visualiser: bool, seconds: float, rate_hz: float, log: LogData,
-        out_dir: Path) -> dict:
-    name = f"{runtime}_{stack_kind}_{'vis' if visualiser else 'veh'}"
-    options = StackOptions(extra_params={"use_sim_time": "false", "runtime": runtime, "max_odometry_age_s": "1.0"},
-                           isolated=stack_kind == "isolated",
-                           executor="single-threaded" if stack_kind == "one-process-st" else "multi-threaded")
+def paper_checkpoint(folder: Path) -> Path:
+    """A seeded random-init paper-size checkpoint (512 x 512 BEV; latency does not depend on the weights)."""
+    import torch
+
+    from vtt_ros.bev import preset
+    from vtt_ros.model.config import ModelConfig
+    from vtt_ros.model.factory import build_model
+    from vtt_ros.train.checkpoint import save_checkpoint
+
+    bev_cfg = preset("paper")
+    cfg = ModelConfig.from_bev_config(bev_cfg, "paper")
+    torch.manual_seed(0)
+    path = folder / "bench_paper.pt"
+    save_checkpoint(path, build_model(cfg), cfg, bev_cfg, {"note": "bench_stack_latency random init"})
+    return path
+
+
+def stack_options(config: str, runtime: str, stack_kind: str, folder: Path) -> StackOptions:
+    """The shipped checkpoint on the fast BEV (default) or a paper-size one on the paper BEV."""
+    params = [str(ROOT / "params" / "bev.yaml")]
+    extra = {"use_sim_time": "false", "runtime": runtime, "max_odometry_age_s": "1.0"}
+    if config == "default":
+        params.append(str(ROOT / "params" / "bev_fast.yaml"))
+    else:
+        extra["checkpoint"] = str(paper_checkpoint(folder))
+    params += [str(ROOT / "params" / name) for name in ("planner.yaml", "controller.yaml")]
+    return StackOptions(params_files=params, extra_params=extra, isolated=stack_kind == "isolated",
+                        executor="single-threaded" if stack_kind == "one-process-st" else "multi-threaded")
+
+
+def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: float, rate_hz: float,
+        log: LogData, out_dir: Path) -> dict:
+    name = f"{config}_{runtime}_{stack_kind}_{'vis' if visualiser else 'veh'}"
+    options = stack_options(config, runtime, stack_kind, out_dir)
     stack = StackProcess(options, out_dir / f"stack_{name}.log")
     harness = Harness(out_dir / f"latency_{name}", answer_timeout_s=30.0,
                       outputs=OUTPUT_TOPICS if visualiser else VEHICLE_OUTPUTS)
@@ -111,6 +141,7 @@ def run(runtime: str, stack_kind: str, visualiser: bool, seconds: float, rate_hz
         harness.close()
         stack.stop()
     row = summarise(name, runtime, stack_kind, visualiser, rate_hz, sent, harness, commands)
+    row["config"] = config
     row["stack_cpu_ms_per_frame"] = sum(cpu_ms_per_frame.values())
     row["cpu_ms_per_frame_by_process"] = cpu_ms_per_frame
     return row
@@ -131,7 +162,8 @@ def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_h
             command_ms.append((command_ns[after] - stamp) / 1e6)
     dropped = 1.0 - len(plan_ms) / max(1, len(sent))
     plan = stats(plan_ms)
-    ok = dropped <= MAX_DROPPED and plan["median_ms"] is not None and plan["median_ms"] < 1e3 / rate_hz
+    ok = dropped <= MAX_DROPPED and plan["median_ms"] is not None and plan["median_ms"] < 1e3 / rate_hz \
+        and rate_hz >= 20.0
     return {"name": name, "runtime": runtime, "stack": stack_kind,
             "harness": "visualiser" if visualiser else "vehicle", "input_rate_hz": rate_hz, "frames": len(sent),
             "dropped_fraction": dropped, "input_to_plan": plan, "input_to_command": stats(command_ms),
@@ -148,34 +180,40 @@ def print_table(rows: list[dict]) -> None:
     def fmt(v: float | None) -> str:
         return f"{v:.1f}" if v is not None else "-"
 
-    print(f"{'runtime':>7} | {'stack':>11} | {'harness':>10} | {'in Hz':>5} | {'frames':>6} | {'dropped':>7} | "
-          f"{'plan med':>8} | {'plan p90':>8} | {'cmd med':>7} | {'cmd p90':>7} | {'cpu/frame':>9} | goal (>= 20 Hz)")
+    print(f"{'config':>7} | {'runtime':>7} | {'stack':>14} | {'harness':>10} | {'in Hz':>5} | {'frames':>6} | "
+          f"{'dropped':>7} | {'plan med':>8} | {'plan p90':>8} | {'cmd med':>7} | {'cmd p90':>7} | {'cpu/frame':>9} | "
+          "goal (>= 20 Hz)")
     for r in rows:
         p, c = r["input_to_plan"], r["input_to_command"]
-        verdict = "met" if r["goal_met"] else \
+        verdict = "n/a (input below 20 Hz)" if r["input_rate_hz"] < 20.0 else "met" if r["goal_met"] else \
             f"MISSED (median {fmt(p['median_ms'])} ms vs {1e3 / r['input_rate_hz']:.0f}; " \
             f"{100 * r['dropped_fraction']:.0f} % dropped)"
-        print(f"{r['runtime']:>7} | {r['stack']:>11} | {r['harness']:>10} | {r['input_rate_hz']:>5g} | "
-              f"{r['frames']:>6} | {100 * r['dropped_fraction']:>6.1f}% | {fmt(p['median_ms']):>8} | "
+        print(f"{r['config']:>7} | {r['runtime']:>7} | {r['stack']:>14} | {r['harness']:>10} | "
+              f"{r['input_rate_hz']:>5g} | {r['frames']:>6} | {100 * r['dropped_fraction']:>6.1f}% | "
+              f"{fmt(p['median_ms']):>8} | "
               f"{fmt(p['p90_ms']):>8} | {fmt(c['median_ms']):>7} | {fmt(c['p90_ms']):>7} | "
               f"{r['stack_cpu_ms_per_frame']:>7.1f}ms | {verdict}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", nargs="+", default=["default"], choices=["default", "paper"])
     parser.add_argument("--runtime", nargs="+", default=["torch"], choices=["torch", "onnx", "int8"])
     parser.add_argument("--stack", nargs="+", default=list(STACKS), choices=list(STACKS))
     parser.add_argument("--harness", nargs="+", default=["vehicle", "visualiser"], choices=["vehicle", "visualiser"])
     parser.add_argument("--seconds", type=float, default=15.0, help="input duration per variant, s")
-    parser.add_argument("--rate-hz", type=float, default=20.0, help="input frames per second")
+    parser.add_argument("--rate-hz", type=float, default=20.0, help="input frames per second (default config)")
+    parser.add_argument("--paper-rate-hz", type=float, default=4.0,
+                        help="input frames per second at the paper config (its frame takes ~100-300 ms)")
     parser.add_argument("--bag", type=Path, default=ROOT / "bags" / "lane_change")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "stack_latency.json")
     args = parser.parse_args()
     work = Path("/tmp") / f"vtt_bench_latency_{os.getpid()}"
     work.mkdir(parents=True, exist_ok=True)
     log = read_log(args.bag)
-    rows = [run(runtime, stack, harness == "visualiser", args.seconds, args.rate_hz, log, work)
-            for runtime in args.runtime for stack in args.stack for harness in args.harness]
+    rate = {"default": args.rate_hz, "paper": args.paper_rate_hz}
+    rows = [run(config, runtime, stack, harness == "visualiser", args.seconds, rate[config], log, work)
+            for config in args.config for runtime in args.runtime for stack in args.stack for harness in args.harness]
     print_table(rows)
     result = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                           "load_average_1min": os.getloadavg()[0]},

@@ -246,7 +246,8 @@ def bench_training(cfg_name: str, batch_size: int, repeats: int) -> float:
 
 def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folder: Path,
                  backend: str = "vtt") -> dict[str, float]:
-    """Open-loop lock-step replay of ``bag`` through a ``vtt-stack`` process (DDS, real nodes).
+    """Open-loop replay of ``bag`` through a ``vtt-stack --isolated`` process (DDS, real nodes), pipelined with two
+    frames in flight (vtt-replay's default: BEV drawing and the harness overlap the planner's inference).
 
     Returns wall / sim seconds, frames, x real time and the median input -> plan latency (ms): from the last
     input message of a stamp to the trajectory of that stamp arriving at the harness.
@@ -256,7 +257,7 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
     params = [str(ROOT / "params" / "bev.yaml")] + ([str(ROOT / "params" / "bev_fast.yaml")]
                                                     if CONFIGS[cfg_name] == "fast" else [])
     options = StackOptions(backend=backend, checkpoint=str(checkpoint), params_files=params, num_threads=THREADS,
-                           extra_params={"runtime": runtime})
+                           extra_params={"runtime": runtime}, isolated=True)
     name = f"{cfg_name}_{backend}_{runtime}"
     folder.mkdir(parents=True, exist_ok=True)
     stack = StackProcess(options, folder / f"stack_{name}.log")
@@ -279,7 +280,7 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
         if not planner_up:
             raise RuntimeError(f"planner_node never subscribed its inputs (log: {stack.log_path})")
         harness.spin_until(lambda: False, 1.5)  # discovery between bev_node and planner_node settles
-        result = run_open_loop(harness, stack, bag)
+        result = run_open_loop(harness, stack, bag, frames_in_flight=2)  # pipelined, as vtt-replay runs it
     finally:
         harness.close()
         stack.stop()
