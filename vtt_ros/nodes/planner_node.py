@@ -133,6 +133,9 @@ class PlannerNode(Node):
             if names & {"backend", "checkpoint", "num_threads", "runtime", *BEV_GEOMETRY}:
                 # load now, so that a bad checkpoint is rejected with its reason and the old one keeps running
                 self._pending_backend = make_backend(values)
+            target = self._pending_backend or (self.pipeline.backend if self.pipeline else None)
+            if hasattr(target, "set_temperature"):  # e.g. an old ONNX graph with the temperature fixed at 1
+                target.set_temperature(values["vi_temperature"])
         except Exception as err:  # noqa: BLE001 - any load failure must become a rejection, not a crash
             return SetParametersResult(successful=False, reason=f"{type(err).__name__}: {err}")
         return SetParametersResult(successful=True)
@@ -154,7 +157,10 @@ class PlannerNode(Node):
                                         "falling back to constant_velocity")
                 backend = ConstantVelocityBackend()
         if hasattr(backend, "set_temperature"):
-            backend.set_temperature(values["vi_temperature"])
+            try:
+                backend.set_temperature(values["vi_temperature"])
+            except ValueError as err:  # only at start-up: at run time the on-set callback rejected it already
+                self.get_logger().error(f"vi_temperature {values['vi_temperature']} not applied: {err}")
         limits = SafetyLimits(**{f.name: values[f"safety.{f.name}"] for f in fields(SafetyLimits)})
         self.pipeline = PlanningPipeline(backend, bev_config_from_values(values), limits,
                                          safety_enabled=values["safety.enabled"])
