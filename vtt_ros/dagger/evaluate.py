@@ -147,7 +147,7 @@ def markdown(table: dict[str, Any]) -> str:
         rows.append([name, o.get("routes", 0)] + [m["per_scenario"][s].get("ds_pct") for s in scenarios]
                     + [o.get("ds_pct"), o.get("rc_pct"), o.get("collision_rate_pct"), o.get("offroad_rate_pct"),
                        o.get("offroad_time_pct")])
-    formats = {h: "{:.1f}" for h in header[2:]}
+    formats = {"routes": "{:d}", **{h: "{:.1f}" for h in header[2:]}}
     text = markdown_table(header, rows, formats)
     names = list(table["models"])
     for name in names[1:]:
