@@ -20,8 +20,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-import numpy as np
-
 from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, state_vector
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.control.bicycle import KinematicBicycle
@@ -174,12 +172,3 @@ def rollout_world_sim(log: LogData, backend: PlannerBackend, bev_cfg: BevConfig,
         sim.close()
     return out
 
-
-def deviation_profile(rollout: Rollout, expert_ego: list[EgoState]) -> np.ndarray:
-    """Distance of every visited state to the expert's path ``[N]`` m (for reports)."""
-    expert = ExpertPath(expert_ego)
-    station, out = None, []
-    for ego in rollout.frames.ego:
-        station, dist, _ = expert.locate(ego, station)
-        out.append(dist)
-    return np.asarray(out)

@@ -21,6 +21,7 @@ the log's own future.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -54,8 +55,6 @@ def write_rollout_log(out_dir: Path, rollout: Rollout, source: LogData, round_nu
                    "generator": f"vtt-dagger round {round_number} (world-sim rollout, OSQP recovery labels)"})
     world = dict(source.world)
     if world:
-        import os
-
         world["map_dir"] = os.path.relpath((source.path / world["map_dir"]).resolve(), out_dir.resolve())
         world["dagger"] = {"round": round_number, "source_log": str(source.path), "policy": policy,
                            "end_reason": rollout.end_reason}
