@@ -35,7 +35,8 @@ def test_the_table_compares_models_on_the_logs_all_of_them_finished(tmp_path):
     assert after["overall"]["collision_rate_pct"] == 0.0 and after["overall"]["offroad_rate_pct"] == 0.0
     assert before["per_scenario"]["left_turn"]["ds_pct"] == pytest.approx(60.0)
     assert before["per_scenario"]["left_turn"]["routes"] == 1 and before["per_scenario"]["u_turn"]["routes"] == 0
-    d = table["models"]["after"]["vs_first"]
+    assert table["models"]["before"]["paired"] == {}
+    d = table["models"]["after"]["paired"]["before"]
     assert d["ds_diff_pp"] == pytest.approx(20.0) and d["better_routes"] == 1 and d["worse_routes"] == 0
     assert d["ci95_low_pp"] == pytest.approx(0.0) and d["ci95_high_pp"] == pytest.approx(40.0)
     text = markdown(table)

@@ -107,22 +107,20 @@ def comparison(out: Path, names: list[str]) -> dict[str, Any]:
     per_model = {name: episodes(out, name) for name in names}
     common = sorted(set.intersection(*(set(e) for e in per_model.values()))) if per_model else []
     table: dict[str, Any] = {"logs": common, "models": {}}
-    reference = None
+    earlier: dict[str, np.ndarray] = {}
     for name, found in per_model.items():
         rows = [found[log] for log in common]
         table["models"][name] = {"overall": summarize(rows), "per_scenario": {
             s: summarize([r for r in rows if s in r["scenario_types"]]) for s in SCENARIO_TYPES}}
         ds = np.array([r["driving_score"] for r in rows])
-        if reference is None:
-            reference = ds
-        else:
-            table["models"][name]["vs_first"] = paired_difference(ds, reference)
+        table["models"][name]["paired"] = {other: paired_difference(ds, ref) for other, ref in earlier.items()}
+        earlier[name] = ds
     return table
 
 
 def paired_difference(ds: np.ndarray, reference: np.ndarray, resamples: int = 10000, seed: int = 0
                       ) -> dict[str, float]:
-    """Mean per-route DS difference (percentage points) to the first model, its 95 % paired-bootstrap interval
+    """Mean per-route DS difference (percentage points) to a reference model, its 95 % paired-bootstrap interval
     over routes, and how many routes got better / worse (by more than 1 point)."""
     diff = 100.0 * (np.asarray(ds, float) - np.asarray(reference, float))
     if len(diff) == 0:
@@ -149,13 +147,12 @@ def markdown(table: dict[str, Any]) -> str:
                        o.get("offroad_time_pct")])
     formats = {"routes": "{:d}", **{h: "{:.1f}" for h in header[2:]}}
     text = markdown_table(header, rows, formats)
-    names = list(table["models"])
-    for name in names[1:]:
-        d = table["models"][name].get("vs_first")
-        if d:
-            text += (f"\n{name} vs {names[0]}: DS {d['ds_diff_pp']:+.1f} points per route (95 % paired bootstrap "
-                     f"[{d['ci95_low_pp']:+.1f}, {d['ci95_high_pp']:+.1f}]), {d['better_routes']} routes better, "
-                     f"{d['worse_routes']} worse (> 1 point).\n")
+    for name, model in table["models"].items():
+        for other, d in model.get("paired", {}).items():
+            if d:
+                text += (f"\n{name} vs {other}: DS {d['ds_diff_pp']:+.1f} points per route (95 % paired bootstrap "
+                         f"[{d['ci95_low_pp']:+.1f}, {d['ci95_high_pp']:+.1f}]), {d['better_routes']} routes "
+                         f"better, {d['worse_routes']} worse (by more than 1 point).\n")
     return text
 
 
