@@ -103,6 +103,7 @@ def stack_options(config: str, runtime: str, stack_kind: str, folder: Path) -> S
         extra["checkpoint"] = str(paper_checkpoint(folder))
     params += [str(ROOT / "params" / name) for name in ("planner.yaml", "controller.yaml")]
     return StackOptions(params_files=params, extra_params=extra, isolated=stack_kind == "isolated",
+                        input_queue_depth=None,  # real time: the node's default (plan on the newest frame)
                         executor="single-threaded" if stack_kind == "one-process-st" else "multi-threaded")
 
 

@@ -189,3 +189,26 @@ def test_malformed_frames_never_crash(running):
     client.plan(11 * 10**9)
     assert proc.poll() is None
     assert "step" in log.read_text() and "NaN" in log.read_text()
+
+
+def test_input_queue_depth_one_skips_to_the_newest_frame_and_can_change_at_run_time(running):
+    _, client, _ = running
+
+    def burst(first_s: int, count: int = 8) -> list[int]:
+        """Publish ``count`` frames back to back (faster than the planner plans); stamps that were planned."""
+        stamps = [(first_s + k) * 10**9 for k in range(count)]
+        frames = [frame(t, ROAD) for t in stamps]  # built first: publishing must outrun planning
+        for image, states in frames:
+            client.bev_pub.publish(image)
+            client.states_pub.publish(states)
+        spin_until(client.ex, lambda: any(ma.stamp_to_ns(p.header.stamp) == stamps[-1] for p in client.paths), 15.0)
+        spin_until(client.ex, lambda: False, 1.0)
+        return [t for t in stamps if any(ma.stamp_to_ns(p.header.stamp) == t for p in client.paths)]
+
+    newest_only = burst(20)
+    assert newest_only[-1] == 27 * 10**9 and len(newest_only) < 8  # the default depth 1 skips to the newest
+    assert client.set(input_queue_depth=10)[0].successful
+    spin_until(client.ex, lambda: False, 1.0)  # the new subscriptions are matched
+    assert len(burst(40)) == 8  # a deep queue (what replays set) plans every frame
+    assert not client.set(input_queue_depth=0)[0].successful
+    assert client.set(input_queue_depth=1)[0].successful

@@ -85,6 +85,8 @@ class StackOptions:
     domain_id: int = HARNESS_DOMAIN_ID
     isolated: bool = False  # vtt-stack --isolated: one process per node
     executor: str = "multi-threaded"  # vtt-stack --executor (one-process stack)
+    # planner_node's BEV queue: replays publish frames ahead and must lose none (None: the node's default, 1)
+    input_queue_depth: int | None = 10
 
 
 @dataclass
@@ -115,6 +117,8 @@ class StackProcess:
                   "num_threads": str(options.num_threads), **options.extra_params}
         if options.checkpoint:
             params["checkpoint"] = options.checkpoint
+        if options.input_queue_depth is not None:
+            params["input_queue_depth"] = str(options.input_queue_depth)
         args += ["--ros-args"] + [x for k, v in params.items() for x in ("-p", f"{k}:={v}")]
         self.log_path = log_path
         self._log = open(log_path, "w")  # noqa: SIM115 - closed in stop()

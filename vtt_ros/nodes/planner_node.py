@@ -28,6 +28,7 @@ from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile
 from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -64,6 +65,9 @@ PARAMETERS: ParameterTable = {
     "vi_temperature": (1.0, "soft value iteration temperature (1 = as trained)", float_range(0.05, 20.0)),
     "map_frame": ("map", "frame of the published trajectory and grids", {}),
     "publish_cost_maps": (True, "publish the 12 temporal cost maps, aggregate and route SVF", {}),
+    "input_queue_depth": (1, "BEV frames queued per input topic: 1 = always plan on the newest (a planner slower "
+                          "than its input skips frames instead of falling ever further behind); a replay that "
+                          "publishes frames ahead sets more", int_range(1, 100)),
     "safety.enabled": (True, "rule-based gate: replace unsafe plans by a comfortable stop", {}),
     **{f"safety.{f.name}": (getattr(_LIMITS, f.name), f"safety gate: {f.name}", float_range(0.0, 100.0))
        for f in fields(SafetyLimits)},
@@ -117,9 +121,14 @@ class PlannerNode(Node):
         self.aggregate_pub = self.create_publisher(OccupancyGrid, "/planning/cost_map_aggregated", LATCHED_QOS)
         self.svf_pub = self.create_publisher(OccupancyGrid, "/planning/route_svf", LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Image, "/planning/bev", self.on_image, STREAM_QOS)
-        self.create_subscription(JointState, "/planning/bev_states", self.on_states, STREAM_QOS)
+        self._bev_subscriptions = self._subscribe_bev()
         self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
+
+    def _subscribe_bev(self) -> list[Any]:
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.param("input_queue_depth"),
+                         reliability=STREAM_QOS.reliability, durability=STREAM_QOS.durability)
+        return [self.create_subscription(Image, "/planning/bev", self.on_image, qos),
+                self.create_subscription(JointState, "/planning/bev_states", self.on_states, qos)]
 
     # -- parameters ---------------------------------------------------------------------------------------
     def param(self, name: str) -> Any:
@@ -142,6 +151,10 @@ class PlannerNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self._configure(make_backend_safely=False)
+        if any(p.name == "input_queue_depth" for p in params):
+            for subscription in self._bev_subscriptions:
+                self.destroy_subscription(subscription)
+            self._bev_subscriptions = self._subscribe_bev()
 
     def _configure(self, make_backend_safely: bool) -> None:
         values = table_values(self, PARAMETERS)
