@@ -285,9 +285,29 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
         harness.close()
         stack.stop()
     frames = len(result.plans)
+    inference_ms = planner_inference_ms(folder / f"replay_{name}")
     return {"wall_s": result.wall_s, "sim_s": result.sim_s, "frames": float(frames),
+            "planner_inference_ms_per_frame": sum(inference_ms) / max(1, len(inference_ms)),
             "x_real_time": result.sim_s / max(result.wall_s, 1e-9), "wall_ms_per_frame": 1e3 * result.wall_s / frames,
             "input_to_plan_ms": statistics.median(latencies)}
+
+
+def planner_inference_ms(bag: Path) -> list[float]:
+    """planner_node's own backend time per frame (``backend_ms`` of its /diagnostics) from a replay's output bag:
+    wall-clock time in the same run as the replay, so the overhead below compares like with like on a busy box."""
+    from rosbags.highlevel import AnyReader
+
+    from msg_adapters import jazzy_typestore
+    from msg_adapters.diagnostics import diagnostics_to_health
+
+    values = []
+    with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic == "/diagnostics"]
+        for connection, _t, raw in reader.messages(connections=connections):
+            for health in diagnostics_to_health(reader.deserialize(raw, connection.msgtype)):
+                if "backend_ms" in health.values:
+                    values.append(float(health.values["backend_ms"]))
+    return values
 
 
 def replay_with_retry(cfg_name: str, checkpoint: Path, runtime: str, backend: str) -> dict[str, float] | None:
@@ -486,13 +506,14 @@ def add_replay_rows(rows: list[dict], extra: dict, cfg_name: str, checkpoint: Pa
         return
     extra[f"replay_{cfg_name}"] = {**runs, "constant_velocity": floor}
     add(rows, "input stamp -> plan (stack, DDS)", cfg_name, "ms",
-        {rt: r["input_to_plan_ms"] for rt, r in runs.items()}, "lock-step replay, median")
+        {rt: r["input_to_plan_ms"] for rt, r in runs.items()}, "replay, median wait for a plan")
     add(rows, "replay throughput", cfg_name, "x RT", {rt: r["x_real_time"] for rt, r in runs.items()},
-        f"{REPLAY_BAG.stem}, open-loop lock-step, 10 Hz frames")
-    overhead = {rt: 100.0 * (1.0 - model_ms[rt] / r["wall_ms_per_frame"])
+        f"{REPLAY_BAG.stem}, open-loop pipelined (2 frames in flight), 10 Hz frames")
+    overhead = {rt: 100.0 * (1.0 - r["planner_inference_ms_per_frame"] / r["wall_ms_per_frame"])
                 for rt, r in runs.items()}
     add(rows, "replay overhead beyond inference", cfg_name, "%", overhead,
-        "1 - model ms / replay wall ms per frame (includes BEV node, gate, MPC, DDS)")
+        "1 - planner_node's inference ms (its /diagnostics, same run) / replay wall ms per frame; open-loop, "
+        "vtt-stack --isolated, 2 frames in flight")
     add(rows, "replay wall per frame", cfg_name, "ms", {rt: r["wall_ms_per_frame"] for rt, r in runs.items()},
         f"constant-velocity planner (harness + nodes, no model): {floor['wall_ms_per_frame']:.1f} ms")
 
@@ -516,6 +537,27 @@ def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extr
     extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, {rt: stages["soft_vi_svf"][rt] for rt in RUNTIMES})
 
 
+REPLAY_ROWS = ("input stamp -> plan (stack, DDS)", "replay throughput", "replay overhead beyond inference",
+               "replay wall per frame", "replay")
+
+
+def rerun_replay_rows(out: Path) -> None:
+    """Replace the replay rows of an existing results.json (the other rows stay as measured)."""
+    result = json.loads(out.read_text())
+    rows = [r for r in result["rows"] if r["row"] not in REPLAY_ROWS]
+    fresh: list[dict] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for cfg_name in CONFIGS:
+            checkpoint = random_checkpoint(Path(tmp), cfg_name)  # as run_config (timings do not need weights)
+            onnx_for_checkpoint(checkpoint, "int8")  # exported before the stacks start, not inside them
+            add_replay_rows(fresh, result, cfg_name, checkpoint, {})
+    result["rows"] = rows + fresh
+    result["machine"]["replay_rows_load_avg_end"] = list(os.getloadavg())
+    print_table(fresh)
+    out.write_text(json.dumps(result, indent=2, default=float) + "\n")
+    print(f"replaced the replay rows in {out}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=20)
@@ -526,10 +568,14 @@ def main() -> None:
     parser.add_argument("--cache", default=str(ROOT / "data" / "cache_fast"), help="sample cache for accuracy rows")
     parser.add_argument("--accuracy-frames", type=int, default=300)
     parser.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
+    parser.add_argument("--replay-rows", action="store_true",
+                        help="only re-run the replay rows (both configs) and replace them in --out")
     args = parser.parse_args()
     global THREADS
     THREADS = args.threads
     torch.set_num_threads(THREADS)
+    if args.replay_rows:
+        return rerun_replay_rows(Path(args.out))
     repeats = 5 if args.quick else args.repeats
     rows: list[dict] = []
     extra: dict[str, object] = {}
