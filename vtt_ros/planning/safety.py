@@ -111,21 +111,22 @@ def _offroad_fractions(traj: np.ndarray, raster: np.ndarray, cfg: BevConfig, sam
 
 
 def _overlaps_any(box: np.ndarray, others: np.ndarray) -> bool:
-    """Separating-axis test of one convex quad ``[4, 2]`` against ``[N, 4, 2]``."""
-    for other in others:
-        if _quads_overlap(box, other):
-            return True
-    return False
+    """Separating-axis test of one convex quad ``[4, 2]`` against ``[N, 4, 2]``, all N at once."""
+    if len(others) == 0:
+        return False
+    return bool(quads_overlap(np.broadcast_to(box, others.shape), others).any())
 
 
-def _quads_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    for poly in (a, b):
-        edges = np.roll(poly, -1, axis=0) - poly
-        for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
-            pa, pb = a @ (nx, ny), b @ (nx, ny)
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True
+def quads_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Separating-axis test of convex quads, pairwise: ``a``, ``b`` ``[N, 4, 2]`` -> ``[N]`` bool (touching counts
+    as overlapping). The axes are the edge normals of both quads; a pair is apart if any axis separates it."""
+    quads = np.concatenate([a, b], axis=1)  # [N, 8, 2]: edges of a (0..3) and of b (4..7)
+    edges = np.concatenate([np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b], axis=1)
+    normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)  # [N, 8, 2]
+    proj = np.einsum("nkd,nad->nka", normals, quads)  # [N, 8 axes, 8 corners]
+    pa, pb = proj[..., :4], proj[..., 4:]
+    separated = (pa.max(-1) < pb.min(-1)) | (pb.max(-1) < pa.min(-1))
+    return ~separated.any(axis=1)
 
 
 def safe_stop(path_ego: np.ndarray | None, v0_mps: float, dt_s: float, steps: int, decel_mps2: float) -> np.ndarray:
