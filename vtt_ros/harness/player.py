@@ -1,7 +1,7 @@
 """Publish a rosbag2 log's recorded messages to the running stack, in bag order, with the topics' proper QoS.
 
-Messages go from the bag's CDR bytes straight into rclpy messages (``rclpy.serialization.deserialize_message``),
-so the nodes see exactly what was recorded.
+Messages go out as the bag's CDR bytes (rclpy publishes serialized messages as they are), so the nodes see
+exactly what was recorded and the harness spends no time converting.
 """
 
 from __future__ import annotations
@@ -43,12 +43,14 @@ class BagPlayer:
         self._types = {topic: rclpy_class(msgtype) for topic, msgtype in topics.items()}
         self.published: dict[str, int] = dict.fromkeys(topics, 0)
 
-    def publish(self, topic: str, raw: bytes) -> Any:
-        """Deserialize ``raw`` into the rclpy type and publish it; returns the message."""
-        msg = deserialize_message(raw, self._types[topic])
-        self.publishers[topic].publish(msg)
+    def publish(self, topic: str, raw: bytes) -> None:
+        """Publish one recorded message (its CDR bytes)."""
+        self.publishers[topic].publish(bytes(raw))
         self.published[topic] += 1
-        return msg
+
+    def message(self, topic: str, raw: bytes) -> Any:
+        """``raw`` as the topic's rclpy message (for callers that need the fields)."""
+        return deserialize_message(raw, self._types[topic])
 
 
 def bag_topics(bag: Path, topics: tuple[str, ...] = INPUT_TOPICS) -> dict[str, str]:

@@ -202,13 +202,12 @@ class Harness:
                 return True
         return False
 
-    def publish_raw(self, topic: str, stamp_ns: int, raw: bytes) -> Any:
-        """Publish a recorded message and write it to the output bag."""
+    def publish_raw(self, topic: str, stamp_ns: int, raw: bytes) -> None:
+        """Publish a recorded message (CDR bytes) and write it to the output bag."""
         if topic == "/clock":
             self.now_ns = stamp_ns
-        msg = self.player.publish(topic, raw)
+        self.player.publish(topic, raw)
         self.recorder.write(topic, stamp_ns, raw)
-        return msg
 
     def publish_msg(self, topic: str, stamp_ns: int, msg: Any) -> None:
         self.publish_raw(topic, stamp_ns, bytes(serialize_message(msg)))
