@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from vtt_ros.dagger.evaluate import comparison, held_out_logs, markdown
+from vtt_ros.dagger.evaluate import comparison, held_out_logs, markdown, one_plan_per_frame
 from vtt_ros.train.model_card import DAGGER_HEADING, dagger_section, with_dagger_section
 
 
@@ -61,3 +61,18 @@ def test_only_held_out_expert_logs_are_evaluated(tmp_path):
             {"log": "r/t1", "split": "test", "source": "dagger"}, {"log": "logs/tr", "split": "train"}]
     (tmp_path / "manifest.json").write_text(json.dumps({"logs": logs}))
     assert held_out_logs(tmp_path / "manifest.json") == [tmp_path / "logs/t0"]
+
+
+def test_a_bag_with_plans_of_a_foreign_stack_is_not_accepted(tmp_path):
+    def bag(run: str, plans: int) -> Path:
+        path = tmp_path / run / "bags" / "vtt" / "log"
+        path.mkdir(parents=True)
+        topics = [{"topic_metadata": {"name": n}, "message_count": c} for n, c in
+                  (("/localization/odometry", 301), ("/planning/trajectory", plans), ("/planning/bev_states", 301))]
+        (path / "metadata.yaml").write_text(json.dumps({"rosbag2_bagfile_information":
+                                                        {"topics_with_message_count": topics}}))
+        return tmp_path / run
+
+    assert one_plan_per_frame(bag("clean", 301))
+    assert not one_plan_per_frame(bag("crosstalk", 362))
+    assert not one_plan_per_frame(tmp_path / "nothing_recorded")

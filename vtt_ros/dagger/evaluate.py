@@ -4,7 +4,8 @@
 world-sim harness (``vtt-replay LOG --mode world-sim``, the real nodes in lock-step, run as a subprocess so this
 module stays ROS-free) on every test-map log of the expert manifest, **one log per call** into
 ``DIR/NAME/<log>/``: a log that already has its ``metrics.json`` is not run again, and a run that fails (a lost
-answer, a stack that died) is retried once, so a long evaluation survives interruptions and is resumable. The
+answer, a stack that died, a bag with plans of a foreign stack: :func:`one_plan_per_frame`) is retried once, so
+a long evaluation survives interruptions and is resumable. The
 world-sim is deterministic per log (the log's saved SUMO state), so every model meets the same traffic at the
 start ("same harness, same seeds"); what differs is only how the traffic reacts to each model's drive.
 
@@ -55,7 +56,22 @@ def run_log(log: Path, checkpoint: Path, out: Path, max_seconds: float | None, s
     with open(out / "replay.log", "a") as log_file:
         result = subprocess.run(args, env=env, cwd=pythonpath or None, stdout=log_file, stderr=subprocess.STDOUT,
                                 check=False)
-    return result.returncode == 0 and (out / "metrics.json").is_file()
+    return result.returncode == 0 and (out / "metrics.json").is_file() and one_plan_per_frame(out)
+
+
+def one_plan_per_frame(out: Path) -> bool:
+    """Every recorded bag of a run holds exactly one plan and one BEV frame per odometry message: more means a
+    foreign stack published into the same ROS domain (two concurrent replays drew the same random domain)."""
+    import yaml
+
+    bags = sorted(Path(out).glob("bags/*/*/metadata.yaml"))
+    for path in bags:
+        info = yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
+        counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+        frames = counts.get("/localization/odometry", 0)
+        if counts.get("/planning/trajectory") != frames or counts.get("/planning/bev_states") != frames:
+            return False
+    return bool(bags)
 
 
 def evaluate(name: str, checkpoint: Path, out: Path, manifest: Path, max_seconds: float | None,
