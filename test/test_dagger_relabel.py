@@ -115,3 +115,18 @@ def test_states_the_expert_cannot_recover_get_no_label():
     assert turned.target is None and "heading" in turned.reason
     at_end = relabel_state(EgoState(19 * NS_PER_S, 152.0, 0.0, 0.0, 8.0), expert, CFG)
     assert at_end.target is None and "ends" in at_end.reason
+
+
+def test_a_standing_car_beside_the_route_gets_a_label_that_leaves_along_its_axis():
+    # the policy stopped 2.4 m beside the route while the expert drove on (a safe stop of the planner): the
+    # augmentation's smoother (start heading free) fails here; the heading-pinned recovery must not
+    expert = ExpertPath(straight_expert(speed_mps=5.0))
+    standing = EgoState(5 * NS_PER_S, 25.0, 2.4, 0.0, 0.0)
+    label = relabel_state(standing, expert, CFG)
+    assert label.target is not None, label.reason
+    assert_feasible(label.target, standing)
+    xy, _ = in_map(label.target, standing)
+    first = label.target[0]
+    assert first[0] >= 0.0 and abs(first[1]) < 0.2 and abs(first[2]) < 0.15  # leaves along its own axis
+    assert np.abs(xy[-4:, 1]).max() < 0.5  # and is back on the route by the end of the horizon
+    assert label.target[-1, 3] > 3.0
