@@ -139,14 +139,21 @@ class BevRasterizer:
     def _fill_rings(self, channel: np.ndarray, rings: list[np.ndarray], ego: EgoState) -> None:
         # One fillPoly call per ring: a single call with several rings fills them with the even-odd rule,
         # so overlapping polygons would cancel out.
-        for ring in rings:
-            pts = geo.to_fixed_point(geo.world_to_pixel(ring, ego, self.cfg))
+        for pts in self._fixed_point_polylines(rings, ego):
             cv2.fillPoly(channel, [pts], 255, lineType=cv2.LINE_8, shift=_SHIFT)
 
     def _draw_lines(self, channel: np.ndarray, lines: list[np.ndarray], ego: EgoState) -> None:
         if lines:
-            pts = [geo.to_fixed_point(geo.world_to_pixel(line, ego, self.cfg)) for line in lines]
-            cv2.polylines(channel, pts, False, 255, thickness=1, lineType=cv2.LINE_8, shift=_SHIFT)
+            cv2.polylines(channel, self._fixed_point_polylines(lines, ego), False, 255, thickness=1,
+                          lineType=cv2.LINE_8, shift=_SHIFT)
+
+    def _fixed_point_polylines(self, lines: list[np.ndarray], ego: EgoState) -> list[np.ndarray]:
+        """Map polylines -> OpenCV fixed-point pixel polylines, all points transformed in one call (the same
+        arithmetic per point as one call per line, so bit-identical; ~80 small calls per frame cost more)."""
+        if not lines:
+            return []
+        pts = geo.to_fixed_point(geo.world_to_pixel(np.concatenate(lines), ego, self.cfg))
+        return np.split(pts, np.cumsum([len(line) for line in lines])[:-1])
 
     def _draw_stop_lines(self, channel: np.ndarray, scene: BevScene) -> None:
         thickness = max(1, int(round(0.6 / self.cfg.resolution_m)))
