@@ -86,6 +86,18 @@ def test_pipelined_open_loop_gives_the_lock_step_plans_on_an_isolated_stack(setu
         assert np.abs(plans[3][stamp].xy_m - lock_step.xy_m).max() < 1e-2
 
 
+def test_a_rerun_into_the_same_out_replaces_its_bags_and_refuses_foreign_folders(setup, capsys):
+    out = setup / "rerun"
+    args = [str(setup / "logs"), "--mode", "open-loop", "--out", str(out), "--planners", "constant_velocity",
+            "--no-figures", "--max-seconds", "2"]
+    assert main(args) == 0
+    assert main(args) == 0  # (rosbags refuses to write into an existing bag: the earlier one is replaced)
+    foreign = setup / "foreign"
+    (foreign / "bags" / "constant_velocity" / "lane_change").mkdir(parents=True)
+    assert main([*args[:3], "--out", str(foreign), *args[5:]]) == 1
+    assert "not an output bag" in capsys.readouterr().err
+
+
 def test_a_dropped_message_fails_loudly():
     counts = {"/planning/trajectory": 99, "/planning/bev_states": 100}
     harness = SimpleNamespace(recorder=SimpleNamespace(counts=counts), spin_until=lambda *a: False)

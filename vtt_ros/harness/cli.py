@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -115,6 +116,7 @@ class Evaluation:
                 continue
             bag_out = self.out / "bags" / planner / log_path.name
             bag_out.parent.mkdir(parents=True, exist_ok=True)
+            replace_previous_output(bag_out)
             options = self.stack_options(planner)
             stack = StackProcess(options, self.out / f"stack_{planner}_{log_path.name}.log")
             harness = Harness(bag_out, options.domain_id)
@@ -272,6 +274,15 @@ def build_parser() -> argparse.ArgumentParser:
                         help="world-sim: perception range (the sample bags were recorded with 50 m)")
     parser.add_argument("--no-figures", action="store_true")
     return parser
+
+
+def replace_previous_output(bag_out: Path) -> None:
+    """A re-run into the same --out replaces its own earlier output bag; anything else there is an error."""
+    if not bag_out.exists():
+        return
+    if not (bag_out / "metadata.yaml").is_file():
+        raise LogError(f"{bag_out} exists and is not an output bag of an earlier run; choose another --out")
+    shutil.rmtree(bag_out)
 
 
 def main(argv: list[str] | None = None) -> int:
