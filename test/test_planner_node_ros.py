@@ -14,6 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import param_msg, spin_until, start_node, stop, udp_sockets_held
 from sensor_msgs.msg import Image, JointState
 
@@ -60,7 +61,9 @@ class Client:
         self.bev_pub = self.node.create_publisher(Image, "/planning/bev", STREAM_QOS)
         self.states_pub = self.node.create_publisher(JointState, "/planning/bev_states", STREAM_QOS)
         self.paths, self.grids, self.diags = [], {}, []
-        self.node.create_subscription(Path, "/planning/trajectory", self.paths.append, LATCHED_QOS)
+        # deep queue: a burst of plans must not overwrite one another before we spin (latched QoS is depth 1)
+        deep = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(Path, "/planning/trajectory", self.paths.append, deep)
         for name in ("cost_map_00", "cost_map_11", "cost_map_aggregated", "route_svf"):
             self.node.create_subscription(OccupancyGrid, f"/planning/{name}",
                                           lambda m, n=name: self.grids.__setitem__(n, m), LATCHED_QOS)
@@ -94,8 +97,9 @@ class Client:
 @pytest.fixture(scope="module")
 def running(tiny_checkpoint, tmp_path_factory):
     log = tmp_path_factory.mktemp("planner") / "planner.log"
-    proc = start_node("vtt_ros.nodes.planner_node", {"checkpoint": str(tiny_checkpoint), "num_threads": 1}, log,
-                      ROOT / "params" / "bev_fast.yaml")
+    # a deep input queue (as replays set): these tests publish several frames back to back and must see each one
+    proc = start_node("vtt_ros.nodes.planner_node", {"checkpoint": str(tiny_checkpoint), "num_threads": 1,
+                                                     "input_queue_depth": 10}, log, ROOT / "params" / "bev_fast.yaml")
     client = Client()
     try:
         deadline = time.monotonic() + 30
@@ -205,10 +209,14 @@ def test_input_queue_depth_one_skips_to_the_newest_frame_and_can_change_at_run_t
         spin_until(client.ex, lambda: False, 1.0)
         return [t for t in stamps if any(ma.stamp_to_ns(p.header.stamp) == t for p in client.paths)]
 
+    def resubscribed(depth: int, probe_s: int) -> None:
+        assert client.set(input_queue_depth=depth)[0].successful
+        spin_until(client.ex, lambda: False, 1.0)  # the new subscriptions are matched
+        client.plan(probe_s * 10**9)  # and deliver
+
+    resubscribed(1, 19)  # the node's default
     newest_only = burst(20)
-    assert newest_only[-1] == 27 * 10**9 and len(newest_only) < 8  # the default depth 1 skips to the newest
-    assert client.set(input_queue_depth=10)[0].successful
-    spin_until(client.ex, lambda: False, 1.0)  # the new subscriptions are matched
+    assert newest_only[-1] == 27 * 10**9 and len(newest_only) < 8  # depth 1 skips to the newest frame
+    resubscribed(10, 39)
     assert len(burst(40)) == 8  # a deep queue (what replays set) plans every frame
     assert not client.set(input_queue_depth=0)[0].successful
-    assert client.set(input_queue_depth=1)[0].successful
