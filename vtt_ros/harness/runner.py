@@ -265,7 +265,8 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float
     ``frames_in_flight = n > 1``: pipelined - the next stamp goes out as soon as bev_node has drawn this one
     (its /planning/bev_states arrived, so inputs of different stamps never mix in one BEV), with at most ``n``
     frames waiting for their plan; bev_node and the harness then work while planner_node infers, so the
-    replay runs at the planner's speed. The plans are the same: every frame is still planned on its own inputs.
+    replay runs at the pace of the slower side (the planner at the paper config; bev_node + harness at the
+    default one). The plans are the same: every frame is still planned on its own inputs.
     """
     start = time.monotonic()
     messages = list(read_raw(bag))

@@ -1,8 +1,8 @@
 """vtt-stack: bev_node, planner_node and controller_node in one process (multi-threaded executor).
 
 ``--isolated`` runs them as three processes instead (what a launch file does): the nodes then no longer share
-one Python interpreter lock and one executor's wake-ups, which is what keeps the one-process stack from
-planning at 20 Hz on two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three;
+one Python interpreter lock and one executor's wake-ups, which costs the one-process stack latency and CPU on
+two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three;
 when one dies the others are stopped and its exit code is returned.
 
 Each node keeps its own parameters; the params files (``/**: ros__parameters:`` form) apply to all three.
