@@ -10,7 +10,7 @@
     vi_temperature: 1.0  # soft value iteration temperature (1 = as trained)
     map_frame: "map"  # frame of the published trajectory and grids
     publish_cost_maps: true  # publish the 12 temporal cost maps, aggregate and route SVF
-    input_queue_depth: 1  # BEV frames queued per input topic: 1 = always plan on the newest (a planner slower than its input skips frames instead of falling ever further behind); a replay that publishes frames ahead sets more
+    input_queue_depth: 1  # BEV images queued: 1 = always plan on the newest (a planner slower than its input skips frames instead of falling ever further behind); a replay that publishes frames ahead sets more
     safety:
       enabled: true  # rule-based gate: replace unsafe plans by a comfortable stop
       max_accel_mps2: 4.5  # safety gate: max_accel_mps2

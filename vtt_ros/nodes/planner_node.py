@@ -65,7 +65,7 @@ PARAMETERS: ParameterTable = {
     "vi_temperature": (1.0, "soft value iteration temperature (1 = as trained)", float_range(0.05, 20.0)),
     "map_frame": ("map", "frame of the published trajectory and grids", {}),
     "publish_cost_maps": (True, "publish the 12 temporal cost maps, aggregate and route SVF", {}),
-    "input_queue_depth": (1, "BEV frames queued per input topic: 1 = always plan on the newest (a planner slower "
+    "input_queue_depth": (1, "BEV images queued: 1 = always plan on the newest (a planner slower "
                           "than its input skips frames instead of falling ever further behind); a replay that "
                           "publishes frames ahead sets more", int_range(1, 100)),
     "safety.enabled": (True, "rule-based gate: replace unsafe plans by a comfortable stop", {}),
@@ -125,10 +125,17 @@ class PlannerNode(Node):
         self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
 
     def _subscribe_bev(self) -> list[Any]:
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.param("input_queue_depth"),
-                         reliability=STREAM_QOS.reliability, durability=STREAM_QOS.durability)
-        return [self.create_subscription(Image, "/planning/bev", self.on_image, qos),
-                self.create_subscription(JointState, "/planning/bev_states", self.on_states, qos)]
+        # Only the image queue is shortened: with both at depth 1 the two topics skip to different stamps and
+        # rarely pair (seen in vtt-stack's multi-threaded executor: 95 % of the frames lost). The states are
+        # tiny, so their queue keeps every recent stamp and the newest image always finds its partner.
+        def qos(depth: int) -> QoSProfile:
+            return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=STREAM_QOS.reliability,
+                              durability=STREAM_QOS.durability)
+
+        depth = self.param("input_queue_depth")
+        return [self.create_subscription(Image, "/planning/bev", self.on_image, qos(depth)),
+                self.create_subscription(JointState, "/planning/bev_states", self.on_states,
+                                         qos(max(depth, PAIR_BUFFER)))]
 
     # -- parameters ---------------------------------------------------------------------------------------
     def param(self, name: str) -> Any:
