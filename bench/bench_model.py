@@ -25,7 +25,6 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -68,20 +67,6 @@ def time_paper_forward(repeats: int) -> tuple[int, float]:
     return count_parameters(model), statistics.median(times)
 
 
-def interleaved_cpu_ms(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
-    """Median thread-CPU ms of each callable, all run in every repeat (rotating order), after one warm-up."""
-    names = list(fns)
-    for name in names:
-        fns[name]()
-    samples: dict[str, list[float]] = {name: [] for name in names}
-    for r in range(repeats):
-        for name in names[r % len(names):] + names[:r % len(names)]:
-            t0 = time.thread_time()
-            fns[name]()
-            samples[name].append((time.thread_time() - t0) * 1e3)
-    return {name: statistics.median(v) for name, v in samples.items()}
-
-
 def paper_frame_stages(repeats: int) -> dict[str, float]:
     """Median ms per stage of one paper-size frame (torch inference, batch 1, random init)."""
     cfg = preset("paper")
@@ -117,8 +102,11 @@ def paper_frame_stages(repeats: int) -> dict[str, float]:
             model.tokenizer(cost_logits), tokens, model.state_embed(states), states[:, 0]),
         "whole frame (model forward)": lambda: model(batch["bev"], batch["states"]),
     }
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_suite import interleaved_ms
+
     with torch.inference_mode():
-        return interleaved_cpu_ms(fns, repeats)
+        return interleaved_ms(fns, repeats, warmup=1, clock=time.thread_time)
 
 
 class _ThreadClock:

@@ -69,8 +69,11 @@ TARGETS = {  # (row, config) -> (runtime, bound, unit, "max" | "min")
 
 
 # --- timing helpers ----------------------------------------------------------------------------------------
-def interleaved_ms(fns: dict[str, Callable[[], object]], repeats: int, warmup: int = 2) -> dict[str, float]:
-    """Median ms of each callable; every repeat runs all of them, in a rotating order."""
+def interleaved_ms(fns: dict[str, Callable[[], object]], repeats: int, warmup: int = 2,
+                   clock: Callable[[], float] | None = None) -> dict[str, float]:
+    """Median ms of each callable; every repeat runs all of them, in a rotating order. ``clock``: seconds
+    (default ``time.perf_counter``, looked up per call; ``time.thread_time`` for CPU time)."""
+    clock = clock or time.perf_counter
     names = list(fns)
     for _ in range(warmup):
         for name in names:
@@ -78,9 +81,9 @@ def interleaved_ms(fns: dict[str, Callable[[], object]], repeats: int, warmup: i
     samples: dict[str, list[float]] = {name: [] for name in names}
     for r in range(repeats):
         for name in names[r % len(names):] + names[:r % len(names)]:
-            t0 = time.perf_counter()
+            t0 = clock()
             fns[name]()
-            samples[name].append((time.perf_counter() - t0) * 1e3)
+            samples[name].append((clock() - t0) * 1e3)
     return {name: statistics.median(values) for name, values in samples.items()}
 
 
