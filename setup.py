@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "vtt_ros"
 HERE = Path(__file__).parent
@@ -18,6 +18,13 @@ def _files(folder: str, pattern: str) -> list[str]:
     return sorted(str(p.relative_to(HERE)) for p in (HERE / folder).glob(pattern))
 
 
+# The fused soft-VI kernel (vtt_ros/model/fused_vi.py calls it through ctypes). optional: without a C compiler
+# the package still installs and the planner runs the torch implementation of the same maths.
+# -fno-wrapv undoes Python's -fwrapv, which keeps the kernel's index arithmetic from vectorising.
+SOFT_VI_KERNEL = Extension(f"{PACKAGE}.model._soft_vi_kernel", sources=[f"{PACKAGE}/model/_soft_vi_kernel.c"],
+                           extra_compile_args=["-O3", "-fno-wrapv", "-fno-math-errno", "-fno-trapping-math"],
+                           optional=True)
+
 setup(
     name=PACKAGE,
     version="0.1.0",
@@ -29,9 +36,10 @@ setup(
         (f"share/{PACKAGE}/params", _files("params", "*.yaml")),
         (f"share/{PACKAGE}/resources", _files("vtt_ros/resources", "*.xml")),
     ],
+    ext_modules=[SOFT_VI_KERNEL],
     install_requires=requirements(),
     python_requires=">=3.10",
-    zip_safe=True,
+    zip_safe=False,  # the soft-VI kernel is a shared library loaded by path
     maintainer="vtt_ros developers",
     maintainer_email="dev@vtt-ros.local",
     description="VTT (value-based trajectory transformer) planning stack for ROS 2 Jazzy",

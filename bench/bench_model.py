@@ -143,15 +143,13 @@ def suite_rows(repeats: int, results_path: Path) -> None:
             stack = suite.bench_full_stack(cfg_name, checkpoint, max(5, repeats // 2))
             suite.add(rows, "BEV rasterization", cfg_name, "ms", {"torch": stack["raster_ms"]}, "runtime-independent")
             for stage, values in stages.items():
-                conv = values.pop("torch (conv form)", None)
-                suite.add(rows, stage, cfg_name, "ms", values, "" if conv is None else f"torch conv form {conv:.2f} ms")
+                suite.add(rows, stage, cfg_name, "ms", *suite.stage_columns(values))
             suite.add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"],
                       "raster+states+planner+gate+MPC")
             suite.add(rows, "full stack (in-process)", cfg_name, "Hz",
                       {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
             cfg = suite.ModelConfig.from_bev_config(suite.bev_presets.preset(suite.CONFIGS[cfg_name]), cfg_name)
-            extra[f"soft_vi_bound_{cfg_name}"] = suite.vi_bound_row(
-                cfg, {rt: stages["soft_vi_svf"][rt] for rt in suite.RUNTIMES})
+            extra[f"soft_vi_bound_{cfg_name}"] = suite.vi_bound_row(cfg, suite.vi_measured_ms(stages))
         for cfg_name in suite.CONFIGS:  # the soft VI's backward is in every training step too
             batch = 8 if cfg_name == "default" else 2
             suite.add(rows, "training samples/s", cfg_name, "1/s", {"torch": suite.bench_training(cfg_name, batch, 3)},

@@ -93,10 +93,14 @@ def paper_checkpoint(folder: Path) -> Path:
     return path
 
 
-def stack_options(config: str, runtime: str, stack_kind: str, folder: Path) -> StackOptions:
-    """The shipped checkpoint on the fast BEV (default) or a paper-size one on the paper BEV."""
+def stack_options(config: str, runtime: str, stack_kind: str, folder: Path,
+                  planner_threads: int | None = None) -> StackOptions:
+    """The shipped checkpoint on the fast BEV (default) or a paper-size one on the paper BEV; planner_node's
+    ``num_threads`` from the params file unless ``planner_threads`` is given."""
     params = [str(ROOT / "params" / "bev.yaml")]
     extra = {"use_sim_time": "false", "runtime": runtime, "max_odometry_age_s": "1.0"}
+    if planner_threads is not None:
+        extra["num_threads"] = str(planner_threads)
     if config == "default":
         params.append(str(ROOT / "params" / "bev_fast.yaml"))
     else:
@@ -108,9 +112,9 @@ def stack_options(config: str, runtime: str, stack_kind: str, folder: Path) -> S
 
 
 def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: float, rate_hz: float,
-        log: LogData, out_dir: Path) -> dict:
+        log: LogData, out_dir: Path, planner_threads: int | None = None) -> dict:
     name = f"{config}_{runtime}_{stack_kind}_{'vis' if visualiser else 'veh'}"
-    options = stack_options(config, runtime, stack_kind, out_dir)
+    options = stack_options(config, runtime, stack_kind, out_dir, planner_threads)
     stack = StackProcess(options, out_dir / f"stack_{name}.log")
     harness = Harness(out_dir / f"latency_{name}", answer_timeout_s=30.0,
                       outputs=OUTPUT_TOPICS if visualiser else VEHICLE_OUTPUTS)
@@ -143,6 +147,7 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
         stack.stop()
     row = summarise(name, runtime, stack_kind, visualiser, rate_hz, sent, harness, commands)
     row["config"] = config
+    row["planner_threads"] = planner_threads
     row["stack_cpu_ms_per_frame"] = sum(cpu_ms_per_frame.values())
     row["cpu_ms_per_frame_by_process"] = cpu_ms_per_frame
     return row
@@ -150,12 +155,13 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
 
 def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_hz: float, sent: list[int],
               harness: Harness, commands: list[int]) -> dict:
-    plan_ms, command_ms = [], []
+    plan_ms, command_ms, dropped_frames = [], [], []
     received = harness.plan_received_ns
     command_ns = np.array(sorted(commands), dtype=np.int64)
-    for stamp in sent:
+    for k, stamp in enumerate(sent):
         got = received.get(stamp)
         if got is None or got - stamp > NS_PER_S:
+            dropped_frames.append(k)
             continue
         plan_ms.append((got - stamp) / 1e6)
         after = np.searchsorted(command_ns, got)
@@ -167,7 +173,8 @@ def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_h
         and rate_hz >= 20.0
     return {"name": name, "runtime": runtime, "stack": stack_kind,
             "harness": "visualiser" if visualiser else "vehicle", "input_rate_hz": rate_hz, "frames": len(sent),
-            "dropped_fraction": dropped, "input_to_plan": plan, "input_to_command": stats(command_ms),
+            "dropped_fraction": dropped, "dropped_frames": dropped_frames, "input_to_plan": plan,
+            "input_to_command": stats(command_ms),
             "goal_met": bool(ok)}
 
 
@@ -206,6 +213,8 @@ def main() -> None:
     parser.add_argument("--rate-hz", type=float, default=20.0, help="input frames per second (default config)")
     parser.add_argument("--paper-rate-hz", type=float, default=4.0,
                         help="input frames per second at the paper config (its frame takes ~100-300 ms)")
+    parser.add_argument("--planner-threads", type=int, default=None,
+                        help="planner_node num_threads (default: params/planner.yaml's)")
     parser.add_argument("--bag", type=Path, default=ROOT / "bags" / "lane_change")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "stack_latency.json")
     args = parser.parse_args()
@@ -213,7 +222,8 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     log = read_log(args.bag)
     rate = {"default": args.rate_hz, "paper": args.paper_rate_hz}
-    rows = [run(config, runtime, stack, harness == "visualiser", args.seconds, rate[config], log, work)
+    rows = [run(config, runtime, stack, harness == "visualiser", args.seconds, rate[config], log, work,
+                args.planner_threads)
             for config in args.config for runtime in args.runtime for stack in args.stack for harness in args.harness]
     print_table(rows)
     result = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),

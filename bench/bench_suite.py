@@ -44,6 +44,7 @@ from vtt_ros.model import build_model, compute_losses  # noqa: E402
 from vtt_ros.model.config import ModelConfig  # noqa: E402
 from vtt_ros.model.encoder import normalize_bev  # noqa: E402
 from vtt_ros.model.synthetic import synthetic_batch  # noqa: E402
+from vtt_ros.model.value_iteration import SoftValueIteration, soft_vi_svf_inference  # noqa: E402
 from vtt_ros.planning.onnx_backend import OnnxBackend  # noqa: E402
 from vtt_ros.planning.pipeline import PlanningPipeline  # noqa: E402
 from vtt_ros.planning.vtt_backend import TorchBackend  # noqa: E402
@@ -170,7 +171,9 @@ def torch_stage_fns(model: torch.nn.Module, bev: torch.Tensor, states: torch.Ten
         "encoder": inference(lambda: model.encoder(bev_f)),
         "other": inference(lambda: normalize_bev(bev)),
         "reward_head": inference(lambda: (planner.pooled_inputs(bev_f), planner.reward_head(tokens))),
-        "soft_vi_svf": inference(lambda: planner.vi(reward, goal, start)),
+        "soft_vi_svf": inference(lambda: planner.vi(reward, goal, start)),  # the planner's: fused kernel
+        "soft_vi_svf (log-space)": inference(lambda: soft_vi_svf_inference(
+            reward, goal, start, planner.vi.horizon, planner.vi.goal_miss_value, planner.vi.temperature)),
         "soft_vi_svf (conv form)": inference(lambda: conv_vi(reward, goal, start)),
         "decoder": inference(lambda: model.decoder(svf)),
         "low_level": inference(lambda: model.head(model.tokenizer(cost_logits), tokens, model.state_embed(states),
@@ -198,10 +201,27 @@ def bench_model_stages(cfg_name: str, checkpoint: Path, repeats: int) -> dict[st
     for stage in STAGES:
         rows[stage] = {"torch": torch_ms[stage], "onnx": profiles["onnx"][stage], "int8": profiles["int8"][stage]}
     rows["soft_vi_svf"]["torch (conv form)"] = torch_ms["soft_vi_svf (conv form)"]
+    rows["soft_vi_svf"]["torch log-space (training code, no autograd)"] = torch_ms["soft_vi_svf (log-space)"]
     rows["input uint8->float + unattributed"] = {"torch": torch_ms["other"], "onnx": profiles["onnx"]["other"],
                                                  "int8": profiles["int8"]["other"]}
     rows["model (whole graph)"] = whole
     return rows
+
+
+def stage_columns(values: dict[str, float]) -> tuple[dict[str, float], str]:
+    """A stage's runtime columns and its note (the torch-only variants of the soft VI go into the note)."""
+    extras = {k: v for k, v in values.items() if k not in RUNTIMES}
+    note = "; ".join(f"{k} {v:.3f} ms" for k, v in extras.items())
+    if "torch log-space (training code, no autograd)" in extras:
+        note = "torch column = fused kernel; " + note
+    return {k: v for k, v in values.items() if k in RUNTIMES}, note
+
+
+def vi_measured_ms(stages: dict[str, dict[str, float]]) -> dict[str, float]:
+    """The soft-VI stage per runtime plus the torch log-space code, for ``vi_bound_row``."""
+    values = stages["soft_vi_svf"]
+    return {**{rt: values[rt] for rt in RUNTIMES},
+            "torch log-space": values["torch log-space (training code, no autograd)"]}
 
 
 # --- whole stack -------------------------------------------------------------------------------------------
@@ -325,7 +345,7 @@ def replay_with_retry(cfg_name: str, checkpoint: Path, runtime: str, backend: st
 
 
 # --- soft VI memory-traffic bound ---------------------------------------------------------------------------
-VI_KERNELS_PER_STEP = 9  # torch no-grad path per VI + SVF step (value_iteration.soft_vi_svf_inference): 4 + 5
+VI_KERNELS_PER_STEP = 9  # log-space torch no-grad path per VI + SVF step (soft_vi_svf_inference): 4 + 5
 
 
 def bandwidth_gbps(n_bytes: int, repeats: int = 20) -> float:
@@ -342,6 +362,18 @@ def vi_bytes_per_iteration(h: int, w: int) -> int:
     11. pi^k is materialised because the backward pass finishes before the forward one starts (and training
     needs it); a fused kernel that recomputed pi from V^k, V^{k+1} and r would need 8 maps."""
     return (12 + 11) * h * w * 4
+
+
+def fused_vi_bytes_per_iteration(h: int, w: int) -> tuple[int, int]:
+    """Float64 traffic of one step of the fused exponential-space kernel (``vtt_ros.model.fused_vi``):
+    (bytes touched, minimal bytes). Touched = every pass over a plane counted once: VI row sums read the padded
+    Z^{k+1} and write the (h + 2) x w row sums; the backup reads them and g and writes Z^k. SVF: the same row
+    sums of R^k, then read Z^{k+1} and g, write R^{k+1} and P^{k+1} (float32). Minimal = each distinct plane
+    once (no row-sum buffer, no padding): 3 planes for the VI, 4.5 for the SVF."""
+    padded, rows, plane = (h + 2) * (w + 2), (h + 2) * w, h * w
+    vi = padded + 2 * rows + 2 * plane
+    svf = padded + 2 * rows + 3 * plane + plane // 2
+    return (vi + svf) * 8, int(7.5 * plane * 8)
 
 
 def vi_working_set_bytes(h: int, w: int, horizon: int) -> int:
@@ -395,40 +427,87 @@ def onnx_vi_only_ms(cfg: ModelConfig, repeats: int = 200) -> float:
     return interleaved_ms({"vi": lambda: session.run(None, feeds)}, repeats)["vi"]
 
 
-def vi_bound_row(cfg: ModelConfig, measured_ms: dict[str, float]) -> dict[str, object]:
-    """Soft VI + SVF against a memory-traffic bound, stated two ways.
+def hot_vi_ms(cfg: ModelConfig, repeats: int = 300) -> dict[str, float]:
+    """Soft VI + SVF alone, called back to back (inputs and scratch stay in L2): the fused kernel as the planner
+    runs it, and the log-space torch code. The model-stage rows time the VI between the other stages instead
+    (``interleaved_ms``), where it starts from colder caches."""
+    grid = cfg.vi_grid
+    torch.manual_seed(0)
+    reward = -torch.rand(1, grid.height, grid.width) * 3.0
+    goal = (torch.rand(1, grid.height, grid.width) > 0.95).float()
+    start = torch.tensor([list(grid.ego_cell)])
+    vi = SoftValueIteration(cfg.vi_horizon, cfg.goal_miss_value)
+    vi.need_log_policy = vi.need_value = False  # as TorchBackend sets it
+    with torch.inference_mode():
+        vi(reward, goal, start)
+        assert vi.last_implementation == "fused", "the fused soft-VI kernel is not installed (or fell back)"
+        fused = interleaved_ms({"vi": lambda: vi(reward, goal, start)}, repeats)["vi"]
+        log_space = interleaved_ms({"vi": lambda: soft_vi_svf_inference(reward, goal, start, cfg.vi_horizon,
+                                                                        cfg.goal_miss_value)}, repeats // 3)["vi"]
+    return {"torch (fused kernel)": fused, "torch log-space": log_space}
 
-    bytes = ``vi_bytes_per_iteration`` x K. The working set (``vi_working_set_bytes``: 0.9 MB at 32 x 32, K = 24)
-    fits the L2 of one core (2-4 MB on current x86), so the honest bandwidth is the L2 copy bandwidth measured
-    at that size ("l2" bound); the DRAM copy bandwidth (64 MB buffers) gives the looser "dram" bound the suite
-    used first. ``dispatch_floor_ms`` is what the eager step count costs by itself. ``measured_ms`` (the
-    table's soft_vi_svf stage per runtime) gains the unprofiled ``onnx_vi_only_ms``.
+
+def vi_bound_row(cfg: ModelConfig, measured_ms: dict[str, float]) -> dict[str, object]:
+    """Soft VI + SVF against a memory-traffic bound: bytes touched per iteration x K / measured bandwidth.
+
+    Two pairings, because where the data sits decides the bandwidth: the VI alone called back to back
+    (``hot_vi_ms``; the < 1 MB working set stays in L2) against the L2 copy bandwidth measured at that size,
+    and the VI inside the model (``measured_ms``: the stage rows, timed between the other stages) against the
+    DRAM copy bandwidth (64 MB buffers). Bytes: the fused kernel's own (``fused_vi_bytes_per_iteration``,
+    touched and minimal) and, for the other implementations, the log-space formulation's
+    (``vi_bytes_per_iteration``). The target (<= 2x) is judged for the planner's implementation (torch = the
+    fused kernel) on the bytes it touches, in both pairings; the minimal-bytes ratios are printed too.
     """
     grid = cfg.vi_grid
     measured_ms = {**measured_ms, "onnx VI-only graph (unprofiled; int8 runs the same fp32 VI)": onnx_vi_only_ms(cfg)}
+    hot_ms = hot_vi_ms(cfg)
     per_iter = vi_bytes_per_iteration(grid.height, grid.width)
+    fused_touched, fused_minimal = fused_vi_bytes_per_iteration(grid.height, grid.width)
     working_set = vi_working_set_bytes(grid.height, grid.width, cfg.vi_horizon)
     dram = bandwidth_gbps(64 << 20, 10)
     l2 = bandwidth_gbps(working_set, 200)
-    total = per_iter * cfg.vi_horizon
-    bound_ms = {"dram": total / (dram * 1e9) * 1e3, "l2": total / (l2 * 1e9) * 1e3}
-    return {"grid": [grid.height, grid.width], "horizon": cfg.vi_horizon, "bytes_per_iteration": per_iter,
+    k = cfg.vi_horizon
+
+    def bound(n_bytes: int, gbps: float) -> float:
+        return n_bytes * k / (gbps * 1e9) * 1e3
+
+    bound_ms = {"log_space_l2": bound(per_iter, l2), "log_space_dram": bound(per_iter, dram),
+                "fused_l2": bound(fused_touched, l2), "fused_dram": bound(fused_touched, dram),
+                "fused_minimal_l2": bound(fused_minimal, l2), "fused_minimal_dram": bound(fused_minimal, dram)}
+    ratios = {"hot_fused_over_fused_l2": hot_ms["torch (fused kernel)"] / bound_ms["fused_l2"],
+              "hot_fused_over_fused_minimal_l2": hot_ms["torch (fused kernel)"] / bound_ms["fused_minimal_l2"],
+              "in_model_fused_over_fused_dram": measured_ms["torch"] / bound_ms["fused_dram"],
+              "in_model_fused_over_fused_minimal_dram": measured_ms["torch"] / bound_ms["fused_minimal_dram"],
+              "hot_log_space_over_log_space_l2": hot_ms["torch log-space"] / bound_ms["log_space_l2"],
+              **{f"in_model_{name}_over_log_space_dram": v / bound_ms["log_space_dram"]
+                 for name, v in measured_ms.items() if name != "torch"}}
+    return {"grid": [grid.height, grid.width], "horizon": k, "bytes_per_iteration_log_space": per_iter,
+            "bytes_per_iteration_fused_touched": fused_touched, "bytes_per_iteration_fused_minimal": fused_minimal,
             "working_set_bytes": working_set, "dram_copy_gbps": dram, "l2_copy_gbps": l2, "bound_ms": bound_ms,
-            "dispatch_floor_ms_torch": dispatch_floor_ms(grid.height, grid.width, cfg.vi_horizon),
-            "kernels_per_step_torch": VI_KERNELS_PER_STEP, "measured_ms": measured_ms,
-            "measured_over_dram_bound": {k: v / bound_ms["dram"] for k, v in measured_ms.items()},
-            "measured_over_l2_bound": {k: v / bound_ms["l2"] for k, v in measured_ms.items()}}
+            "dispatch_floor_ms_torch_log_space": dispatch_floor_ms(grid.height, grid.width, k),
+            "measured_in_model_ms": measured_ms, "measured_hot_ms": hot_ms, "ratios": ratios,
+            "target_met": bool(ratios["hot_fused_over_fused_l2"] <= 2.0
+                               and ratios["in_model_fused_over_fused_dram"] <= 2.0)}
 
 
 def vi_bound_line(cfg_name: str, b: dict) -> str:
-    """One printed line of a ``vi_bound_row``."""
-    return (f"soft VI+SVF {cfg_name}: {b['bytes_per_iteration']} B/iteration x {b['horizon']}, working set "
-            f"{b['working_set_bytes'] / 1e6:.2f} MB; L2 {b['l2_copy_gbps']:.1f} GB/s -> bound "
-            f"{b['bound_ms']['l2']:.3f} ms, DRAM {b['dram_copy_gbps']:.1f} GB/s -> {b['bound_ms']['dram']:.3f} ms; "
-            f"torch dispatch floor {b['dispatch_floor_ms_torch']:.3f} ms; measured/L2-bound: "
-            + ", ".join(f"{k} {v:.1f}x" for k, v in b["measured_over_l2_bound"].items())
-            + "; measured/DRAM-bound: " + ", ".join(f"{k} {v:.1f}x" for k, v in b["measured_over_dram_bound"].items())
-            + " (target <= 2x)")
+    """Printed lines of a ``vi_bound_row``."""
+    r, ms = b["ratios"], b["bound_ms"]
+    return (f"soft VI+SVF {cfg_name}: fused kernel touches {b['bytes_per_iteration_fused_touched']} B/iteration "
+            f"(minimal {b['bytes_per_iteration_fused_minimal']}; log-space formulation "
+            f"{b['bytes_per_iteration_log_space']}) x {b['horizon']}\n"
+            f"  alone, hot: {b['measured_hot_ms']['torch (fused kernel)']:.3f} ms vs L2 bound {ms['fused_l2']:.3f} ms "
+            f"({b['l2_copy_gbps']:.0f} GB/s): {r['hot_fused_over_fused_l2']:.1f}x (minimal bytes "
+            f"{r['hot_fused_over_fused_minimal_l2']:.1f}x); log-space torch "
+            f"{b['measured_hot_ms']['torch log-space']:.3f} ms = "
+            f"{r['hot_log_space_over_log_space_l2']:.1f}x its L2 bound\n"
+            f"  in the model: {b['measured_in_model_ms']['torch']:.3f} ms vs DRAM bound {ms['fused_dram']:.3f} ms "
+            f"({b['dram_copy_gbps']:.0f} GB/s): {r['in_model_fused_over_fused_dram']:.1f}x (minimal bytes "
+            f"{r['in_model_fused_over_fused_minimal_dram']:.1f}x); others vs the log-space DRAM bound "
+            f"{ms['log_space_dram']:.3f} ms: "
+            + ", ".join(f"{k.removeprefix('in_model_').removesuffix('_over_log_space_dram')} {v:.1f}x"
+                        for k, v in r.items() if k.endswith("_over_log_space_dram"))
+            + f"\n  target <= 2x (fused kernel, both pairings): {'met' if b['target_met'] else 'MISSED'}")
 
 
 # --- report ------------------------------------------------------------------------------------------------
@@ -530,14 +609,13 @@ def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extr
     stack = bench_full_stack(cfg_name, checkpoint, max(5, repeats // 2))
     add(rows, "BEV rasterization", cfg_name, "ms", {"torch": stack["raster_ms"]}, "runtime-independent")
     for stage, values in stages.items():
-        note = f"torch conv form {values.pop('torch (conv form)'):.2f} ms" if "torch (conv form)" in values else ""
-        add(rows, stage, cfg_name, "ms", values, note)
+        add(rows, stage, cfg_name, "ms", *stage_columns(values))
     add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"], "raster+states+planner+gate+MPC")
     add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
     if replay:
         add_replay_rows(rows, extra, cfg_name, checkpoint, stages["model (whole graph)"])
     cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
-    extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, {rt: stages["soft_vi_svf"][rt] for rt in RUNTIMES})
+    extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, vi_measured_ms(stages))
 
 
 REPLAY_ROWS = ("input stamp -> plan (stack, DDS)", "replay throughput", "replay overhead beyond inference",

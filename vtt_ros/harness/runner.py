@@ -35,7 +35,7 @@ from vtt_ros.dds import confine_this_process, confined_env, reserve_private_doma
 from vtt_ros.harness.player import BagPlayer, read_raw
 from vtt_ros.harness.recorder import BagRecorder
 from vtt_ros.logs.reader import LogData
-from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, freeze_startup_objects
 from vtt_ros.scene import EgoState, ObjectsFrame, TrafficLightsFrame, Trajectory, VehicleGeometry
 
 NS_PER_S = 1_000_000_000
@@ -249,6 +249,7 @@ class Harness:
         if not self.spin_until(lambda: subscribed() or not stack.alive(), timeout_s) or not stack.alive():
             raise ReplayLossError(f"the stack did not start within {timeout_s} s (log: {stack.log_path})")
         self.spin_until(lambda: False, 0.5)  # let discovery of the remaining topics settle
+        freeze_startup_objects()  # no 100 ms collector pauses in the harness while it plays frames
 
     def close(self) -> None:
         self.recorder.close()

@@ -60,11 +60,12 @@ class CostMapDecoder(nn.Module):
 
 @dataclass
 class HighLevelResult:
-    """reward / value ``[B, h, w]``, log_policy ``[B, K, 9, h, w]``, svf ``[B, K, h, w]``."""
+    """reward / value ``[B, h, w]``, log_policy ``[B, K, 9, h, w]``, svf ``[B, K, h, w]`` (log_policy and value
+    are None from the planner's fused VI)."""
 
     reward: torch.Tensor
-    value: torch.Tensor
-    log_policy: torch.Tensor
+    value: torch.Tensor | None
+    log_policy: torch.Tensor | None
     svf: torch.Tensor
 
 

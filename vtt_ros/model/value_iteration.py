@@ -37,6 +37,9 @@ exp, scale by P, pad, gather copy, sum); the only Python loops are over the K st
 (``SoftValueIteration`` at inference) ``soft_vi_svf_inference`` runs the same kernels into buffers allocated once
 per call (bit-identical results, no per-step allocation). Always float32 (autocast off); invalid entries are a
 large finite negative (``NEG_VALUE``) so no inf / NaN reaches the gradients.
+
+The planner (no autograd, no ``log_policy``) runs neither: ``vtt_ros.model.fused_vi`` does the same maths in
+exponential space, where the recursion is linear (two 3x3 box sums per step, no exp), in one compiled call.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from vtt_ros.model import fused_vi
 from vtt_ros.model.grid import NUM_ACTIONS, STAY_ACTION
 
 NEG_VALUE = -1.0e30  # log-probability / value of invalid moves (exp() == 0 in float32, finite)
@@ -201,10 +205,15 @@ class SoftValueIteration(nn.Module):
     """Goal-conditioned soft VI + SVF propagation; no learnable weights.
 
     forward(reward [B, H, W], goal [B, H, W], start_cell long [B, 2])
-        -> (log_policy [B, K, 9, H, W], svf [B, K, H, W], value [B, H, W])
+        -> (log_policy [B, K, 9, H, W] or None, svf [B, K, H, W], value [B, H, W] or None)
 
     Without a gradient to track (inference, or neither reward nor goal requires grad) it runs
-    ``soft_vi_svf_inference`` (same results, no per-step allocations).
+    ``soft_vi_svf_inference`` (same results, no per-step allocations). With ``need_log_policy = False`` (the
+    planner's setting; training and validation keep True) it runs the compiled exponential-space kernel
+    (``vtt_ros.model.fused_vi``, ~20x faster) and returns ``log_policy = None``, and with ``need_value = False``
+    too (the planner uses neither) ``value = None``; when the kernel is not installed or reports an underflow
+    it falls back to ``soft_vi_svf_inference`` (which returns all three). ``last_implementation`` says which ran
+    ("fused" / "torch") and ``fused_fallbacks`` counts the kernel's underflow fallbacks.
     """
 
     def __init__(self, horizon: int, goal_miss_value: float = -50.0) -> None:
@@ -212,10 +221,22 @@ class SoftValueIteration(nn.Module):
         self.horizon = horizon
         self.goal_miss_value = goal_miss_value
         self.temperature = 1.0  # an inference-time knob (planner_node vi_temperature), not a weight
+        self.need_log_policy = True
+        self.need_value = True
+        self.last_implementation = "torch"
+        self.fused_fallbacks = 0
 
     def forward(self, reward: torch.Tensor, goal: torch.Tensor,
-                start_cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                start_cell: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
         if not (torch.is_grad_enabled() and (reward.requires_grad or goal.requires_grad)):
+            if not self.need_log_policy and fused_vi.available():
+                fused = fused_vi.soft_vi_svf(reward, goal, start_cell, self.horizon, self.goal_miss_value,
+                                             self.temperature, with_value=self.need_value)
+                if fused is not None:
+                    self.last_implementation = "fused"
+                    return None, fused[0], fused[1]
+                self.fused_fallbacks += reward.device.type == "cpu"
+            self.last_implementation = "torch"
             return soft_vi_svf_inference(reward, goal, start_cell, self.horizon, self.goal_miss_value,
                                          self.temperature)
         log_policy, value = soft_value_iteration(reward, goal, self.horizon, self.goal_miss_value, self.temperature)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import gc
 import re
 import sys
 import time
@@ -58,6 +59,18 @@ def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
+def freeze_startup_objects() -> None:
+    """Exempt everything alive after start-up (modules, torch, the model, the node) from the cyclic garbage
+    collector: ``gc.collect()`` then ``gc.freeze()``.
+
+    Without it the collector's full (generation 2) passes walk the millions of objects that torch and rclpy
+    leave behind, and they stop a node for 60-250 ms every few seconds (measured at 20 Hz input: runs of
+    3-7 consecutive frames skipped). Objects created later are still collected; only the start-up set is
+    never rescanned. Call again after replacing a large part of the heap (the planner's model)."""
+    gc.collect()
+    gc.freeze()
+
+
 def run_node(node_factory: Callable[[], Node], args: list[str] | None = None, description: str = "") -> None:
     """Jazzy-style main: parse --help, confine DDS, init, spin until Ctrl-C / shutdown, always clean up."""
     import argparse
@@ -77,6 +90,7 @@ def run_node(node_factory: Callable[[], Node], args: list[str] | None = None, de
     confine_this_process()
     rclpy.init(args=argv)
     node = node_factory()
+    freeze_startup_objects()
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -35,7 +35,14 @@ from visualization_msgs.msg import MarkerArray
 import msg_adapters as ma
 from msg_adapters.diagnostics import ERROR, OK, WARN, Health, health_to_diagnostics
 from vtt_ros.bev.costmap import to_occupancy_values
-from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WarningThrottle, guarded, run_node
+from vtt_ros.nodes.common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    WarningThrottle,
+    freeze_startup_objects,
+    guarded,
+    run_node,
+)
 from vtt_ros.nodes.params import (
     BEV_GEOMETRY,
     ParameterTable,
@@ -158,6 +165,8 @@ class PlannerNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self._configure(make_backend_safely=False)
+        if any(p.name in ("checkpoint", "runtime", "backend") for p in params):
+            freeze_startup_objects()  # the new model's objects join the start-up set (see common.py)
         if any(p.name == "input_queue_depth" for p in params):
             for subscription in self._bev_subscriptions:
                 self.destroy_subscription(subscription)
@@ -244,7 +253,7 @@ class PlannerNode(Node):
         level = WARN if result.safe_stop_used or self.backend_error else OK
         message = ("safe stop: " + "; ".join(result.gate.reasons)) if result.safe_stop_used else \
             (f"backend fallback: {self.backend_error}" if self.backend_error else "ok")
-        self._publish_health(level, message, timings)
+        self._publish_health(level, message, timings, result.backend_output.details)
 
     def _publish_grids(self, result: PlanResult) -> None:
         # A grid nobody subscribes to is not built: 14 grids per frame are a large share of a frame's budget.
@@ -263,8 +272,10 @@ class PlannerNode(Node):
             values = to_occupancy_values(out.route_svf, max_value=1.0)
             self.svf_pub.publish(ma.grid_to_occupancy(values, result.svf_grid, result.stamp_ns, self.factory, frame))
 
-    def _publish_health(self, level: int, message: str, timings: dict[str, float]) -> None:
+    def _publish_health(self, level: int, message: str, timings: dict[str, float],
+                        details: dict[str, str] | None = None) -> None:
         values = {k: f"{v:.2f}" for k, v in timings.items()}
+        values.update(details or {})
         values.update(backend=getattr(self.pipeline.backend, "name", "?"), plans=str(self.plans_published),
                       safe_stops=str(self.safe_stops))
         report = Health("vtt_ros/planner_node", level, message, values)

@@ -1,5 +1,8 @@
 """vtt-stack: bev_node, planner_node and controller_node in one process (multi-threaded executor).
 
+The executor is ``vtt_ros.nodes.executors.StackExecutor``: rclpy's ``MultiThreadedExecutor`` without the busy
+loop that made the one-process stack collapse at 20 Hz input (Jazzy's rclpy re-queues waiting callbacks).
+
 ``--isolated`` runs them as three processes instead (what a launch file does): the nodes then no longer share
 one Python interpreter lock and one executor's wake-ups, which costs the one-process stack latency and CPU on
 two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three;
@@ -79,19 +82,23 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_one_process(names: list[str], rcl_args: list[str], executor_kind: str = "multi-threaded") -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from vtt_ros.dds import confine_this_process
+    from vtt_ros.nodes.executors import StackExecutor
 
     confine_this_process()
     rclpy.init(args=rcl_args)
     from vtt_ros.nodes.bev_node import BevNode
+    from vtt_ros.nodes.common import freeze_startup_objects
     from vtt_ros.nodes.controller_node import ControllerNode
     from vtt_ros.nodes.planner_node import PlannerNode
 
     classes = {"bev_node": BevNode, "planner_node": PlannerNode, "controller_node": ControllerNode}
     nodes = [classes[name]() for name in names]
-    executor = MultiThreadedExecutor(num_threads=len(nodes) + 1) if executor_kind == "multi-threaded" else \
+    freeze_startup_objects()
+    # StackExecutor: rclpy's MultiThreadedExecutor without its busy loop (see vtt_ros/nodes/executors.py)
+    executor = StackExecutor(num_threads=len(nodes) + 1) if executor_kind == "multi-threaded" else \
         SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)

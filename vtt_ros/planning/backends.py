@@ -24,6 +24,7 @@ class BackendOutput:
     grid_stride_px: BEV pixels per cost-map cell (the cost-map resolution is ``stride * bev resolution``).
     svf_stride_px: BEV pixels per cell of ``route_svf`` (the value-iteration grid).
     timings_ms: per-stage processing time.
+    details: backend facts for /diagnostics (e.g. which soft-VI implementation ran).
     """
 
     trajectory_ego: np.ndarray
@@ -32,6 +33,7 @@ class BackendOutput:
     grid_stride_px: float = 1.0
     svf_stride_px: float = 1.0
     timings_ms: dict[str, float] = field(default_factory=dict)
+    details: dict[str, str] = field(default_factory=dict)
 
 
 def check_same_geometry(trained: BevConfig, node: BevConfig, what: str) -> None:

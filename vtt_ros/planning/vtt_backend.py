@@ -14,13 +14,21 @@ from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model
 
 
 class TorchBackend:
-    """Loads a checkpoint once; ``infer`` runs one frame (batch 1) under ``torch.inference_mode``."""
+    """Loads a checkpoint once; ``infer`` runs one frame (batch 1) under ``torch.inference_mode``.
+
+    The soft VI runs the compiled exponential-space kernel (``vtt_ros.model.fused_vi``: the planner needs no
+    ``log_policy`` nor the value map); ``details["soft_vi"]`` of each output says whether it did ("fused") or
+    fell back ("torch").
+    """
 
     def __init__(self, checkpoint: Path | str | None = None, num_threads: int = 2) -> None:
         path = Path(checkpoint) if checkpoint else DEFAULT_CHECKPOINT
         self.model, self.model_cfg, self.bev_cfg, self.meta = load_model(path)
         self.checkpoint = path
         self.name = f"torch:{self.model_cfg.kind}"
+        self._vi = getattr(getattr(self.model, "planner", None), "vi", None)
+        if self._vi is not None:  # the planner publishes neither: the fused kernel skips both
+            self._vi.need_log_policy = self._vi.need_value = False
         self.set_threads(num_threads)
 
     def set_threads(self, num_threads: int) -> None:
@@ -28,9 +36,8 @@ class TorchBackend:
 
     def set_temperature(self, temperature: float) -> None:
         """Soft value-iteration temperature at run time (1.0 = as trained); needs a model with a VI stage."""
-        vi = getattr(getattr(self.model, "planner", None), "vi", None)
-        if vi is not None:
-            vi.temperature = float(temperature)
+        if self._vi is not None:
+            self._vi.temperature = float(temperature)
 
     def check_bev(self, cfg: BevConfig) -> None:
         """Raise ValueError when the node's BEV geometry is not the one the model was trained on."""
@@ -45,5 +52,6 @@ class TorchBackend:
         cost_maps = out.cost_maps[0].numpy() if out.cost_maps is not None else None
         route_svf = out.svf[0].sum(dim=0).clamp(max=1.0).numpy() if out.svf is not None else None
         stride = self.model_cfg.cost_grid.stride_px if cost_maps is not None else 1
+        details = {"soft_vi": self._vi.last_implementation} if self._vi is not None else {}
         return BackendOutput(out.waypoints[0].numpy().astype(np.float64), cost_maps, route_svf, stride,
-                             self.model_cfg.vi_grid.stride_px, {"model_ms": (t1 - t0) * 1e3})
+                             self.model_cfg.vi_grid.stride_px, {"model_ms": (t1 - t0) * 1e3}, details)
