@@ -155,11 +155,12 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
 
 def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_hz: float, sent: list[int],
               harness: Harness, commands: list[int]) -> dict:
-    plan_ms, command_ms, dropped_frames = [], [], []
+    plan_ms, command_ms, dropped_frames, by_frame = [], [], [], []
     received = harness.plan_received_ns
     command_ns = np.array(sorted(commands), dtype=np.int64)
     for k, stamp in enumerate(sent):
         got = received.get(stamp)
+        by_frame.append(None if got is None else round((got - stamp) / 1e6, 1))
         if got is None or got - stamp > NS_PER_S:
             dropped_frames.append(k)
             continue
@@ -173,7 +174,8 @@ def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_h
         and rate_hz >= 20.0
     return {"name": name, "runtime": runtime, "stack": stack_kind,
             "harness": "visualiser" if visualiser else "vehicle", "input_rate_hz": rate_hz, "frames": len(sent),
-            "dropped_fraction": dropped, "dropped_frames": dropped_frames, "input_to_plan": plan,
+            "dropped_fraction": dropped, "dropped_frames": dropped_frames, "plan_ms_by_frame": by_frame,
+            "input_to_plan": plan,
             "input_to_command": stats(command_ms),
             "goal_met": bool(ok)}
 

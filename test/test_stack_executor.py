@@ -99,3 +99,23 @@ def test_stack_executor_delivers_messages_between_nodes():
         listener.destroy_node()
         rclpy.shutdown(context=ctx)
     assert got == sorted(got) and len(got) >= 20
+
+
+@pytest.mark.parametrize("node_name", ["bev_node", "controller_node"])
+def test_output_publishers_add_no_waitables_to_every_wake_up(node_name):
+    # rclpy's default QoS-event handlers (2 per publisher) are re-entered by every executor wake-up; the nodes'
+    # publishers go without them (vtt_ros.nodes.common.create_output_publisher), their subscriptions keep them
+    import importlib
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    module = importlib.import_module(f"vtt_ros.nodes.{node_name}")
+    node_class = next(v for k, v in vars(module).items() if k.endswith("Node") and k != "Node")
+    node = node_class(context=ctx)
+    try:
+        ours = [p for p in node.publishers if p.topic_name.startswith(("/planning", "/control"))]
+        assert ours and all(not p.event_handlers for p in ours)
+        assert len(list(node.waitables)) <= 2 * len(list(node.subscriptions)) + 2  # + /rosout's
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -22,7 +22,14 @@ from visualization_msgs.msg import MarkerArray
 import msg_adapters as ma
 from vtt_ros.bev import BevInputs, BevRasterizer, InputLimits, state_vector
 from vtt_ros.bev.states import EgoPose
-from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WarningThrottle, guarded, run_node
+from vtt_ros.nodes.common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    WarningThrottle,
+    create_output_publisher,
+    guarded,
+    run_node,
+)
 from vtt_ros.nodes.params import (
     BEV_GEOMETRY,
     ParameterTable,
@@ -59,8 +66,8 @@ class BevNode(Node):
         self.factory = ma.RclpyFactory()
         self._warn = WarningThrottle(self)
         self._configure()
-        self.bev_pub = self.create_publisher(Image, "/planning/bev", STREAM_QOS)
-        self.states_pub = self.create_publisher(JointState, "/planning/bev_states", STREAM_QOS)
+        self.bev_pub = create_output_publisher(self, Image, "/planning/bev", STREAM_QOS)
+        self.states_pub = create_output_publisher(self, JointState, "/planning/bev_states", STREAM_QOS)
         self.create_subscription(MarkerArray, "/map/lanes", self.on_map, LATCHED_QOS)
         self.create_subscription(Path, "/planning/route", self.on_route, LATCHED_QOS)
         self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)

@@ -11,7 +11,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 # Latched inputs/outputs (map, route, cost maps): one message, kept for late joiners (like nav2's map).
@@ -57,6 +59,17 @@ def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:
             return None
 
     return wrapper
+
+
+def create_output_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile | int) -> Publisher:
+    """``node.create_publisher`` without rclpy's default QoS-event handlers (incompatible QoS / type).
+
+    Each handler is a waitable that every executor wake-up re-enters, re-adds and re-polls in Python: the
+    planner's 17 publishers alone brought 34 of them, and wait-set bookkeeping was ~40 % of the one-process
+    stack's interpreter time at 20 Hz input (py-spy --gil). A mismatched subscriber (e.g. RViz asking for
+    another durability) still reports the incompatibility on its side; the nodes' subscriptions keep theirs."""
+    return node.create_publisher(msg_type, topic, qos,
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
 
 def freeze_startup_objects() -> None:

@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState
 import msg_adapters as ma
 from msg_adapters.control import command_to_actuation, command_to_twist
 from vtt_ros.control import CommandMode, ControlCommand, InputLimits, MpcConfig, MpcController, input_problem
-from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, guarded, run_node
+from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, create_output_publisher, guarded, run_node
 from vtt_ros.nodes.params import float_range, int_range
 from vtt_ros.scene import EgoState, Trajectory
 
@@ -116,9 +116,9 @@ class ControllerNode(Node):
         self.trajectory: Trajectory | None = None
         self.ego: EgoState | None = None
         self.last_mode: CommandMode | None = None
-        self.twist_pub = self.create_publisher(TwistStamped, "/control/cmd_twist", STREAM_QOS)
-        self.actuation_pub = self.create_publisher(JointState, "/control/actuation", STREAM_QOS)
-        self.predicted_pub = self.create_publisher(Path, "/control/predicted_path", STREAM_QOS)
+        self.twist_pub = create_output_publisher(self, TwistStamped, "/control/cmd_twist", STREAM_QOS)
+        self.actuation_pub = create_output_publisher(self, JointState, "/control/actuation", STREAM_QOS)
+        self.predicted_pub = create_output_publisher(self, Path, "/control/predicted_path", STREAM_QOS)
         self.create_subscription(Path, "/planning/trajectory", self.on_trajectory, STREAM_QOS)
         self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
         self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)

@@ -39,6 +39,7 @@ from vtt_ros.nodes.common import (
     LATCHED_QOS,
     STREAM_QOS,
     WarningThrottle,
+    create_output_publisher,
     freeze_startup_objects,
     guarded,
     run_node,
@@ -122,12 +123,14 @@ class PlannerNode(Node):
         self.objects: dict[int, Any] = {}  # stamp -> ObjectsFrame
         self.plans_published = 0
         self.safe_stops = 0
-        self.path_pub = self.create_publisher(Path, "/planning/trajectory", LATCHED_QOS)
-        self.cost_pubs = [self.create_publisher(OccupancyGrid, f"/planning/cost_map_{k:02d}", LATCHED_QOS)
+        self.path_pub = create_output_publisher(self, Path, "/planning/trajectory", LATCHED_QOS)
+        self.cost_pubs = [create_output_publisher(self, OccupancyGrid, f"/planning/cost_map_{k:02d}",
+                                                  LATCHED_QOS)
                           for k in range(NUM_COST_MAPS)]
-        self.aggregate_pub = self.create_publisher(OccupancyGrid, "/planning/cost_map_aggregated", LATCHED_QOS)
-        self.svf_pub = self.create_publisher(OccupancyGrid, "/planning/route_svf", LATCHED_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.aggregate_pub = create_output_publisher(self, OccupancyGrid, "/planning/cost_map_aggregated",
+                                                     LATCHED_QOS)
+        self.svf_pub = create_output_publisher(self, OccupancyGrid, "/planning/route_svf", LATCHED_QOS)
+        self.diag_pub = create_output_publisher(self, DiagnosticArray, "/diagnostics", 10)
         self._bev_subscriptions = self._subscribe_bev()
         self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
 
