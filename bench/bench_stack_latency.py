@@ -65,6 +65,20 @@ def process_cpu_s(pid: int) -> dict[str, float]:
     return cpu
 
 
+HARNESS_NICE = -5
+
+
+def raise_own_priority() -> bool:
+    """Give this process (the sensor stand-in that publishes the input frames) a higher CPU priority than the
+    stack it measures (nice HARNESS_NICE; the stack keeps its own), as real sensor drivers would not be starved by
+    the planner. True if permitted (root or CAP_SYS_NICE); otherwise the harness shares the cores as is."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, HARNESS_NICE)
+        return True
+    except (PermissionError, OSError):
+        return False
+
+
 def publish_frame(harness: Harness, log: LogData, k: int, stamp_ns: int, factory: ma.RclpyFactory) -> None:
     """Frame ``k`` of the log (perception, lights, odometry) restamped to ``stamp_ns``."""
     for frames, topic, convert in ((log.objects, "/perception/objects", ma.objects_to_markers),
@@ -112,8 +126,8 @@ def stack_options(config: str, runtime: str, stack_kind: str, folder: Path,
 
 
 def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: float, rate_hz: float,
-        log: LogData, out_dir: Path, planner_threads: int | None = None) -> dict:
-    name = f"{config}_{runtime}_{stack_kind}_{'vis' if visualiser else 'veh'}"
+        log: LogData, out_dir: Path, planner_threads: int | None = None, repeat: int = 0) -> dict:
+    name = f"{config}_{runtime}_{stack_kind}_{'vis' if visualiser else 'veh'}_r{repeat}"
     options = stack_options(config, runtime, stack_kind, out_dir, planner_threads)
     stack = StackProcess(options, out_dir / f"stack_{name}.log")
     harness = Harness(out_dir / f"latency_{name}", answer_timeout_s=30.0,
@@ -123,8 +137,10 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
     harness.node.create_subscription(ma.factory.rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
                                      lambda _m: commands.append(time.time_ns()), 10)
     sent: list[int] = []
+    lateness_ms: list[float] = []  # input sent after its due time (the harness itself stalled)
     try:
         harness.wait_ready(stack)
+        raised = raise_own_priority()
         now = time.time_ns()
         harness.publish_raw("/map/lanes", now, bytes(serialize_message(ma.lane_map_to_markers(log.lane_map, now,
                                                                                                  factory))))
@@ -138,6 +154,7 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
             harness.spin_until(lambda d=due: time.time_ns() >= d, 1.0)
             stamp = time.time_ns()
             sent.append(stamp)
+            lateness_ms.append((stamp - due) / 1e6)
             publish_frame(harness, log, k, stamp, factory)
         harness.spin_until(lambda: False, 1.0)  # the last answers
         cpu_end_s = process_cpu_s(stack.proc.pid)
@@ -147,7 +164,11 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
         stack.stop()
     row = summarise(name, runtime, stack_kind, visualiser, rate_hz, sent, harness, commands)
     row["config"] = config
+    row["repeat"] = repeat
     row["planner_threads"] = planner_threads
+    row["harness_priority_raised"] = raised
+    row["input_late_frames"] = [k for k, v in enumerate(lateness_ms) if v > 0.5e3 / rate_hz]  # > half a period
+    row["input_lateness_max_ms"] = max(lateness_ms, default=0.0)
     row["stack_cpu_ms_per_frame"] = sum(cpu_ms_per_frame.values())
     row["cpu_ms_per_frame_by_process"] = cpu_ms_per_frame
     return row
@@ -215,6 +236,8 @@ def main() -> None:
     parser.add_argument("--rate-hz", type=float, default=20.0, help="input frames per second (default config)")
     parser.add_argument("--paper-rate-hz", type=float, default=4.0,
                         help="input frames per second at the paper config (its frame takes ~100-300 ms)")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="runs of each variant, interleaved (the machine is noisy: compare the spread)")
     parser.add_argument("--planner-threads", type=int, default=None,
                         help="planner_node num_threads (default: params/planner.yaml's)")
     parser.add_argument("--bag", type=Path, default=ROOT / "bags" / "lane_change")
@@ -225,7 +248,8 @@ def main() -> None:
     log = read_log(args.bag)
     rate = {"default": args.rate_hz, "paper": args.paper_rate_hz}
     rows = [run(config, runtime, stack, harness == "visualiser", args.seconds, rate[config], log, work,
-                args.planner_threads)
+                args.planner_threads, repeat)
+            for repeat in range(args.repeats)
             for config in args.config for runtime in args.runtime for stack in args.stack for harness in args.harness]
     print_table(rows)
     result = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),

@@ -68,7 +68,8 @@ PARAMETERS: ParameterTable = {
     **BEV_GEOMETRY,
     "backend": ("vtt", "'vtt': the checkpoint's network; 'constant_velocity': baseline", {}),
     "checkpoint": ("", "vtt_ros checkpoint file; empty = the shipped default", {}),
-    "num_threads": (2, "torch intra-op threads", int_range(1, 64)),
+    "num_threads": (1, "torch intra-op threads (1: on 2 cores the three nodes and the sensors share, intra-op "
+                    "threads cost more latency than they save)", int_range(1, 64)),
     "runtime": ("torch", "'torch' fp32, 'onnx' onnxruntime fp32, 'int8' onnxruntime int8 (exported on first use)", {}),
     "vi_temperature": (1.0, "soft value iteration temperature (1 = as trained)", float_range(0.05, 20.0)),
     "map_frame": ("map", "frame of the published trajectory and grids", {}),
