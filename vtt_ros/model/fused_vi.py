@@ -13,7 +13,7 @@ and the SVF do not see it; the log scales add up to V^0); double precision leave
 per step. Beyond it a cell underflows to 0, which is *not* harmless (a path whose value underflowed can become
 the best one a few steps later), so the kernel reports any on-grid underflow and :func:`soft_vi_svf` returns
 ``None``: callers then run the log-space torch implementation. The shipped model's values spread over ~250 at
-the default tau = 1 (always fused); tau <= 0.3 often falls back.
+the default tau = 1: on 38 cached frames none fell back at tau >= 0.5, 20 at tau 0.3, all at tau 0.1.
 
 It runs only without autograd and without ``log_policy`` (the planner's use); training keeps the torch code.
 ``available()`` is False when the package was installed without a C compiler (the extension is optional).
