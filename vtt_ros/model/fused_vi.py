@@ -52,14 +52,17 @@ def available() -> bool:
     return _library() is not None
 
 
-def _scratch_buffer(lib: ctypes.CDLL, h: int, w: int, horizon: int) -> np.ndarray:
-    key = (h, w, horizon)
+def _scratch_address(lib: ctypes.CDLL, h: int, w: int, horizon: int) -> int:
+    """Address of this thread's scratch buffer for the shape (allocated zero-filled once: the kernel relies on,
+    and keeps, zero padding borders)."""
     cache = getattr(_scratch, "buffers", None)
     if cache is None:
         cache = _scratch.buffers = {}
-    if key not in cache:  # zero-filled once: the kernel relies on (and keeps) zero padding borders
-        cache[key] = np.zeros(lib.vtt_soft_vi_scratch_doubles(h, w, horizon), np.float64)
-    return cache[key]
+    entry = cache.get((h, w, horizon))
+    if entry is None:
+        buffer = np.zeros(lib.vtt_soft_vi_scratch_doubles(h, w, horizon), np.float64)
+        entry = cache[(h, w, horizon)] = (buffer, buffer.ctypes.data)
+    return entry[1]
 
 
 def _as_buffer(tensor: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
@@ -100,7 +103,7 @@ def soft_vi_svf(reward: torch.Tensor, goal: torch.Tensor, start_cell: torch.Tens
     status = lib.vtt_soft_vi_svf(b, h, w, horizon, reward32.data_ptr(), goal32.data_ptr(), starts.data_ptr(),
                                  float(goal_miss_value), float(temperature), svf.data_ptr(),
                                  value.data_ptr() if value is not None else None,
-                                 _scratch_buffer(lib, h, w, horizon).ctypes.data)
+                                 _scratch_address(lib, h, w, horizon))
     if status == 2:
         raise ValueError(f"soft VI kernel: bad arguments (start cells {starts.tolist()} on a {h} x {w} grid, "
                          f"temperature {temperature}, finite reward: {bool(torch.isfinite(reward32).all())})")
