@@ -145,6 +145,7 @@ def test_diagnostics_report_stage_timings(running):
     health = diagnostics_to_health(client.diags[-1])[0]
     assert health.name == "vtt_ros/planner_node"
     assert float(health.values["model_ms"]) > 0 and float(health.values["total_ms"]) > 0
+    assert health.values["soft_vi"] == "fused"  # the compiled kernel, not the log-space fallback
 
 
 def test_pairing_works_in_either_arrival_order(running):

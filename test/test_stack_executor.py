@@ -119,3 +119,16 @@ def test_output_publishers_add_no_waitables_to_every_wake_up(node_name):
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_start_up_objects_are_frozen_out_of_the_collector():
+    import gc
+
+    from vtt_ros.nodes.common import freeze_startup_objects
+
+    kept = [object() for _ in range(10)]
+    try:
+        freeze_startup_objects()
+        assert gc.get_freeze_count() >= len(kept)  # not rescanned by later full collections
+    finally:
+        gc.unfreeze()
