@@ -12,6 +12,8 @@ Variants, timed one after the other in one run (the machine is noisy; compare ro
 - ``vehicle`` harness (subscribes the plan and the commands only) vs ``visualiser`` (also the 12 cost maps +
   aggregate + route SVF, as RViz would: the planner then builds and sends 14 grids per frame).
 
+Capacity: ``plans/s`` = frames planned per second of input; offered more than 20 Hz (``--rate-hz 30``) it shows
+whether the stack can plan at >= 20 Hz at all.
 Goal (issue: >= 20 Hz on 2 cores at the default config): every frame of a 20 Hz input planned (<= 2 % dropped)
 with a median input -> plan latency below one frame period (50 ms). Prints a table, writes
 bench/stack_latency.json.
@@ -190,6 +192,8 @@ def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_h
         if after < len(command_ns):
             command_ms.append((command_ns[after] - stamp) / 1e6)
     dropped = 1.0 - len(plan_ms) / max(1, len(sent))
+    duration_s = (sent[-1] - sent[0]) / NS_PER_S + 1.0 / rate_hz if sent else 0.0
+    plans_per_s = len(plan_ms) / duration_s if duration_s > 0 else 0.0  # frames planned per second of input
     plan = stats(plan_ms)
     ok = dropped <= MAX_DROPPED and plan["median_ms"] is not None and plan["median_ms"] < 1e3 / rate_hz \
         and rate_hz >= 20.0
@@ -198,7 +202,7 @@ def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_h
             "dropped_fraction": dropped, "dropped_frames": dropped_frames, "plan_ms_by_frame": by_frame,
             "input_to_plan": plan,
             "input_to_command": stats(command_ms),
-            "goal_met": bool(ok)}
+            "plans_per_s": plans_per_s, "goal_met": bool(ok)}
 
 
 def stats(values: list[float]) -> dict:
@@ -212,7 +216,8 @@ def print_table(rows: list[dict]) -> None:
         return f"{v:.1f}" if v is not None else "-"
 
     print(f"{'config':>7} | {'runtime':>7} | {'stack':>14} | {'harness':>10} | {'in Hz':>5} | {'frames':>6} | "
-          f"{'dropped':>7} | {'plan med':>8} | {'plan p90':>8} | {'cmd med':>7} | {'cmd p90':>7} | {'cpu/frame':>9} | "
+          f"{'dropped':>7} | {'plans/s':>7} | {'plan med':>8} | {'plan p90':>8} | {'cmd med':>7} | {'cmd p90':>7} | "
+          f"{'cpu/frame':>9} | "
           "goal (>= 20 Hz)")
     for r in rows:
         p, c = r["input_to_plan"], r["input_to_command"]
@@ -221,6 +226,7 @@ def print_table(rows: list[dict]) -> None:
             f"{100 * r['dropped_fraction']:.0f} % dropped)"
         print(f"{r['config']:>7} | {r['runtime']:>7} | {r['stack']:>14} | {r['harness']:>10} | "
               f"{r['input_rate_hz']:>5g} | {r['frames']:>6} | {100 * r['dropped_fraction']:>6.1f}% | "
+              f"{r['plans_per_s']:>7.1f} | "
               f"{fmt(p['median_ms']):>8} | "
               f"{fmt(p['p90_ms']):>8} | {fmt(c['median_ms']):>7} | {fmt(c['p90_ms']):>7} | "
               f"{r['stack_cpu_ms_per_frame']:>7.1f}ms | {verdict}")
