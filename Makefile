@@ -38,12 +38,15 @@ test: $(DEV_STAMP)
 lint: $(DEV_STAMP)
 	$(BIN)/ruff check .
 
-# Benchmarks (about 15 min): BEV, model stages torch / ONNX / int8, full stack, MPC, replay, training.
+# Benchmarks (about 20 min): BEV, model stages torch / ONNX / int8, full stack, MPC, replay, training,
+# stack latency at 20 Hz input and capacity at 30 Hz input.
 bench: $(STAMP)
 	$(BIN)/python bench/bench_bev.py
 	$(BIN)/python bench/bench_mpc.py
 	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_suite.py
 	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_stack_latency.py --runtime torch int8
+	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_stack_latency.py --harness vehicle --rate-hz 30 \
+		--out bench/stack_capacity.json
 
 clean:
 	rm -rf out build install log

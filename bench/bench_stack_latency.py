@@ -224,6 +224,9 @@ def print_table(rows: list[dict]) -> None:
         verdict = "n/a (input below 20 Hz)" if r["input_rate_hz"] < 20.0 else "met" if r["goal_met"] else \
             f"MISSED (median {fmt(p['median_ms'])} ms vs {1e3 / r['input_rate_hz']:.0f}; " \
             f"{100 * r['dropped_fraction']:.0f} % dropped)"
+        if r["input_rate_hz"] > 20.0:  # a capacity run: can it plan 20 frames per second at all?
+            verdict = (f"capacity {'met' if r['plans_per_s'] >= 20.0 else 'MISSED'} "
+                       f"({r['plans_per_s']:.1f} plans/s; every frame: {verdict})")
         print(f"{r['config']:>7} | {r['runtime']:>7} | {r['stack']:>14} | {r['harness']:>10} | "
               f"{r['input_rate_hz']:>5g} | {r['frames']:>6} | {100 * r['dropped_fraction']:>6.1f}% | "
               f"{r['plans_per_s']:>7.1f} | "
