@@ -210,7 +210,7 @@ class SoftValueIteration(nn.Module):
     Without a gradient to track (inference, or neither reward nor goal requires grad) it runs
     ``soft_vi_svf_inference`` (same results, no per-step allocations). With ``need_log_policy = False`` (the
     planner's setting; training and validation keep True) it runs the compiled exponential-space kernel
-    (``vtt_ros.model.fused_vi``, ~20x faster) and returns ``log_policy = None``, and with ``need_value = False``
+    (``vtt_ros.model.fused_vi``, 20-30x faster) and returns ``log_policy = None``, and with ``need_value = False``
     too (the planner uses neither) ``value = None``; when the kernel is not installed or reports an underflow
     it falls back to ``soft_vi_svf_inference`` (which returns all three). ``last_implementation`` says which ran
     ("fused" / "torch") and ``fused_fallbacks`` counts the kernel's underflow fallbacks.
@@ -227,7 +227,7 @@ class SoftValueIteration(nn.Module):
         self.fused_fallbacks = 0
 
     def forward(self, reward: torch.Tensor, goal: torch.Tensor,
-                start_cell: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
+                start_cell: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
         if not (torch.is_grad_enabled() and (reward.requires_grad or goal.requires_grad)):
             if not self.need_log_policy and fused_vi.available():
                 fused = fused_vi.soft_vi_svf(reward, goal, start_cell, self.horizon, self.goal_miss_value,

@@ -76,8 +76,8 @@ def freeze_startup_objects() -> None:
     """Exempt everything alive after start-up (modules, torch, the model, the node) from the cyclic garbage
     collector: ``gc.collect()`` then ``gc.freeze()``.
 
-    Without it the collector's full (generation 2) passes walk the millions of objects that torch and rclpy
-    leave behind, and they stop a node for 60-250 ms every few seconds (measured at 20 Hz input: runs of
+    Without it the collector's full (generation 2) passes walk the ~200k objects that torch and rclpy leave
+    behind, and they stop a node for 60-250 ms every few seconds (measured at 20 Hz input: runs of
     3-7 consecutive frames skipped). Objects created later are still collected; only the start-up set is
     never rescanned. Call again after replacing a large part of the heap (the planner's model)."""
     gc.collect()
