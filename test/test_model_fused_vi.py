@@ -126,6 +126,10 @@ def test_bad_arguments_raise_clear_errors():
     reward, goal = torch.zeros(1, 4, 4), torch.zeros(1, 4, 4)
     with pytest.raises(ValueError, match="start cells"):
         fused_vi.soft_vi_svf(reward, goal, torch.tensor([[4, 0]]), 3)
+    with pytest.raises(ValueError, match="must be the same"):
+        fused_vi.soft_vi_svf(reward, torch.zeros(1, 4, 5), torch.tensor([[0, 0]]), 3)
+    with pytest.raises(ValueError, match="start cells"):
+        fused_vi.soft_vi_svf(reward, goal, torch.tensor([[0, 0], [1, 1]]), 3)
     with pytest.raises(ValueError, match="finite reward: False"):
         fused_vi.soft_vi_svf(torch.full((1, 4, 4), float("nan")), goal, torch.tensor([[0, 0]]), 3)
 

@@ -90,11 +90,15 @@ def soft_vi_svf(reward: torch.Tensor, goal: torch.Tensor, start_cell: torch.Tens
         version).
 
     Raises:
-        ValueError: a start cell off the grid, a temperature <= 0 or a non-finite reward.
+        ValueError: mismatched shapes, a start cell off the grid, a temperature <= 0 or a non-finite reward.
     """
     lib = _library()
     if lib is None or reward.device.type != "cpu":
         return None
+    if reward.dim() != 3 or goal.shape != reward.shape or start_cell.shape != (reward.shape[0], 2):
+        # the kernel indexes raw buffers: a shape mismatch must stop here, not read past them
+        raise ValueError(f"soft VI kernel: reward {tuple(reward.shape)} / goal {tuple(goal.shape)} must be the "
+                         f"same [B, H, W], start cells {tuple(start_cell.shape)} [B, 2]")
     b, h, w = reward.shape
     reward32, goal32 = _as_buffer(reward, torch.float32), _as_buffer(goal, torch.float32)
     starts = _as_buffer(start_cell, torch.int64)
