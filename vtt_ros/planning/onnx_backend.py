@@ -67,5 +67,6 @@ class OnnxBackend:
         cost_maps = _sigmoid(out["cost_logits"][0]) if "cost_logits" in out else None
         route_svf = np.minimum(out["svf"][0].sum(axis=0), 1.0) if "svf" in out else None
         stride = self.model_cfg.cost_grid.stride_px if cost_maps is not None else 1
+        details = {"soft_vi": "onnx graph (log-space)"} if "svf" in out else {}
         return BackendOutput(out["waypoints"][0].astype(np.float64), cost_maps, route_svf, stride,
-                             self.model_cfg.vi_grid.stride_px, {"model_ms": (t1 - t0) * 1e3})
+                             self.model_cfg.vi_grid.stride_px, {"model_ms": (t1 - t0) * 1e3}, details)
