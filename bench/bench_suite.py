@@ -64,6 +64,9 @@ TARGETS = {  # (row, config) -> (runtime, bound, unit, "max" | "min")
     ("model (whole graph)", "paper", "torch"): (100.0, "ms", "max"),
     ("model (whole graph)", "paper", "onnx"): (100.0, "ms", "max"),
     ("model (whole graph)", "paper", "int8"): (100.0, "ms", "max"),
+    ("model (as the planner runs it)", "paper", "torch"): (100.0, "ms", "max"),
+    ("model (as the planner runs it)", "paper", "onnx"): (100.0, "ms", "max"),
+    ("model (as the planner runs it)", "paper", "int8"): (100.0, "ms", "max"),
     ("MPC QP median", "-", "-"): (2.0, "ms", "max"),
     **{("replay overhead beyond inference", c, rt): (10.0, "%", "max") for c in CONFIGS for rt in RUNTIMES},
 }
@@ -183,8 +186,10 @@ def torch_stage_fns(model: torch.nn.Module, bev: torch.Tensor, states: torch.Ten
 
 
 def bench_model_stages(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str, dict[str, float]]:
-    """{stage: {runtime: median ms}} for the three runtimes."""
-    backends = make_backends(checkpoint)
+    """{stage: {runtime: median ms}} for the three runtimes: stages of the one-graph ONNX files (node profiler),
+    the whole one-graph model, and the model as planner_node runs it (split graphs around the fused VI)."""
+    backends = make_backends(checkpoint, split=False)
+    planner_backends = make_backends(checkpoint)
     model = backends["torch"].model
     batch = synthetic_batch(model.cfg, 1, seed=0)
     bev, states = batch["bev"], batch["states"]
@@ -194,9 +199,13 @@ def bench_model_stages(cfg_name: str, checkpoint: Path, repeats: int) -> dict[st
     if backends["onnx"].planner.has_temperature:
         feeds[TEMPERATURE_INPUT] = np.ones(1, np.float32)
     profiles = {rt: profiled_stage_ms(backends[rt].onnx_path, feeds, repeats) for rt in ("onnx", "int8")}
+    bev_np, states_np = bev.numpy(), states.numpy()
     whole = interleaved_ms({"torch": torch_fns["model"],
                             "onnx": lambda: backends["onnx"].planner.session.run(None, feeds),
-                            "int8": lambda: backends["int8"].planner.session.run(None, feeds)}, repeats)
+                            "int8": lambda: backends["int8"].planner.session.run(None, feeds),
+                            "onnx split": lambda: planner_backends["onnx"].planner.run(bev_np, states_np, 1.0),
+                            "int8 split": lambda: planner_backends["int8"].planner.run(bev_np, states_np, 1.0)},
+                           repeats)
     rows: dict[str, dict[str, float]] = {}
     for stage in STAGES:
         rows[stage] = {"torch": torch_ms[stage], "onnx": profiles["onnx"][stage], "int8": profiles["int8"][stage]}
@@ -204,7 +213,10 @@ def bench_model_stages(cfg_name: str, checkpoint: Path, repeats: int) -> dict[st
     rows["soft_vi_svf"]["torch log-space (training code, no autograd)"] = torch_ms["soft_vi_svf (log-space)"]
     rows["input uint8->float + unattributed"] = {"torch": torch_ms["other"], "onnx": profiles["onnx"]["other"],
                                                  "int8": profiles["int8"]["other"]}
-    rows["model (whole graph)"] = whole
+    rows["model (whole graph)"] = {rt: whole[rt] for rt in RUNTIMES}
+    if planner_backends["onnx"].split_head is not None:  # vtt / vtn with the kernel installed
+        rows["model (as the planner runs it)"] = {"torch": whole["torch"], "onnx": whole["onnx split"],
+                                                  "int8": whole["int8 split"]}
     return rows
 
 
@@ -213,7 +225,8 @@ def stage_columns(values: dict[str, float]) -> tuple[dict[str, float], str]:
     extras = {k: v for k, v in values.items() if k not in RUNTIMES}
     note = "; ".join(f"{k} {v:.3f} ms" for k, v in extras.items())
     if "torch log-space (training code, no autograd)" in extras:
-        note = "torch column = fused kernel; " + note
+        note = ("torch column = the fused kernel (the planner's split onnx / int8 runtimes run it too); onnx / int8 "
+                "columns = the one-graph files' log-space VI; " + note)
     return {k: v for k, v in values.items() if k in RUNTIMES}, note
 
 
@@ -225,9 +238,11 @@ def vi_measured_ms(stages: dict[str, dict[str, float]]) -> dict[str, float]:
 
 
 # --- whole stack -------------------------------------------------------------------------------------------
-def make_backends(checkpoint: Path) -> dict[str, object]:
-    return {"torch": TorchBackend(checkpoint, THREADS), "onnx": OnnxBackend(checkpoint, "fp32", THREADS),
-            "int8": OnnxBackend(checkpoint, "int8", THREADS)}
+def make_backends(checkpoint: Path, split: bool = True) -> dict[str, object]:
+    """The three runtimes as planner_node runs them (``split``: ONNX head / fused VI / tail for vtt and vtn), or
+    with the one-graph ONNX files (``split=False``: what the per-node profiler can attribute to stages)."""
+    return {"torch": TorchBackend(checkpoint, THREADS), "onnx": OnnxBackend(checkpoint, "fp32", THREADS, split),
+            "int8": OnnxBackend(checkpoint, "int8", THREADS, split)}
 
 
 def bench_full_stack(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str, float]:

@@ -51,8 +51,14 @@ def stack(request, tmp_path_factory):
     node.create_subscription(OccupancyGrid, "/planning/cost_map_05", out["grids"].append, LATCHED_QOS)
     node.create_subscription(TwistStamped, "/control/cmd_twist", out["twists"].append, STREAM_QOS)
     player = BagPlayer(node, bag_topics(BAG))
-    up = spin_until(ex, lambda: ("/planner_node/set_parameters" in [n for n, _ in node.get_service_names_and_types()]
-                                 or proc.poll() is not None), 60.0)
+    wanted = {("bev_node", "/localization/odometry"), ("planner_node", "/planning/bev"),
+              ("controller_node", "/planning/trajectory")}
+
+    def subscribed() -> bool:  # the nodes' parameter services appear before their subscriptions (model load)
+        return wanted <= {(info.node_name, topic) for _name, topic in wanted
+                          for info in node.get_subscriptions_info_by_topic(topic)}
+
+    up = spin_until(ex, lambda: subscribed() or proc.poll() is not None, 60.0)
     assert up and proc.poll() is None, (tmp / "stack.log").read_text()
     spin_until(ex, lambda: False, 1.0)  # discovery of every topic
     yield proc, node, ex, player, out, tmp / "stack.log"

@@ -88,3 +88,43 @@ def _quantise(fp32: Path, out: Path) -> None:
     tmp = _temporary(out)
     quantize_int8(fp32, tmp, DEFAULT_INT8_MODE)
     tmp.replace(out)
+
+
+SPLIT_SUFFIXES = {"fp32": ".head.onnx", "int8": ".int8.head.onnx"}
+
+
+def split_onnx_for_checkpoint(checkpoint: Path | str, precision: str = "fp32") -> Path | None:
+    """Head file of an up-to-date split export (``vtt_ros.deploy.split``; the tail is its sibling) of
+    ``checkpoint``, made if needed; None for model kinds that are not split (the one-graph file serves them)."""
+    from vtt_ros.deploy.split import SPLIT_KINDS, split_paths
+    from vtt_ros.train.checkpoint import CheckpointError, read_checkpoint
+
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, not '{precision}'")
+    checkpoint = Path(checkpoint)
+    if not checkpoint.is_file():
+        raise CheckpointError(f"no checkpoint at {checkpoint}")
+    if read_checkpoint(checkpoint)["model_config"]["kind"] not in SPLIT_KINDS:
+        return None
+    digest_dir = artifact_path(checkpoint, "fp32").parent
+    fp32 = split_paths(digest_dir / (checkpoint.stem + SPLIT_SUFFIXES["fp32"]))
+    if not all(_fresh(path, checkpoint) for path in fp32):
+        _export_split(checkpoint, fp32[0])
+    if precision == "fp32":
+        return fp32[0]
+    int8 = split_paths(digest_dir / (checkpoint.stem + SPLIT_SUFFIXES["int8"]))
+    for source, target in zip(fp32, int8, strict=True):
+        if not _fresh(target, source):
+            _quantise(source, target)
+    return int8[0]
+
+
+def _export_split(checkpoint: Path, head: Path) -> None:
+    from vtt_ros.deploy.split import export_split, split_paths
+    from vtt_ros.train.checkpoint import load_model
+
+    model, _, bev_cfg, _ = load_model(checkpoint)
+    tmp_head = head.with_name(f".{os.getpid()}.{head.name}")  # ends in .head.onnx, as export_split wants
+    written = export_split(model, bev_cfg, tmp_head)
+    for tmp, final in zip(written, split_paths(head), strict=True):
+        tmp.replace(final)

@@ -94,12 +94,16 @@ class GridPlanner(nn.Module):
         obstacles = F.avg_pool2d(bev[:, self.obstacle_channel:self.obstacle_channel + 1], s)[:, 0]
         return goal, obstacles
 
-    def forward(self, features: torch.Tensor, bev: torch.Tensor) -> HighLevelResult:
-        """``features``: whatever the reward head takes (tokens ``[B, N, D]``); ``bev [B, C, H, W]`` in 0..1."""
+    def reward_and_goal(self, features: torch.Tensor, bev: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The VI's inputs: reward and goal mask ``[B, h, w]`` (also the split ONNX graph's head outputs)."""
         raw = self.reward_head(features)
         assert raw.shape[1:] == self.grid_hw, (raw.shape, self.grid_hw)
         goal, obstacles = self.pooled_inputs(bev)
-        reward = -F.softplus(raw) - self.obstacle_penalty * obstacles
+        return -F.softplus(raw) - self.obstacle_penalty * obstacles, goal
+
+    def forward(self, features: torch.Tensor, bev: torch.Tensor) -> HighLevelResult:
+        """``features``: whatever the reward head takes (tokens ``[B, N, D]``); ``bev [B, C, H, W]`` in 0..1."""
+        reward, goal = self.reward_and_goal(features, bev)
         start = self.ego_cell.expand(bev.shape[0], 2)
         log_policy, svf, value = self.vi(reward, goal, start)
         return HighLevelResult(reward=reward, value=value, log_policy=log_policy, svf=svf)

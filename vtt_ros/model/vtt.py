@@ -32,8 +32,15 @@ class VttModel(PlannerModel):
         bev, states = self.prepare_inputs(bev, states)
         tokens = self.encoder(bev)
         high = self.planner(tokens, bev)
-        cost_logits = self.decoder(high.svf)
-        queries = self.tokenizer(cost_logits)
-        waypoints, controls = self.head(queries, tokens, self.state_embed(states), states[:, 0])
+        waypoints, controls, cost_logits = self.decode(high.svf, tokens, states)
         return PlannerOutput(waypoints=waypoints, controls=controls, cost_logits=cost_logits, reward=high.reward,
                              value=high.value, log_policy=high.log_policy, svf=high.svf)
+
+    def decode(self, svf: torch.Tensor, tokens: torch.Tensor,
+               states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Everything after the soft VI: (waypoints ``[B, T, 4]``, controls ``[B, T, 2]``, cost logits
+        ``[B, T, hc, wc]``) from svf ``[B, K, h, w]``, encoder tokens ``[B, N, D]`` and float states ``[B, S]``."""
+        cost_logits = self.decoder(svf)
+        queries = self.tokenizer(cost_logits)
+        waypoints, controls = self.head(queries, tokens, self.state_embed(states), states[:, 0])
+        return waypoints, controls, cost_logits

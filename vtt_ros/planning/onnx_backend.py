@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from vtt_ros.bev import BevConfig
-from vtt_ros.deploy.artifacts import PRECISIONS, onnx_for_checkpoint
+from vtt_ros.deploy.artifacts import PRECISIONS, onnx_for_checkpoint, split_onnx_for_checkpoint
 from vtt_ros.deploy.runtime import OnnxPlanner
+from vtt_ros.deploy.split import SplitOnnxPlanner
+from vtt_ros.model import fused_vi
 from vtt_ros.planning.backends import BackendOutput, check_same_geometry
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT
 
@@ -24,21 +26,35 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 class OnnxBackend:
-    """One onnxruntime session; ``infer`` runs one frame (batch 1) and returns the same ``BackendOutput`` as torch."""
+    """onnxruntime; ``infer`` runs one frame (batch 1) and returns the same ``BackendOutput`` as torch.
 
-    def __init__(self, model: Path | str | None = None, precision: str = "fp32", num_threads: int = 2) -> None:
+    From a checkpoint of a kind with a soft VI between encoder and decoder (vtt, vtn) and with the fused VI
+    kernel installed, it runs the split export (``vtt_ros.deploy.split``: head graph, fused soft VI, tail graph;
+    ``split=False`` forces the one-graph file); from an ``.onnx`` file, or for other kinds, the one graph.
+    ``details["soft_vi"]`` says which VI ran.
+    """
+
+    def __init__(self, model: Path | str | None = None, precision: str = "fp32", num_threads: int = 2,
+                 split: bool = True) -> None:
         if precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, not '{precision}'")
         source = Path(model) if model else DEFAULT_CHECKPOINT
         self.checkpoint = source
-        self.onnx_path = source if source.suffix == ".onnx" else onnx_for_checkpoint(source, precision)
+        self.split_head = None
+        if split and source.suffix != ".onnx" and fused_vi.available():
+            self.split_head = split_onnx_for_checkpoint(source, precision)
+        if self.split_head is not None:
+            self.onnx_path = self.split_head
+        else:
+            self.onnx_path = source if source.suffix == ".onnx" else onnx_for_checkpoint(source, precision)
         self.precision = precision
         self.temperature = 1.0
         self.set_threads(num_threads)
 
     def set_threads(self, num_threads: int) -> None:
         """(Re)open the session with ``num_threads`` intra-op threads (onnxruntime fixes them per session)."""
-        self.planner = OnnxPlanner(self.onnx_path, num_threads)
+        self.planner = SplitOnnxPlanner(self.onnx_path, num_threads) if self.split_head is not None else \
+            OnnxPlanner(self.onnx_path, num_threads)
         self.model_cfg, self.bev_cfg = self.planner.model_cfg, self.planner.bev_cfg
         self.name = f"onnx-{self.planner.precision}:{self.model_cfg.kind}"
 
@@ -67,6 +83,7 @@ class OnnxBackend:
         cost_maps = _sigmoid(out["cost_logits"][0]) if "cost_logits" in out else None
         route_svf = np.minimum(out["svf"][0].sum(axis=0), 1.0) if "svf" in out else None
         stride = self.model_cfg.cost_grid.stride_px if cost_maps is not None else 1
-        details = {"soft_vi": "onnx graph (log-space)"} if "svf" in out else {}
+        details = {} if "svf" not in out else \
+            {"soft_vi": self.planner.last_soft_vi if self.split_head is not None else "onnx graph (log-space)"}
         return BackendOutput(out["waypoints"][0].astype(np.float64), cost_maps, route_svf, stride,
                              self.model_cfg.vi_grid.stride_px, {"model_ms": (t1 - t0) * 1e3}, details)
