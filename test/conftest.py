@@ -26,3 +26,16 @@ def single_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def onnx_cache_root(tmp_path_factory):
+    """A module's own folder whose ``cache/`` is the ONNX artifact cache (``XDG_CACHE_HOME``) while it runs."""
+    root = tmp_path_factory.mktemp("onnx")
+    old = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(root / "cache")
+    yield root
+    if old is None:
+        os.environ.pop("XDG_CACHE_HOME")
+    else:
+        os.environ["XDG_CACHE_HOME"] = old

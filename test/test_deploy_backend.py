@@ -26,19 +26,12 @@ CFG = ModelConfig.from_bev_config(FAST, "tiny")
 
 
 @pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
+def checkpoint(onnx_cache_root):
     """A tiny checkpoint; ONNX artifacts go to a private XDG cache for this module."""
     torch.manual_seed(4)
-    root = tmp_path_factory.mktemp("backend")
-    path = root / "tiny.pt"
+    path = onnx_cache_root / "tiny.pt"
     save_checkpoint(path, build_model(CFG), CFG, FAST, {"note": "test"})
-    old = os.environ.get("XDG_CACHE_HOME")
-    os.environ["XDG_CACHE_HOME"] = str(root / "cache")
-    yield path
-    if old is None:
-        os.environ.pop("XDG_CACHE_HOME")
-    else:
-        os.environ["XDG_CACHE_HOME"] = old
+    return path
 
 
 @pytest.fixture(scope="module")

@@ -32,15 +32,8 @@ def tiny_checkpoint(root, kind):
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    root = tmp_path_factory.mktemp("split")
-    old = os.environ.get("XDG_CACHE_HOME")
-    os.environ["XDG_CACHE_HOME"] = str(root / "cache")
-    yield root
-    if old is None:
-        os.environ.pop("XDG_CACHE_HOME")
-    else:
-        os.environ["XDG_CACHE_HOME"] = old
+def cache(onnx_cache_root):
+    return onnx_cache_root
 
 
 def frames(cfg, count=3):

@@ -32,6 +32,16 @@ def session_options(num_threads: int = 1) -> object:
     return options
 
 
+def read_metadata(session: object, path: Path) -> tuple[ModelConfig, BevConfig, str, int]:
+    """(model config, BEV config, precision, graph version) from a vtt_ros ONNX file's metadata."""
+    meta = session.get_modelmeta().custom_metadata_map
+    if META_MODEL_CONFIG not in meta or META_BEV_CONFIG not in meta:
+        raise ValueError(f"{path} was not written by vtt-export (no vtt_ros metadata)")
+    return (ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG])),
+            BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG])), meta.get(META_PRECISION, "fp32"),
+            int(meta.get(META_GRAPH_VERSION, "1")))
+
+
 class OnnxPlanner:
     """One onnxruntime CPU session of an exported planner.
 
@@ -48,13 +58,7 @@ class OnnxPlanner:
             raise FileNotFoundError(f"no ONNX model at {self.path}")
         self.session = ort.InferenceSession(str(self.path), session_options(num_threads),
                                             providers=["CPUExecutionProvider"])
-        meta = self.session.get_modelmeta().custom_metadata_map
-        if META_MODEL_CONFIG not in meta or META_BEV_CONFIG not in meta:
-            raise ValueError(f"{self.path} was not written by vtt-export (no vtt_ros metadata)")
-        self.model_cfg = ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG]))
-        self.bev_cfg = BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG]))
-        self.precision = meta.get(META_PRECISION, "fp32")
-        self.graph_version = int(meta.get(META_GRAPH_VERSION, "1"))
+        self.model_cfg, self.bev_cfg, self.precision, self.graph_version = read_metadata(self.session, self.path)
         self.output_names = tuple(o.name for o in self.session.get_outputs())
         self.has_temperature = TEMPERATURE_INPUT in {i.name for i in self.session.get_inputs()}
 

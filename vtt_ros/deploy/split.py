@@ -31,9 +31,9 @@ from vtt_ros.deploy.runtime import (
     META_GRAPH_VERSION,
     META_MODEL_CONFIG,
     META_PRECISION,
+    read_metadata,
     session_options,
 )
-from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.encoder import normalize_bev
 from vtt_ros.model.output import PlannerModel
 from vtt_ros.model.value_iteration import SoftValueIteration
@@ -123,12 +123,8 @@ class SplitOnnxPlanner:
         options = session_options(num_threads)
         self.head = ort.InferenceSession(str(head_path), options, providers=["CPUExecutionProvider"])
         self.tail = ort.InferenceSession(str(tail_path), options, providers=["CPUExecutionProvider"])
-        meta = self.head.get_modelmeta().custom_metadata_map
         self.path = head_path
-        self.model_cfg = ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG]))
-        self.bev_cfg = BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG]))
-        self.precision = meta.get(META_PRECISION, "fp32")
-        self.graph_version = int(meta.get(META_GRAPH_VERSION, "1"))
+        self.model_cfg, self.bev_cfg, self.precision, self.graph_version = read_metadata(self.head, head_path)
         self.has_temperature = True
         self.output_names = (*TAIL_OUTPUTS, "svf", "value")
         self.vi = SoftValueIteration(self.model_cfg.vi_horizon, self.model_cfg.goal_miss_value)
