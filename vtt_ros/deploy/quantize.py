@@ -102,14 +102,19 @@ def quantize_int8(fp32_path: Path | str, out_path: Path | str, mode: str = "stat
         prepared = Path(tmp) / "prepared.onnx"
         quant_pre_process(str(fp32_path), str(prepared), skip_symbolic_shape=True)
         excluded = fp32_nodes(prepared)
+        # reduce_range: 7-bit weights. On x86 CPUs without VNNI (AVX2 only, e.g. the 2-core AMD EPYC CI box)
+        # onnxruntime's u8 x s8 kernels add pairs of products in int16 (vpmaddubsw) and saturate with 8-bit
+        # weights; there the int8 plan drifted 0.086 m from fp32 (tests allow 0.05). 7 bits cannot saturate and
+        # cost little accuracy on VNNI machines, and one setting keeps a cached int8 file portable.
         if mode == "dynamic":
             quantize_dynamic(str(prepared), str(out_path), op_types_to_quantize=["MatMul", "Gemm"],
-                             weight_type=QuantType.QInt8, per_channel=True, nodes_to_exclude=excluded)
+                             weight_type=QuantType.QInt8, per_channel=True, nodes_to_exclude=excluded,
+                             reduce_range=True)
         else:
             reader = FrameReader(frames, _has_temperature_input(prepared))
             quantize_static(str(prepared), str(out_path), reader, quant_format=QuantFormat.QDQ,
                             op_types_to_quantize=QUANTISED_OPS, per_channel=True, activation_type=QuantType.QUInt8,
-                            weight_type=QuantType.QInt8, nodes_to_exclude=excluded)
+                            weight_type=QuantType.QInt8, nodes_to_exclude=excluded, reduce_range=True)
     _mark_precision(out_path, f"int8-{mode}")
     return out_path
 
