@@ -51,6 +51,7 @@ setup(
             "planner_node = vtt_ros.nodes.planner_node:main",
             "vtt-stack = vtt_ros.nodes.stack:main",
             "vtt-replay = vtt_ros.harness.cli:main",
+            "vtt-play = vtt_ros.harness.play:main",
             "vtt = vtt_ros.cli:main",
             "vtt-data = vtt_ros.logs.cli:main",
             "vtt-dataset = vtt_ros.logs.dataset:main",
