@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,15 @@ def read_checkpoint(path: Path | str) -> dict[str, Any]:
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
+        # weights_only: tensors and plain containers only. A full unpickle would run whatever code a crafted
+        # file names (planner_node loads the `checkpoint` parameter, which any participant on the domain may
+        # set), and vtt_ros never writes anything else into a checkpoint.
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        if "global" not in str(err).lower():  # no foreign object named: a damaged file
+            raise CheckpointError(f"cannot read checkpoint {path}: {err}") from err
+        raise CheckpointError(f"refused to load {path}: it holds Python objects other than tensors and plain "
+                              f"data, and unpickling those could execute code ({err})") from err
     except Exception as err:  # torch raises many types for a corrupt file
         raise CheckpointError(f"cannot read checkpoint {path}: {err}") from err
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
