@@ -45,6 +45,17 @@ def yaw_from_quaternion(q: Any) -> float:
     return math.atan2(siny, cosy)
 
 
+QUATERNION_NORM_TOLERANCE = 0.01  # |q| may differ from 1 by this much (float32 round-off is ~1e-7)
+
+
+def check_unit_quaternion(q: Any, what: str) -> None:
+    """Raise AdapterError unless ``q`` is a finite unit quaternion: a zero or unnormalised orientation has no
+    meaningful yaw (atan2 of zeros silently gives 0 rad)."""
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if not math.isfinite(norm) or abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise AdapterError(f"{what}: orientation quaternion has norm {norm:.3g}, not 1 (an unset orientation?)")
+
+
 def quaternion_from_yaw(factory: MessageFactory, yaw_rad: float) -> Any:
     """geometry_msgs/Quaternion of a pure rotation about +z."""
     half = 0.5 * float(yaw_rad)

@@ -31,6 +31,7 @@ from msg_adapters.common import (
     xy_to_points,
 )
 from msg_adapters.factory import MessageFactory
+from vtt_ros.geometry import segments_cross
 from vtt_ros.scene import Lane, LaneMap, Polygon, Polyline, StopLine
 
 LINE_STRIP = 4
@@ -83,6 +84,9 @@ def _add_marker(lane_map: LaneMap, marker: Any, xy: np.ndarray) -> str | None:
         ring = _open_ring(xy)
         if len(ring) < 3:
             return f"ignored {ns}/{marker_id}: a polygon needs 3 points, got {len(ring)}"
+        problem = ring_problem(ring)
+        if problem:
+            return f"ignored {ns}/{marker_id}: {problem}"
         target = lane_map.drivable_areas if ns == NS_DRIVABLE else lane_map.crosswalks
         target.append(Polygon(marker_id, ring))
         return None
@@ -106,6 +110,27 @@ def _float(text: str | None, default: float) -> float:
         return float(text) if text is not None else default
     except ValueError:
         return default
+
+
+MIN_RING_AREA_M2 = 1e-3
+
+
+def ring_problem(ring: np.ndarray) -> str | None:
+    """Why a polygon ring ``[N, 2]`` (open, N >= 3) cannot be an area, or None: zero area or self-intersecting
+    (the even-odd point-in-polygon test then marks parts of it inside out)."""
+    x, y = ring[:, 0], ring[:, 1]
+    area_m2 = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    if not area_m2 >= MIN_RING_AREA_M2:
+        return f"a polygon with zero area ({area_m2:.2g} m^2)"
+    start, end = ring, np.roll(ring, -1, axis=0)
+    crosses = segments_cross(start, end, start, end)
+    n = len(ring)
+    index = np.arange(n)
+    # neighbouring edges share a vertex; that is not a crossing
+    adjacent = (np.abs(index[:, None] - index[None, :]) <= 1) | (np.abs(index[:, None] - index[None, :]) == n - 1)
+    if np.any(crosses & ~adjacent):
+        return "a self-intersecting polygon"
+    return None
 
 
 def _open_ring(xy: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ import numpy as np
 from msg_adapters.common import (
     AdapterError,
     check_frame,
+    check_unit_quaternion,
     make_header,
     make_pose,
     stamp_to_ns,
@@ -30,6 +31,7 @@ def ego_from_odometry(msg: Any, expected_frame: str | None = "map",
         raise AdapterError(f"/localization/odometry: child_frame_id '{msg.child_frame_id}' is not "
                            f"'{expected_child_frame}'")
     pose, twist = msg.pose.pose, msg.twist.twist
+    check_unit_quaternion(pose.orientation, "/localization/odometry")
     ego = EgoState(
         stamp_ns=stamp_to_ns(msg.header.stamp), x_m=float(pose.position.x), y_m=float(pose.position.y),
         yaw_rad=yaw_from_quaternion(pose.orientation), speed_mps=float(twist.linear.x),
