@@ -29,12 +29,14 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["vtt_ros", "vtt_ros.*", "msg_adapters", "msg_adapters.*"]),
-    package_data={PACKAGE: ["resources/*.xml", "resources/*.yaml", "resources/*.pt", "resources/*.md"]},
+    package_data={PACKAGE: ["resources/*.xml", "resources/*.yaml", "resources/*.pt", "resources/*.md",
+                            "resources/*.json", "resources/viz/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/params", _files("params", "*.yaml")),
         (f"share/{PACKAGE}/resources", _files("vtt_ros/resources", "*.xml")),
+        (f"share/{PACKAGE}/viz", _files("vtt_ros/resources/viz", "*")),  # RViz2 config, Foxglove layout
     ],
     ext_modules=[SOFT_VI_KERNEL],
     install_requires=requirements(),
