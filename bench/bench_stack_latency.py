@@ -39,9 +39,9 @@ from rclpy.serialization import serialize_message
 import msg_adapters as ma
 from vtt_ros.harness.runner import OUTPUT_TOPICS, Harness, StackOptions, StackProcess
 from vtt_ros.logs.reader import LogData, read_log
+from vtt_ros.units import NS_PER_S
 
 ROOT = Path(__file__).resolve().parents[1]
-NS_PER_S = 1_000_000_000
 VEHICLE_OUTPUTS = {t: OUTPUT_TOPICS[t] for t in ("/planning/trajectory", "/control/actuation")}
 MAX_DROPPED = 0.02
 STACKS = {"one-process": "vtt-stack (multi-threaded executor)", "one-process-st": "vtt-stack --executor "

@@ -8,8 +8,7 @@ from typing import Any
 import numpy as np
 
 from msg_adapters.factory import MessageFactory
-
-NS_PER_S = 1_000_000_000
+from vtt_ros.units import NS_PER_S
 
 
 class AdapterError(ValueError):

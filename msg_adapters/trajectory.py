@@ -20,8 +20,8 @@ from msg_adapters.common import (
 )
 from msg_adapters.factory import MessageFactory
 from vtt_ros.scene import Trajectory
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 MAX_POSES = 10_000
 
 

@@ -14,8 +14,8 @@ from vtt_ros.dagger.relabel import ExpertPath, RelabelConfig, relabel_state
 from vtt_ros.logs.reader import read_log
 from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import measure_motion
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 BAGS = Path(__file__).resolve().parents[1] / "bags"
 CFG = RelabelConfig()
 DT_S = CFG.spec.dt_s

@@ -15,8 +15,7 @@ from vtt_ros import examples
 from vtt_ros.bev import BevInputs, BevRasterizer, preset, state_vector
 from vtt_ros.bev.render import render_rgb
 from vtt_ros.bev.states import STATE_NAMES
-
-NS_PER_S = 1_000_000_000
+from vtt_ros.units import NS_PER_S
 
 
 def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:

@@ -24,11 +24,11 @@ from vtt_ros.scene import (
     TrafficLight,
     TrafficLightsFrame,
 )
+from vtt_ros.units import NS_PER_S
 
 ARM_M = 150.0
 JUNCTION_M = 7.0
 LANE_W_M = 3.5
-NS_PER_S = 1_000_000_000
 
 
 def _straight(start: tuple[float, float], end: tuple[float, float], step_m: float = 5.0) -> np.ndarray:

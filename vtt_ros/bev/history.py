@@ -5,8 +5,7 @@ from __future__ import annotations
 from collections import deque
 
 from vtt_ros.scene import ObjectsFrame
-
-NS_PER_S = 1_000_000_000
+from vtt_ros.units import NS_PER_S
 
 
 class ObjectHistory:

@@ -17,10 +17,10 @@ from dataclasses import replace
 import numpy as np
 
 from vtt_ros.scene import EgoState, VehicleGeometry
+from vtt_ros.units import NS_PER_S
 
 NX = 4  # x, y, yaw, speed
 NU = 2  # accel, steering
-NS_PER_S = 1_000_000_000
 
 
 def curvature_from_steering(steering_rad: float | np.ndarray, wheelbase_m: float) -> float | np.ndarray:

@@ -19,8 +19,8 @@ import numpy as np
 
 from vtt_ros.control.bicycle import steering_from_curvature
 from vtt_ros.scene import Trajectory
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 MIN_ARC_M = 1e-3  # below this step length the reference curvature is taken as 0
 
 

@@ -9,8 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vtt_ros.scene import EgoState, Trajectory
-
-NS_PER_S = 1_000_000_000
+from vtt_ros.units import NS_PER_S
 
 
 @dataclass

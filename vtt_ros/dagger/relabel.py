@@ -41,8 +41,7 @@ from vtt_ros.traj.feasible import (
     smooth_path,
     solve_speed,
 )
-
-NS_PER_S = 1_000_000_000
+from vtt_ros.units import NS_PER_S
 
 
 @dataclass

@@ -33,8 +33,8 @@ from vtt_ros.planning.backends import PlannerBackend
 from vtt_ros.planning.pipeline import PlanningPipeline
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame, VehicleGeometry
 from vtt_ros.sim.episode import LogFrames
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 SIM_STEP_NS = NS_PER_S // 10  # the harness's step
 
 

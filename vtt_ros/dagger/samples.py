@@ -35,10 +35,10 @@ from vtt_ros.logs.writer import WORLD_FILE, write_log
 from vtt_ros.replay.open_loop import collision_steps
 from vtt_ros.train.dataset import unpack_occupancy
 from vtt_ros.train.samples import SAMPLE_KEYS, _empty, future_occupancy, replay_rasters
+from vtt_ros.units import NS_PER_S
 
 LABELS_FILE = "labels.npz"
 STATE_FILE = "state.xml.gz"
-NS_PER_S = 1_000_000_000
 
 
 def write_rollout_log(out_dir: Path, rollout: Rollout, source: LogData, round_number: int,

@@ -37,8 +37,8 @@ from vtt_ros.harness.recorder import BagRecorder
 from vtt_ros.logs.reader import LogData
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, freeze_startup_objects
 from vtt_ros.scene import EgoState, ObjectsFrame, TrafficLightsFrame, Trajectory, VehicleGeometry
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 SIM_STEP_NS = NS_PER_S // 10
 DIAGNOSTICS_QOS = QoSProfile(depth=10)
 RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)

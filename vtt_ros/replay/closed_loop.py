@@ -41,8 +41,8 @@ from vtt_ros.scene import (
     VehicleGeometry,
 )
 from vtt_ros.sim.drivable import points_in_polygon
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1e9
 COLLISION_CLASSES = ("pedestrian", "vehicle", "static")
 PEDESTRIAN_CLASSES = frozenset({"pedestrian", "person", "walker"})
 # Bicycles and motorcycles count as vehicles, as in CARLA; anything else that is not a pedestrian is static.

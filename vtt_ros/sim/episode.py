@@ -30,8 +30,8 @@ from vtt_ros.sim.routes import EgoPlan, route_polyline
 from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import StepRecord, SumoWorld
 from vtt_ros.traj.feasible import FeasibilityLimits, Trajectory, feasible_trajectory
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 _SUMO_LIGHTS = {"G": LightState.GREEN, "g": LightState.GREEN, "y": LightState.YELLOW, "Y": LightState.YELLOW,
                 "u": LightState.YELLOW, "r": LightState.RED, "R": LightState.RED, "s": LightState.RED}
 

@@ -17,8 +17,7 @@ from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.bev.rasterizer import BevRasterizer, BevScene
 from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import FeasibilityLimits, feasible_trajectory, measure_motion
-
-NS_PER_S = 1_000_000_000
+from vtt_ros.units import NS_PER_S
 
 
 @dataclass

@@ -28,8 +28,7 @@ from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, BevScene, InputLimi
 from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
 from vtt_ros.train.augment import Augmentation, perturb_sample
-
-NS_PER_S = 1_000_000_000
+from vtt_ros.units import NS_PER_S
 
 
 @dataclass
