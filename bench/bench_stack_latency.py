@@ -37,12 +37,13 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 import msg_adapters as ma
+from vtt_ros import topics
 from vtt_ros.harness.runner import OUTPUT_TOPICS, Harness, StackOptions, StackProcess
 from vtt_ros.logs.reader import LogData, read_log
 from vtt_ros.units import NS_PER_S
 
 ROOT = Path(__file__).resolve().parents[1]
-VEHICLE_OUTPUTS = {t: OUTPUT_TOPICS[t] for t in ("/planning/trajectory", "/control/actuation")}
+VEHICLE_OUTPUTS = {t: OUTPUT_TOPICS[t] for t in (topics.TRAJECTORY.name, topics.ACTUATION.name)}
 MAX_DROPPED = 0.02
 STACKS = {"one-process": "vtt-stack (multi-threaded executor)", "one-process-st": "vtt-stack --executor "
           "single-threaded", "isolated": "vtt-stack --isolated (one process per node)"}
@@ -83,13 +84,13 @@ def raise_own_priority() -> bool:
 
 def publish_frame(harness: Harness, log: LogData, k: int, stamp_ns: int, factory: ma.RclpyFactory) -> None:
     """Frame ``k`` of the log (perception, lights, odometry) restamped to ``stamp_ns``."""
-    for frames, topic, convert in ((log.objects, "/perception/objects", ma.objects_to_markers),
-                                   (log.lights, "/perception/traffic_lights", ma.lights_to_markers)):
+    for frames, topic, convert in ((log.objects, topics.OBJECTS.name, ma.objects_to_markers),
+                                   (log.lights, topics.LIGHTS.name, ma.lights_to_markers)):
         if k < len(frames):
             msg = convert(replace(frames[k], stamp_ns=stamp_ns), factory)
             harness.publish_raw(topic, stamp_ns, bytes(serialize_message(msg)))
     odom = ma.ego_to_odometry(replace(log.ego[k], stamp_ns=stamp_ns), factory)
-    harness.publish_raw("/localization/odometry", stamp_ns, bytes(serialize_message(odom)))
+    harness.publish_raw(topics.ODOMETRY.name, stamp_ns, bytes(serialize_message(odom)))
 
 
 def paper_checkpoint(folder: Path) -> Path:
@@ -136,7 +137,7 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
                       outputs=OUTPUT_TOPICS if visualiser else VEHICLE_OUTPUTS)
     factory = ma.RclpyFactory()
     commands: list[int] = []  # receive wall ns of /control/actuation
-    harness.node.create_subscription(ma.factory.rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
+    harness.node.create_subscription(ma.factory.rclpy_class(topics.ACTUATION.msg_type), topics.ACTUATION.name,
                                      lambda _m: commands.append(time.time_ns()), 10)
     sent: list[int] = []
     lateness_ms: list[float] = []  # input sent after its due time (the harness itself stalled)
@@ -144,9 +145,9 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
         harness.wait_ready(stack)
         raised = raise_own_priority()
         now = time.time_ns()
-        harness.publish_raw("/map/lanes", now, bytes(serialize_message(ma.lane_map_to_markers(log.lane_map, now,
+        harness.publish_raw(topics.MAP.name, now, bytes(serialize_message(ma.lane_map_to_markers(log.lane_map, now,
                                                                                                  factory))))
-        harness.publish_raw("/planning/route", now, bytes(serialize_message(ma.route_to_path(log.route, factory))))
+        harness.publish_raw(topics.ROUTE.name, now, bytes(serialize_message(ma.route_to_path(log.route, factory))))
         harness.spin_until(lambda: False, 1.0)
         cpu_start_s = process_cpu_s(stack.proc.pid)
         frames = min(len(log.ego), int(seconds * rate_hz))

@@ -34,6 +34,7 @@ from bench_mpc import CONFIGS as MPC_CONFIGS  # noqa: E402
 from bench_mpc import bench as bench_mpc  # noqa: E402
 
 import vtt_ros.bev as bev_presets  # noqa: E402
+from vtt_ros import topics  # noqa: E402
 from vtt_ros.bev import BevRasterizer, state_vector  # noqa: E402
 from vtt_ros.bev.states import EgoPose  # noqa: E402
 from vtt_ros.control import MpcController  # noqa: E402
@@ -314,7 +315,7 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
         harness.wait_ready(stack)
         # the planner subscribes after its backend is loaded (int8 sessions take longest): wait for it
         planner_up = harness.spin_until(lambda: all(harness.node.count_subscribers(t) > 0 for t in
-                                                    ("/planning/bev", "/planning/bev_states")), 60.0)
+                                                    (topics.BEV.name, topics.BEV_STATES.name)), 60.0)
         if not planner_up:
             raise RuntimeError(f"planner_node never subscribed its inputs (log: {stack.log_path})")
         harness.spin_until(lambda: False, 1.5)  # discovery between bev_node and planner_node settles
@@ -340,7 +341,7 @@ def planner_inference_ms(bag: Path) -> list[float]:
 
     values = []
     with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
-        connections = [c for c in reader.connections if c.topic == "/diagnostics"]
+        connections = [c for c in reader.connections if c.topic == topics.DIAGNOSTICS_TOPIC.name]
         for connection, _t, raw in reader.messages(connections=connections):
             for health in diagnostics_to_health(reader.deserialize(raw, connection.msgtype)):
                 if "backend_ms" in health.values:

@@ -20,12 +20,13 @@ from msg_adapters.common import (
 )
 from msg_adapters.factory import MessageFactory
 from vtt_ros.scene import EgoState
+from vtt_ros.topics import ODOMETRY
 
 
 def ego_from_odometry(msg: Any, expected_frame: str | None = "map",
                       expected_child_frame: str | None = "base_link") -> EgoState:
     """Convert Odometry to EgoState; raises AdapterError on wrong frames or non-finite values."""
-    check_frame(msg.header, expected_frame, "/localization/odometry")
+    check_frame(msg.header, expected_frame, ODOMETRY.name)
     if expected_child_frame is not None and msg.child_frame_id != expected_child_frame:
         raise AdapterError(f"/localization/odometry: child_frame_id '{msg.child_frame_id}' is not "
                            f"'{expected_child_frame}'")

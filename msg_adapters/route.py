@@ -9,11 +9,12 @@ import numpy as np
 from msg_adapters.common import AdapterError, check_frame, make_header, make_pose, stamp_to_ns
 from msg_adapters.factory import MessageFactory
 from vtt_ros.scene import Route
+from vtt_ros.topics import ROUTE
 
 
 def route_from_path(msg: Any, expected_frame: str | None = "map") -> Route:
     """Convert a Path to a Route; non-finite poses are an error, an empty path is an error."""
-    check_frame(msg.header, expected_frame, "/planning/route")
+    check_frame(msg.header, expected_frame, ROUTE.name)
     xy = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses], dtype=np.float64).reshape(-1, 2)
     if len(xy) == 0:
         raise AdapterError("/planning/route: path has no poses")

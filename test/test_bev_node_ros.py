@@ -15,7 +15,7 @@ from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
-from vtt_ros import examples
+from vtt_ros import examples, topics
 from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 from vtt_ros.scene import EgoState, LaneMap
@@ -29,15 +29,15 @@ class Harness(ClientNode):
     def __init__(self) -> None:
         super().__init__("bev_test_harness")
         n = self.node
-        self.map_pub = n.create_publisher(MarkerArray, "/map/lanes", LATCHED_QOS)
-        self.route_pub = n.create_publisher(Path, "/planning/route", LATCHED_QOS)
-        self.objects_pub = n.create_publisher(MarkerArray, "/perception/objects", STREAM_QOS)
-        self.lights_pub = n.create_publisher(MarkerArray, "/perception/traffic_lights", STREAM_QOS)
-        self.odom_pub = n.create_publisher(Odometry, "/localization/odometry", STREAM_QOS)
+        self.map_pub = n.create_publisher(MarkerArray, topics.MAP.name, LATCHED_QOS)
+        self.route_pub = n.create_publisher(Path, topics.ROUTE.name, LATCHED_QOS)
+        self.objects_pub = n.create_publisher(MarkerArray, topics.OBJECTS.name, STREAM_QOS)
+        self.lights_pub = n.create_publisher(MarkerArray, topics.LIGHTS.name, STREAM_QOS)
+        self.odom_pub = n.create_publisher(Odometry, topics.ODOMETRY.name, STREAM_QOS)
         self.images: list[Image] = []
         self.states: list[JointState] = []
-        n.create_subscription(Image, "/planning/bev", self.images.append, STREAM_QOS)
-        n.create_subscription(JointState, "/planning/bev_states", self.states.append, STREAM_QOS)
+        n.create_subscription(Image, topics.BEV.name, self.images.append, STREAM_QOS)
+        n.create_subscription(JointState, topics.BEV_STATES.name, self.states.append, STREAM_QOS)
         self.set_params = n.create_client(SetParameters, "/bev_node/set_parameters")
         self.set_params_atomic = n.create_client(SetParametersAtomically, "/bev_node/set_parameters_atomically")
 

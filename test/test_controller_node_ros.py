@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 
 import msg_adapters as ma
 from msg_adapters.control import command_from_msgs
+from vtt_ros import topics
 from vtt_ros.nodes.common import STREAM_QOS
 from vtt_ros.nodes.controller_node import PARAMETERS, mpc_config_from_values
 from vtt_ros.scene import EgoState, Trajectory
@@ -35,14 +36,14 @@ class Harness(ClientNode):
     def __init__(self) -> None:
         super().__init__("controller_test_harness")
         n = self.node
-        self.path_pub = n.create_publisher(Path, "/planning/trajectory", STREAM_QOS)
-        self.odom_pub = n.create_publisher(Odometry, "/localization/odometry", STREAM_QOS)
+        self.path_pub = n.create_publisher(Path, topics.TRAJECTORY.name, STREAM_QOS)
+        self.odom_pub = n.create_publisher(Odometry, topics.ODOMETRY.name, STREAM_QOS)
         self.twists: list[TwistStamped] = []
         self.actuations: list[JointState] = []
         self.predicted: list[Path] = []
-        n.create_subscription(TwistStamped, "/control/cmd_twist", self.twists.append, STREAM_QOS)
-        n.create_subscription(JointState, "/control/actuation", self.actuations.append, STREAM_QOS)
-        n.create_subscription(Path, "/control/predicted_path", self.predicted.append, STREAM_QOS)
+        n.create_subscription(TwistStamped, topics.CMD_TWIST.name, self.twists.append, STREAM_QOS)
+        n.create_subscription(JointState, topics.ACTUATION.name, self.actuations.append, STREAM_QOS)
+        n.create_subscription(Path, topics.PREDICTED_PATH.name, self.predicted.append, STREAM_QOS)
         self.set_params = n.create_client(SetParameters, "/controller_node/set_parameters")
         self.t0_ns = self.now_ns()
 

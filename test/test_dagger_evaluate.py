@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from vtt_ros import topics
 from vtt_ros.dagger.evaluate import comparison, held_out_logs, markdown, one_plan_per_frame
 from vtt_ros.train.model_card import DAGGER_HEADING, dagger_section, with_dagger_section
 
@@ -67,10 +68,10 @@ def test_a_bag_with_plans_of_a_foreign_stack_is_not_accepted(tmp_path):
     def bag(run: str, plans: int) -> Path:
         path = tmp_path / run / "bags" / "vtt" / "log"
         path.mkdir(parents=True)
-        topics = [{"topic_metadata": {"name": n}, "message_count": c} for n, c in
-                  (("/localization/odometry", 301), ("/planning/trajectory", plans), ("/planning/bev_states", 301))]
+        entries = [{"topic_metadata": {"name": n}, "message_count": c} for n, c in
+                  ((topics.ODOMETRY.name, 301), (topics.TRAJECTORY.name, plans), (topics.BEV_STATES.name, 301))]
         (path / "metadata.yaml").write_text(json.dumps({"rosbag2_bagfile_information":
-                                                        {"topics_with_message_count": topics}}))
+                                                        {"topics_with_message_count": entries}}))
         return tmp_path / run
 
     assert one_plan_per_frame(bag("clean", 301))

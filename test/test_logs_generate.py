@@ -10,11 +10,12 @@ from rosbags.highlevel import AnyReader
 from msg_adapters import jazzy_typestore
 from vtt_ros.logs.cli import main
 from vtt_ros.logs.reader import LogError, read_log
-from vtt_ros.logs.writer import TOPIC_MAP, TOPIC_TYPES
+from vtt_ros.logs.writer import TOPIC_TYPES
 from vtt_ros.sim.drivable import on_road_mask
 from vtt_ros.sim.net import file_sha256, lane_map_from_net, read_net
 from vtt_ros.sim.routes import SCENARIO_TYPES
 from vtt_ros.sim.world import SumoWorld, WorldSpec
+from vtt_ros.topics import MAP
 from vtt_ros.traj.feasible import FeasibilityLimits, measure_motion
 
 ARGS = ["--maps", "2", "--minutes", "0.5", "--log-seconds", "20", "--no-progress"]
@@ -89,8 +90,8 @@ def test_map_message_is_first_and_matches_the_net(dataset):
     out, manifest = dataset
     entry = manifest["logs"][0]
     messages = _raw_messages(out / entry["log"])
-    assert messages[0][0] == TOPIC_MAP
-    assert sum(1 for m in messages if m[0] == TOPIC_MAP) == 1
+    assert messages[0][0] == MAP.name
+    assert sum(1 for m in messages if m[0] == MAP.name) == 1
     assert {m[0] for m in messages} == set(TOPIC_TYPES)
     log = read_log(out / entry["log"])
     net_path = out / "maps" / entry["map_id"] / "net.net.xml"

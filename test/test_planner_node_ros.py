@@ -20,6 +20,7 @@ from sensor_msgs.msg import Image, JointState
 
 import msg_adapters as ma
 from msg_adapters.diagnostics import diagnostics_to_health
+from vtt_ros import topics
 from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset, state_vector
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.model.config import ModelConfig
@@ -58,16 +59,16 @@ class Client:
         self.node = rclpy.create_node("planner_test_client", context=self.ctx)
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
-        self.bev_pub = self.node.create_publisher(Image, "/planning/bev", STREAM_QOS)
-        self.states_pub = self.node.create_publisher(JointState, "/planning/bev_states", STREAM_QOS)
+        self.bev_pub = self.node.create_publisher(Image, topics.BEV.name, STREAM_QOS)
+        self.states_pub = self.node.create_publisher(JointState, topics.BEV_STATES.name, STREAM_QOS)
         self.paths, self.grids, self.diags = [], {}, []
         # deep queue: a burst of plans must not overwrite one another before we spin (latched QoS is depth 1)
         deep = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.node.create_subscription(Path, "/planning/trajectory", self.paths.append, deep)
+        self.node.create_subscription(Path, topics.TRAJECTORY.name, self.paths.append, deep)
         for name in ("cost_map_00", "cost_map_11", "cost_map_aggregated", "route_svf"):
             self.node.create_subscription(OccupancyGrid, f"/planning/{name}",
                                           lambda m, n=name: self.grids.__setitem__(n, m), LATCHED_QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC.name, self.diags.append, 10)
         self.params = self.node.create_client(SetParameters, "/planner_node/set_parameters")
 
     def send(self, stamp_ns: int, road: LaneMap = ROAD, states_first: bool = False) -> None:

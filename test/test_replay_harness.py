@@ -12,6 +12,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from msg_adapters import jazzy_typestore
+from vtt_ros import topics
 from vtt_ros.bev import preset
 from vtt_ros.harness.cli import main
 from vtt_ros.harness.runner import ReplayLossError, ReplayResult, check_no_loss
@@ -46,9 +47,9 @@ def test_log_sim_scores_the_expert_above_a_constant_velocity_planner(setup):
     assert (out / "figures" / "frame_lane_change.png").is_file()
     with AnyReader([out / "bags" / "vtt" / "lane_change"], default_typestore=jazzy_typestore()) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    frames = counts["/localization/odometry"]
-    assert frames > 100 and counts["/planning/trajectory"] == frames and counts["/planning/cost_map_00"] >= frames - 1
-    assert counts["/control/actuation"] >= frames
+    frames = counts[topics.ODOMETRY.name]
+    assert frames > 100 and counts[topics.TRAJECTORY.name] == frames and counts[topics.COST_MAPS[0].name] >= frames - 1
+    assert counts[topics.ACTUATION.name] >= frames
 
 
 def test_open_loop_reports_table_one_columns(setup):
@@ -99,11 +100,11 @@ def test_a_rerun_into_the_same_out_replaces_its_bags_and_refuses_foreign_folders
 
 
 def test_a_dropped_message_fails_loudly():
-    counts = {"/planning/trajectory": 99, "/planning/bev_states": 100}
+    counts = {topics.TRAJECTORY.name: 99, topics.BEV_STATES.name: 100}
     harness = SimpleNamespace(recorder=SimpleNamespace(counts=counts), spin_until=lambda *a: False)
     with pytest.raises(ReplayLossError, match="trajectory"):
         check_no_loss(harness, ReplayResult(), 100)
-    counts["/planning/trajectory"] = 100
+    counts[topics.TRAJECTORY.name] = 100
     check_no_loss(harness, ReplayResult(), 100)
 
 
@@ -121,4 +122,4 @@ def test_world_sim_runs_the_stack_in_the_logs_sumo_world(setup):
     assert episode["name"] == "lane_change" and 0.0 <= episode["route_completion"] <= 1.0
     with AnyReader([out / "bags" / "constant_velocity" / "lane_change"], default_typestore=jazzy_typestore()) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
-    assert counts["/perception/objects"] == counts["/localization/odometry"] > 50  # SUMO agents every step
+    assert counts[topics.OBJECTS.name] == counts[topics.ODOMETRY.name] > 50  # SUMO agents every step

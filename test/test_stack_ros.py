@@ -18,6 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import child_pids, node_env, param_msg, spin_until, stop, udp_sockets_held
 
 import msg_adapters as ma
+from vtt_ros import topics
 from vtt_ros.bev import preset
 from vtt_ros.harness.player import BagPlayer, bag_topics, read_raw
 from vtt_ros.model.config import ModelConfig
@@ -46,13 +47,13 @@ def stack(request, tmp_path_factory):
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     out = {"paths": {}, "grids": [], "twists": []}
-    node.create_subscription(PathMsg, "/planning/trajectory",
+    node.create_subscription(PathMsg, topics.TRAJECTORY.name,
                              lambda m: out["paths"].__setitem__(ma.stamp_to_ns(m.header.stamp), m), LATCHED_QOS)
-    node.create_subscription(OccupancyGrid, "/planning/cost_map_05", out["grids"].append, LATCHED_QOS)
-    node.create_subscription(TwistStamped, "/control/cmd_twist", out["twists"].append, STREAM_QOS)
+    node.create_subscription(OccupancyGrid, topics.COST_MAPS[5].name, out["grids"].append, LATCHED_QOS)
+    node.create_subscription(TwistStamped, topics.CMD_TWIST.name, out["twists"].append, STREAM_QOS)
     player = BagPlayer(node, bag_topics(BAG))
-    wanted = {("bev_node", "/localization/odometry"), ("planner_node", "/planning/bev"),
-              ("controller_node", "/planning/trajectory")}
+    wanted = {("bev_node", topics.ODOMETRY.name), ("planner_node", topics.BEV.name),
+              ("controller_node", topics.TRAJECTORY.name)}
 
     def subscribed() -> bool:  # the nodes' parameter services appear before their subscriptions (model load)
         return wanted <= {(info.node_name, topic) for _name, topic in wanted
@@ -74,10 +75,10 @@ def drive(player, ex, out, messages, timeout_s=20.0) -> list[int]:
     planned = []
     for k, (topic, _type, t_ns, raw) in enumerate(messages):
         player.publish(topic, raw)
-        if topic == "/planning/route":
+        if topic == topics.ROUTE.name:
             spin_until(ex, lambda: False, 2.0)
         last = k + 1 == len(messages) or messages[k + 1][2] != t_ns
-        if last and any(m[0] == "/localization/odometry" and m[2] == t_ns for m in messages[max(0, k - 8):k + 1]):
+        if last and any(m[0] == topics.ODOMETRY.name and m[2] == t_ns for m in messages[max(0, k - 8):k + 1]):
             assert spin_until(ex, lambda t=t_ns: t in out["paths"], timeout_s), f"no plan for {t_ns}"
             planned.append(t_ns)
     return planned

@@ -12,6 +12,7 @@ from ros_helpers import spin_until, start_node, stop
 from sensor_msgs.msg import Image
 
 import msg_adapters as ma
+from vtt_ros import topics
 from vtt_ros.bev import preset
 from vtt_ros.harness.player import BagPlayer, bag_topics, read_raw
 from vtt_ros.logs.reader import read_log
@@ -68,14 +69,14 @@ def test_node_bev_equals_dataset_bev_for_the_same_bag_frame(samples, tmp_path):
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     images: dict[int, np.ndarray] = {}
-    node.create_subscription(Image, "/planning/bev",
+    node.create_subscription(Image, topics.BEV.name,
                              lambda m: images.__setitem__(*ma.bev_from_image(m)), STREAM_QOS)
     try:
         player = BagPlayer(node, bag_topics(BAG))
         messages = list(read_raw(BAG))
         for k, (topic, _msgtype, t_ns, raw) in enumerate(messages):
             player.publish(topic, raw)
-            if topic == "/planning/route":
+            if topic == topics.ROUTE.name:
                 spin_until(executor, lambda: False, 2.0)  # let the node connect and latch map + route
             last_of_stamp = k + 1 == len(messages) or messages[k + 1][2] != t_ns
             if last_of_stamp:  # lock-step: the node has consumed every message before the next stamp goes out

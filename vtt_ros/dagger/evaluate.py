@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from vtt_ros import topics
 from vtt_ros.replay.closed_loop import SCENARIO_TYPES
 from vtt_ros.replay.report import markdown_table
 
@@ -68,8 +69,8 @@ def one_plan_per_frame(out: Path) -> bool:
     for path in bags:
         info = yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
         counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
-        frames = counts.get("/localization/odometry", 0)
-        if counts.get("/planning/trajectory") != frames or counts.get("/planning/bev_states") != frames:
+        frames = counts.get(topics.ODOMETRY.name, 0)
+        if counts.get(topics.TRAJECTORY.name) != frames or counts.get(topics.BEV_STATES.name) != frames:
             return False
     return bool(bags)
 

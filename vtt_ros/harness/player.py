@@ -17,10 +17,9 @@ from rosbags.highlevel import AnyReader
 from msg_adapters import jazzy_typestore
 from msg_adapters.factory import rclpy_class
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+from vtt_ros.topics import LATCHED_INPUT_NAMES, LOG_INPUTS
 
-LATCHED_TOPICS = frozenset({"/map/lanes", "/planning/route"})
-INPUT_TOPICS = ("/map/lanes", "/planning/route", "/clock", "/perception/objects", "/perception/traffic_lights",
-                "/localization/odometry")
+INPUT_TOPICS = tuple(t.name for t in LOG_INPUTS)
 
 
 def read_raw(bag: Path, topics: tuple[str, ...] = INPUT_TOPICS) -> Iterator[tuple[str, str, int, bytes]]:
@@ -38,7 +37,7 @@ class BagPlayer:
         """``topics``: topic -> ROS type name (e.g. from :func:`bag_topics`)."""
         self.publishers = {
             topic: node.create_publisher(rclpy_class(msgtype), topic,
-                                         LATCHED_QOS if topic in LATCHED_TOPICS else STREAM_QOS)
+                                         LATCHED_QOS if topic in LATCHED_INPUT_NAMES else STREAM_QOS)
             for topic, msgtype in topics.items()}
         self._types = {topic: rclpy_class(msgtype) for topic, msgtype in topics.items()}
         self.published: dict[str, int] = dict.fromkeys(topics, 0)

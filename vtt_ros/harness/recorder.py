@@ -11,8 +11,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from msg_adapters import jazzy_typestore
 from msg_adapters.factory import rclpy_class
-from vtt_ros.harness.player import LATCHED_TOPICS
 from vtt_ros.logs.writer import offered_qos
+from vtt_ros.topics import LATCHED_INPUT_NAMES
 
 RECORD_DEPTH = 1000
 
@@ -35,7 +35,7 @@ class BagRecorder:
         self._connections = {}
         typestore = jazzy_typestore()
         for topic, msgtype in (written or {}).items():
-            self._add_connection(topic, msgtype, topic in LATCHED_TOPICS, typestore)
+            self._add_connection(topic, msgtype, topic in LATCHED_INPUT_NAMES, typestore)
             self.counts[topic] = 0
         for topic, (msgtype, qos) in topics.items():
             latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL

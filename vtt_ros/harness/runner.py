@@ -29,34 +29,26 @@ from rclpy.serialization import serialize_message
 import msg_adapters as ma
 from msg_adapters.control import command_from_msgs
 from msg_adapters.factory import rclpy_class
+from vtt_ros import topics
 from vtt_ros.bev.costmap import grid_to_bev
 from vtt_ros.control.bicycle import KinematicBicycle
 from vtt_ros.dds import confine_this_process, confined_env, reserve_private_domain
 from vtt_ros.harness.player import BagPlayer, read_raw
 from vtt_ros.harness.recorder import BagRecorder
 from vtt_ros.logs.reader import LogData
-from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, freeze_startup_objects
+from vtt_ros.nodes.common import QOS_BY_ROLE, STREAM_QOS, freeze_startup_objects
 from vtt_ros.scene import EgoState, ObjectsFrame, TrafficLightsFrame, Trajectory, VehicleGeometry
 from vtt_ros.units import NS_PER_S
 
 SIM_STEP_NS = NS_PER_S // 10
-DIAGNOSTICS_QOS = QoSProfile(depth=10)
 RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-COST_TOPICS = [f"/planning/cost_map_{k:02d}" for k in range(12)] + ["/planning/cost_map_aggregated",
-                                                                    "/planning/route_svf"]
+COST_TOPICS = [t.name for t in topics.GRIDS]
+# topic -> (msgtype, QoS) of every stack output the harness records
 OUTPUT_TOPICS: dict[str, tuple[str, QoSProfile]] = {
-    "/planning/trajectory": ("nav_msgs/msg/Path", LATCHED_QOS),
-    **{t: ("nav_msgs/msg/OccupancyGrid", LATCHED_QOS) for t in COST_TOPICS},
-    "/planning/bev_states": ("sensor_msgs/msg/JointState", STREAM_QOS),
-    "/control/cmd_twist": ("geometry_msgs/msg/TwistStamped", STREAM_QOS),
-    "/control/actuation": ("sensor_msgs/msg/JointState", STREAM_QOS),
-    "/control/predicted_path": ("nav_msgs/msg/Path", STREAM_QOS),
-    "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", DIAGNOSTICS_QOS),
-}
-INPUT_TYPES = {"/map/lanes": "visualization_msgs/msg/MarkerArray", "/planning/route": "nav_msgs/msg/Path",
-               "/clock": "rosgraph_msgs/msg/Clock", "/perception/objects": "visualization_msgs/msg/MarkerArray",
-               "/perception/traffic_lights": "visualization_msgs/msg/MarkerArray",
-               "/localization/odometry": "nav_msgs/msg/Odometry"}
+    t.name: (t.msg_type, QOS_BY_ROLE[t.qos])
+    for t in (topics.TRAJECTORY, *topics.GRIDS, topics.BEV_STATES, topics.CMD_TWIST, topics.ACTUATION,
+              topics.PREDICTED_PATH, topics.DIAGNOSTICS_TOPIC)}
+INPUT_TYPES = {t.name: t.msg_type for t in topics.LOG_INPUTS}
 
 
 def private_domain_id() -> int:
@@ -160,17 +152,17 @@ class Harness:
         self.commands: dict[int, Any] = {}
         self.cost_maps: dict[int, dict[int, Any]] = {}  # stamp -> step index -> OccupancyGrid
         # a deep queue: with frames in flight several plans can arrive between two spins (depth 1 would drop them)
-        self.node.create_subscription(rclpy_class("nav_msgs/msg/Path"), "/planning/trajectory", self._on_plan,
+        self.node.create_subscription(rclpy_class(topics.TRAJECTORY.msg_type), topics.TRAJECTORY.name, self._on_plan,
                                       RECORD_QOS)
-        self.node.create_subscription(rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
+        self.node.create_subscription(rclpy_class(topics.ACTUATION.msg_type), topics.ACTUATION.name,
                                       self._on_command, STREAM_QOS)
         self.drawn_stamps: set[int] = set()  # stamps bev_node has drawn (its /planning/bev_states)
-        self.node.create_subscription(rclpy_class("sensor_msgs/msg/JointState"), "/planning/bev_states",
+        self.node.create_subscription(rclpy_class(topics.BEV_STATES.msg_type), topics.BEV_STATES.name,
                                       lambda m: self.drawn_stamps.add(ma.stamp_to_ns(m.header.stamp)), STREAM_QOS)
         outputs = OUTPUT_TOPICS if outputs is None else outputs
         for k, topic in enumerate(COST_TOPICS[:12]):
             if topic in outputs:
-                self.node.create_subscription(rclpy_class("nav_msgs/msg/OccupancyGrid"), topic,
+                self.node.create_subscription(rclpy_class(topics.COST_MAPS[k].msg_type), topic,
                                               lambda m, k=k: self._on_cost_map(k, m), RECORD_QOS)
         self.recorder = BagRecorder(self.node, out_bag, outputs, lambda: self.now_ns, INPUT_TYPES)
         self.player = BagPlayer(self.node, INPUT_TYPES)
@@ -204,7 +196,7 @@ class Harness:
 
     def publish_raw(self, topic: str, stamp_ns: int, raw: bytes) -> None:
         """Publish a recorded message (CDR bytes) and write it to the output bag."""
-        if topic == "/clock":
+        if topic == topics.CLOCK.name:
             self.now_ns = stamp_ns
         self.player.publish(topic, raw)
         self.recorder.write(topic, stamp_ns, raw)
@@ -213,7 +205,7 @@ class Harness:
         self.publish_raw(topic, stamp_ns, bytes(serialize_message(msg)))
 
     def publish_clock(self, stamp_ns: int) -> None:
-        self.publish_msg("/clock", stamp_ns, ma.clock_to_msg(stamp_ns, ma.RclpyFactory()))
+        self.publish_msg(topics.CLOCK.name, stamp_ns, ma.clock_to_msg(stamp_ns, ma.RclpyFactory()))
 
     def wait_plan(self, stamp_ns: int, stack: StackProcess) -> Any:
         if not self.spin_until(lambda: stamp_ns in self.plans or not stack.alive(), self.answer_timeout_s) \
@@ -238,8 +230,8 @@ class Harness:
 
     def wait_ready(self, stack: StackProcess, timeout_s: float = 90.0) -> None:
         """The stack is up when every node has subscribed its input (the planner loads its checkpoint first)."""
-        wanted = {("bev_node", "/localization/odometry"), ("planner_node", "/planning/bev"),
-                  ("controller_node", "/planning/trajectory")}
+        wanted = {("bev_node", topics.ODOMETRY.name), ("planner_node", topics.BEV.name),
+                  ("controller_node", topics.TRAJECTORY.name)}
 
         def subscribed() -> bool:
             found = {(info.node_name, topic) for _node, topic in wanted
@@ -280,9 +272,9 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float
     for k, (topic, _msgtype, t_ns, raw) in enumerate(messages):
         harness.publish_raw(topic, t_ns, raw)
         result.published[topic] = result.published.get(topic, 0) + 1
-        if topic == "/localization/odometry":
+        if topic == topics.ODOMETRY.name:
             odometry_stamps.append(t_ns)
-        if topic == "/planning/route":
+        if topic == topics.ROUTE.name:
             harness.spin_until(lambda: False, 0.5)  # latched map + route reach the nodes before the first frame
         last_of_stamp = k + 1 == len(messages) or messages[k + 1][2] != t_ns
         if last_of_stamp and odometry_stamps and odometry_stamps[-1] == t_ns:
@@ -311,10 +303,10 @@ def _collect_plan(harness: Harness, stack: StackProcess, result: ReplayResult, t
 
 def check_no_loss(harness: Harness, result: ReplayResult, frames: int) -> None:
     """Every frame must have produced a recorded plan and BEV states; raise ReplayLossError otherwise."""
-    harness.spin_until(lambda: all(harness.recorder.counts[t] >= frames for t in ("/planning/trajectory",
-                                                                                  "/planning/bev_states")), 5.0)
+    harness.spin_until(lambda: all(harness.recorder.counts[t] >= frames for t in (topics.TRAJECTORY.name,
+                                                                                  topics.BEV_STATES.name)), 5.0)
     result.recorded = dict(harness.recorder.counts)
-    missing = {t: frames - result.recorded[t] for t in ("/planning/trajectory", "/planning/bev_states")
+    missing = {t: frames - result.recorded[t] for t in (topics.TRAJECTORY.name, topics.BEV_STATES.name)
                if result.recorded[t] < frames}
     if missing:
         raise ReplayLossError(f"{frames} frames published but recorded fewer outputs: {missing}")
@@ -381,9 +373,9 @@ def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_
     result = ReplayResult()
     t0 = stamps[0]
     harness.publish_clock(t0)
-    harness.publish_msg("/map/lanes", t0, ma.lane_map_to_markers(log.lane_map, t0, factory))
+    harness.publish_msg(topics.MAP.name, t0, ma.lane_map_to_markers(log.lane_map, t0, factory))
     if log.route is not None:
-        harness.publish_msg("/planning/route", t0, ma.route_to_path(log.route, factory))
+        harness.publish_msg(topics.ROUTE.name, t0, ma.route_to_path(log.route, factory))
     harness.spin_until(lambda: False, 0.5)
     for t in stamps:
         ego = EgoState(t, ego.x_m, ego.y_m, ego.yaw_rad, ego.speed_mps, ego.yaw_rate_radps)
@@ -393,12 +385,12 @@ def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_
         if objects is not None:
             objects = replace(objects, stamp_ns=t)
             result.objects.append(objects)
-            harness.publish_msg("/perception/objects", t, ma.objects_to_markers(objects, factory))
+            harness.publish_msg(topics.OBJECTS.name, t, ma.objects_to_markers(objects, factory))
         if lights is not None:
             lights = replace(lights, stamp_ns=t)
             result.lights.append(lights)
-            harness.publish_msg("/perception/traffic_lights", t, ma.lights_to_markers(lights, factory))
-        harness.publish_msg("/localization/odometry", t, ma.ego_to_odometry(ego, factory))
+            harness.publish_msg(topics.LIGHTS.name, t, ma.lights_to_markers(lights, factory))
+        harness.publish_msg(topics.ODOMETRY.name, t, ma.ego_to_odometry(ego, factory))
         result.plans[t] = ma.trajectory_from_path(harness.wait_plan(t, stack))
         half = t + SIM_STEP_NS // 2
         harness.publish_clock(half)  # the controller's timer fires on this tick with the new plan

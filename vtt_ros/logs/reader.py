@@ -32,16 +32,9 @@ from msg_adapters import (
     objects_from_markers,
     route_from_path,
 )
-from vtt_ros.logs.writer import (
-    TOPIC_CLOCK,
-    TOPIC_LIGHTS,
-    TOPIC_MAP,
-    TOPIC_OBJECTS,
-    TOPIC_ODOMETRY,
-    TOPIC_ROUTE,
-    WORLD_FILE,
-)
+from vtt_ros.logs.writer import WORLD_FILE
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
+from vtt_ros.topics import CLOCK, LIGHTS, MAP, OBJECTS, ODOMETRY, ROUTE
 
 
 class LogError(ValueError):
@@ -92,7 +85,7 @@ def read_log(path: Path | str) -> LogData:
     except Exception as err:  # rosbags raises several reader error types
         raise LogError(f"cannot read log {path}: {err}") from err
     if not have_map:
-        raise LogError(f"log {path} has no {TOPIC_MAP} message")
+        raise LogError(f"log {path} has no {MAP.name} message")
     world_file = path / WORLD_FILE
     log.world = json.loads(world_file.read_text()) if world_file.is_file() else {}
     return log
@@ -107,20 +100,20 @@ def _custom_data(reader: AnyReader) -> dict[str, str]:
 
 
 def _add_message(log: LogData, topic: str, msg: object, have_map: bool) -> bool:
-    if topic == TOPIC_MAP and not have_map:
+    if topic == MAP.name and not have_map:
         log.lane_map, warnings = lane_map_from_markers(msg)
         log.warnings += warnings
         return True
-    if topic == TOPIC_ROUTE:
+    if topic == ROUTE.name:
         log.route = route_from_path(msg)
-    elif topic == TOPIC_ODOMETRY:
+    elif topic == ODOMETRY.name:
         log.ego.append(ego_from_odometry(msg))
-    elif topic == TOPIC_OBJECTS:
+    elif topic == OBJECTS.name:
         frame, warnings = objects_from_markers(msg)
         log.objects.append(frame)
         log.warnings += warnings
-    elif topic == TOPIC_LIGHTS:
+    elif topic == LIGHTS.name:
         log.lights.append(lights_from_markers(msg))
-    elif topic == TOPIC_CLOCK:
+    elif topic == CLOCK.name:
         log.clock_ns.append(clock_from_msg(msg))
     return have_map

@@ -37,19 +37,9 @@ from msg_adapters import (
 )
 from vtt_ros.logs.fast_factory import write_factory
 from vtt_ros.sim.episode import LogFrames
+from vtt_ros.topics import CLOCK, LATCHED_INPUT_NAMES, LIGHTS, LOG_INPUTS, MAP, OBJECTS, ODOMETRY, ROUTE
 
-TOPIC_MAP = "/map/lanes"
-TOPIC_ROUTE = "/planning/route"
-TOPIC_CLOCK = "/clock"
-TOPIC_ODOMETRY = "/localization/odometry"
-TOPIC_OBJECTS = "/perception/objects"
-TOPIC_LIGHTS = "/perception/traffic_lights"
-MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
-TOPIC_TYPES = {
-    TOPIC_MAP: MARKER_ARRAY, TOPIC_ROUTE: "nav_msgs/msg/Path", TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
-    TOPIC_ODOMETRY: "nav_msgs/msg/Odometry", TOPIC_OBJECTS: MARKER_ARRAY, TOPIC_LIGHTS: MARKER_ARRAY,
-}
-LATCHED_TOPICS = (TOPIC_MAP, TOPIC_ROUTE)
+TOPIC_TYPES = {t.name: t.msg_type for t in LOG_INPUTS}  # topic -> ROS type, in connection order
 WORLD_FILE = "world.json"
 
 
@@ -78,20 +68,20 @@ def write_log(path: Path, frames: LogFrames, custom_data: dict[str, str] | None 
         writer.set_custom_data(key, str(value))
     with writer:
         conns = {topic: writer.add_connection(topic, msgtype, typestore=ts, serialization_format="cdr",
-                                              offered_qos_profiles=[offered_qos(topic in LATCHED_TOPICS)])
+                                              offered_qos_profiles=[offered_qos(topic in LATCHED_INPUT_NAMES)])
                  for topic, msgtype in TOPIC_TYPES.items()}
 
         def put(topic: str, stamp_ns: int, msg: object) -> None:
             writer.write(conns[topic], int(stamp_ns), ts.serialize_cdr(msg, TOPIC_TYPES[topic]))
 
         first = frames.ego[0].stamp_ns
-        put(TOPIC_MAP, first, lane_map_to_markers(frames.lane_map, first, factory))
-        put(TOPIC_ROUTE, first, route_to_path(frames.route, factory))
+        put(MAP.name, first, lane_map_to_markers(frames.lane_map, first, factory))
+        put(ROUTE.name, first, route_to_path(frames.route, factory))
         for ego, objects, lights in zip(frames.ego, frames.objects, frames.lights, strict=True):
-            put(TOPIC_CLOCK, ego.stamp_ns, clock_to_msg(ego.stamp_ns, factory))
-            put(TOPIC_ODOMETRY, ego.stamp_ns, ego_to_odometry(ego, factory))
-            put(TOPIC_OBJECTS, objects.stamp_ns, objects_to_markers(objects, factory))
-            put(TOPIC_LIGHTS, lights.stamp_ns, lights_to_markers(lights, factory))
+            put(CLOCK.name, ego.stamp_ns, clock_to_msg(ego.stamp_ns, factory))
+            put(ODOMETRY.name, ego.stamp_ns, ego_to_odometry(ego, factory))
+            put(OBJECTS.name, objects.stamp_ns, objects_to_markers(objects, factory))
+            put(LIGHTS.name, lights.stamp_ns, lights_to_markers(lights, factory))
     if world_info is not None:
         (path / WORLD_FILE).write_text(json.dumps(world_info, indent=2, sort_keys=True))
     return path

@@ -20,16 +20,10 @@ from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
+from vtt_ros import topics
 from vtt_ros.bev import BevInputs, BevRasterizer, InputLimits, state_vector
 from vtt_ros.bev.states import EgoPose
-from vtt_ros.nodes.common import (
-    LATCHED_QOS,
-    STREAM_QOS,
-    WarningThrottle,
-    create_output_publisher,
-    guarded,
-    run_node,
-)
+from vtt_ros.nodes.common import WarningThrottle, create_output_publisher, guarded, qos_of, run_node
 from vtt_ros.nodes.params import (
     BEV_GEOMETRY,
     ParameterTable,
@@ -66,13 +60,13 @@ class BevNode(Node):
         self.factory = ma.RclpyFactory()
         self._warn = WarningThrottle(self)
         self._configure()
-        self.bev_pub = create_output_publisher(self, Image, "/planning/bev", STREAM_QOS)
-        self.states_pub = create_output_publisher(self, JointState, "/planning/bev_states", STREAM_QOS)
-        self.create_subscription(MarkerArray, "/map/lanes", self.on_map, LATCHED_QOS)
-        self.create_subscription(Path, "/planning/route", self.on_route, LATCHED_QOS)
-        self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
-        self.create_subscription(MarkerArray, "/perception/traffic_lights", self.on_lights, STREAM_QOS)
-        self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
+        self.bev_pub = create_output_publisher(self, Image, topics.BEV.name, qos_of(topics.BEV))
+        self.states_pub = create_output_publisher(self, JointState, topics.BEV_STATES.name, qos_of(topics.BEV_STATES))
+        self.create_subscription(MarkerArray, topics.MAP.name, self.on_map, qos_of(topics.MAP))
+        self.create_subscription(Path, topics.ROUTE.name, self.on_route, qos_of(topics.ROUTE))
+        self.create_subscription(MarkerArray, topics.OBJECTS.name, self.on_objects, qos_of(topics.OBJECTS))
+        self.create_subscription(MarkerArray, topics.LIGHTS.name, self.on_lights, qos_of(topics.LIGHTS))
+        self.create_subscription(Odometry, topics.ODOMETRY.name, self.on_odometry, qos_of(topics.ODOMETRY))
         self.frames_published = 0
         self._pending_since_ns: int | None = None
         self.timer = self._raster_timer()
@@ -132,10 +126,10 @@ class BevNode(Node):
         except ma.AdapterError as err:
             return self._warn(f"map rejected: {err}")
         for text in warnings[:5]:
-            self._warn(f"/map/lanes: {text}")
+            self._warn(f"{topics.MAP.name}: {text}")
         problem = self.inputs.update_map(lane_map)
         if problem:
-            return self._warn(f"/map/lanes: {problem}")
+            return self._warn(f"{topics.MAP.name}: {problem}")
         self.get_logger().info(f"map: {len(lane_map.lanes)} lanes, {len(lane_map.drivable_areas)} polygons")
         self._draw_if_synced()  # an odometry frame that arrived before the map
 
@@ -153,7 +147,7 @@ class BevNode(Node):
         except ma.AdapterError as err:
             return self._warn(f"objects rejected: {err}")
         for text in warnings[:5]:
-            self._warn(f"/perception/objects: {text}")
+            self._warn(f"{topics.OBJECTS.name}: {text}")
         self._warn(self.inputs.update_objects(frame))
         self._draw_if_synced()
 

@@ -1,4 +1,4 @@
-"""Small helpers shared by the rclpy node shells: QoS profiles, guarded callbacks, main()."""
+"""Small helpers shared by the rclpy node shells: QoS profiles (per vtt_ros.topics role), guarded callbacks, main()."""
 
 from __future__ import annotations
 
@@ -16,6 +16,8 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from vtt_ros import topics
+
 # Latched inputs/outputs (map, route, cost maps): one message, kept for late joiners (like nav2's map).
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -23,6 +25,17 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=R
 # consumer sees the newest data rather than a backlog.
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+# /diagnostics: rclpy's default profile at depth 10 (reliable, volatile), as every ROS node publishes it.
+DIAGNOSTICS_QOS = QoSProfile(depth=10)
+# vtt_ros.topics names each topic's QoS role; this maps the role to its profile.
+QOS_BY_ROLE = {topics.LATCHED: LATCHED_QOS, topics.STREAM: STREAM_QOS, topics.DIAGNOSTICS: DIAGNOSTICS_QOS}
+
+
+
+def qos_of(topic: topics.Topic) -> QoSProfile:
+    """The QoS profile of ``topic``'s role."""
+    return QOS_BY_ROLE[topic.qos]
+
 
 WARN_THROTTLE_S = 2.0
 

@@ -31,8 +31,9 @@ from sensor_msgs.msg import JointState
 
 import msg_adapters as ma
 from msg_adapters.control import command_to_actuation, command_to_twist
+from vtt_ros import topics
 from vtt_ros.control import CommandMode, ControlCommand, InputLimits, MpcConfig, MpcController, input_problem
-from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, create_output_publisher, guarded, run_node
+from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, create_output_publisher, guarded, qos_of, run_node
 from vtt_ros.nodes.params import float_range, int_range
 from vtt_ros.scene import EgoState, Trajectory
 
@@ -116,11 +117,15 @@ class ControllerNode(Node):
         self.trajectory: Trajectory | None = None
         self.ego: EgoState | None = None
         self.last_mode: CommandMode | None = None
-        self.twist_pub = create_output_publisher(self, TwistStamped, "/control/cmd_twist", STREAM_QOS)
-        self.actuation_pub = create_output_publisher(self, JointState, "/control/actuation", STREAM_QOS)
-        self.predicted_pub = create_output_publisher(self, Path, "/control/predicted_path", STREAM_QOS)
-        self.create_subscription(Path, "/planning/trajectory", self.on_trajectory, STREAM_QOS)
-        self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
+        self.twist_pub = create_output_publisher(self, TwistStamped, topics.CMD_TWIST.name,
+                                                 qos_of(topics.CMD_TWIST))
+        self.actuation_pub = create_output_publisher(self, JointState, topics.ACTUATION.name,
+                                                     qos_of(topics.ACTUATION))
+        self.predicted_pub = create_output_publisher(self, Path, topics.PREDICTED_PATH.name,
+                                                     qos_of(topics.PREDICTED_PATH))
+        # a volatile subscription, as before (the plan is published latched for late-joining visualisers)
+        self.create_subscription(Path, topics.TRAJECTORY.name, self.on_trajectory, STREAM_QOS)
+        self.create_subscription(Odometry, topics.ODOMETRY.name, self.on_odometry, qos_of(topics.ODOMETRY))
         self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
 
     # -- parameters ---------------------------------------------------------------------------------------

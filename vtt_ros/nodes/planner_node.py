@@ -34,14 +34,15 @@ from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
 from msg_adapters.diagnostics import ERROR, OK, WARN, Health, health_to_diagnostics
+from vtt_ros import topics
 from vtt_ros.bev.costmap import to_occupancy_values
 from vtt_ros.nodes.common import (
-    LATCHED_QOS,
     STREAM_QOS,
     WarningThrottle,
     create_output_publisher,
     freeze_startup_objects,
     guarded,
+    qos_of,
     run_node,
 )
 from vtt_ros.nodes.params import (
@@ -59,7 +60,6 @@ from vtt_ros.planning.safety import SafetyLimits
 
 BACKENDS = ("vtt", "constant_velocity")
 RUNTIMES = ("torch", "onnx", "int8")
-NUM_COST_MAPS = 12
 PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
 OBJECTS_BUFFER = 20  # perception frames kept so a frame is checked against the objects of its own stamp
 
@@ -124,16 +124,16 @@ class PlannerNode(Node):
         self.objects: dict[int, Any] = {}  # stamp -> ObjectsFrame
         self.plans_published = 0
         self.safe_stops = 0
-        self.path_pub = create_output_publisher(self, Path, "/planning/trajectory", LATCHED_QOS)
-        self.cost_pubs = [create_output_publisher(self, OccupancyGrid, f"/planning/cost_map_{k:02d}",
-                                                  LATCHED_QOS)
-                          for k in range(NUM_COST_MAPS)]
-        self.aggregate_pub = create_output_publisher(self, OccupancyGrid, "/planning/cost_map_aggregated",
-                                                     LATCHED_QOS)
-        self.svf_pub = create_output_publisher(self, OccupancyGrid, "/planning/route_svf", LATCHED_QOS)
-        self.diag_pub = create_output_publisher(self, DiagnosticArray, "/diagnostics", 10)
+        self.path_pub = create_output_publisher(self, Path, topics.TRAJECTORY.name, qos_of(topics.TRAJECTORY))
+        self.cost_pubs = [create_output_publisher(self, OccupancyGrid, topic.name, qos_of(topic))
+                          for topic in topics.COST_MAPS]
+        self.aggregate_pub = create_output_publisher(self, OccupancyGrid, topics.COST_MAP_AGGREGATED.name,
+                                                     qos_of(topics.COST_MAP_AGGREGATED))
+        self.svf_pub = create_output_publisher(self, OccupancyGrid, topics.ROUTE_SVF.name, qos_of(topics.ROUTE_SVF))
+        self.diag_pub = create_output_publisher(self, DiagnosticArray, topics.DIAGNOSTICS_TOPIC.name,
+                                                qos_of(topics.DIAGNOSTICS_TOPIC))
         self._bev_subscriptions = self._subscribe_bev()
-        self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
+        self.create_subscription(MarkerArray, topics.OBJECTS.name, self.on_objects, qos_of(topics.OBJECTS))
 
     def _subscribe_bev(self) -> list[Any]:
         # Only the image queue is shortened: with both at depth 1 the two topics skip to different stamps and
@@ -144,8 +144,8 @@ class PlannerNode(Node):
                               durability=STREAM_QOS.durability)
 
         depth = self.param("input_queue_depth")
-        return [self.create_subscription(Image, "/planning/bev", self.on_image, qos(depth)),
-                self.create_subscription(JointState, "/planning/bev_states", self.on_states,
+        return [self.create_subscription(Image, topics.BEV.name, self.on_image, qos(depth)),
+                self.create_subscription(JointState, topics.BEV_STATES.name, self.on_states,
                                          qos(max(depth, PAIR_BUFFER)))]
 
     # -- parameters ---------------------------------------------------------------------------------------
