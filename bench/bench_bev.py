@@ -21,7 +21,7 @@ import numpy as np
 
 import msg_adapters as ma
 from vtt_ros import examples
-from vtt_ros.bev import BevInputs, BevRasterizer, preset, state_vector
+from vtt_ros.bev import BevInputs, BevRasterizer, bev_preset, state_vector
 from vtt_ros.scene import ObjectState
 
 S = 1_000_000_000
@@ -29,7 +29,7 @@ TARGET_PAPER_MS = 10.0
 
 
 def busy_inputs(cfg_name: str) -> BevInputs:
-    inputs = BevInputs(preset(cfg_name))
+    inputs = BevInputs(bev_preset(cfg_name))
     inputs.update_map(examples.intersection_map())
     inputs.update_route(examples.left_turn_route())
     rng = np.random.default_rng(0)

@@ -148,7 +148,7 @@ def suite_rows(repeats: int, results_path: Path) -> None:
                       "raster+states+planner+gate+MPC")
             suite.add(rows, "full stack (in-process)", cfg_name, "Hz",
                       {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
-            cfg = suite.ModelConfig.from_bev_config(suite.bev_presets.preset(suite.CONFIGS[cfg_name]), cfg_name)
+            cfg = suite.ModelConfig.from_bev_config(suite.bev_presets.bev_preset(suite.CONFIGS[cfg_name]), cfg_name)
             extra[f"soft_vi_bound_{cfg_name}"] = suite.vi_bound_row(cfg, suite.vi_measured_ms(stages))
         for cfg_name in suite.CONFIGS:  # the soft VI's backward is in every training step too
             batch = 8 if cfg_name == "default" else 2

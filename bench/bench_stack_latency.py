@@ -97,12 +97,12 @@ def paper_checkpoint(folder: Path) -> Path:
     """A seeded random-init paper-size checkpoint (512 x 512 BEV; latency does not depend on the weights)."""
     import torch
 
-    from vtt_ros.bev import preset
+    from vtt_ros.bev import bev_preset
     from vtt_ros.model.config import ModelConfig
     from vtt_ros.model.factory import build_model
     from vtt_ros.train.checkpoint import save_checkpoint
 
-    bev_cfg = preset("paper")
+    bev_cfg = bev_preset("paper")
     cfg = ModelConfig.from_bev_config(bev_cfg, "paper")
     torch.manual_seed(0)
     path = folder / "bench_paper.pt"

@@ -271,7 +271,7 @@ def bench_full_stack(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str,
 
 def bench_training(cfg_name: str, batch_size: int, repeats: int) -> float:
     """Training samples/s (forward + losses + backward, torch, synthetic batch)."""
-    cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
+    cfg = ModelConfig.from_bev_config(bev_presets.bev_preset(CONFIGS[cfg_name]), cfg_name)
     model = build_model(cfg)
     batch = synthetic_batch(cfg, batch_size, seed=0)
 
@@ -586,7 +586,7 @@ def machine_info() -> dict[str, object]:
 
 def random_checkpoint(folder: Path, cfg_name: str) -> Path:
     """A seeded random-init checkpoint of a preset (timings do not depend on the weights)."""
-    bev_cfg = bev_presets.preset(CONFIGS[cfg_name])
+    bev_cfg = bev_presets.bev_preset(CONFIGS[cfg_name])
     cfg = ModelConfig.from_bev_config(bev_cfg, cfg_name)
     torch.manual_seed(0)
     path = folder / f"bench_{cfg_name}.pt"
@@ -630,7 +630,7 @@ def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extr
     add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
     if replay:
         add_replay_rows(rows, extra, cfg_name, checkpoint, stages["model (whole graph)"])
-    cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
+    cfg = ModelConfig.from_bev_config(bev_presets.bev_preset(CONFIGS[cfg_name]), cfg_name)
     extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, vi_measured_ms(stages))
 
 

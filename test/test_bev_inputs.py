@@ -7,13 +7,13 @@ import math
 import pytest
 
 from vtt_ros import examples
-from vtt_ros.bev import BevInputs, InputLimits, preset, state_vector
+from vtt_ros.bev import BevInputLimits, BevInputs, bev_preset, state_vector
 from vtt_ros.bev.history import ObjectHistory
 from vtt_ros.bev.states import STATE_NAMES, relevant_light
 from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route
 
 S = 1_000_000_000
-CFG = preset("paper")
+CFG = bev_preset("paper")
 
 
 def ready_inputs(now_ns: int = 10 * S) -> BevInputs:
@@ -92,7 +92,7 @@ def test_history_drops_old_frames():
 
 
 def test_stale_perception_draws_no_obstacles():
-    inputs = BevInputs(CFG, InputLimits(max_objects_age_s=1.0))
+    inputs = BevInputs(CFG, BevInputLimits(max_objects_age_s=1.0))
     inputs.update_map(examples.intersection_map())
     inputs.update_objects(examples.traffic(5 * S, 0.0))
     inputs.update_ego(examples.ego_approaching(10 * S))

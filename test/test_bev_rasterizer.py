@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vtt_ros import examples
-from vtt_ros.bev import BevConfig, BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.bev import BevConfig, BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.bev.geometry import ego_to_pixel, pixel_to_ego, world_to_ego
 from vtt_ros.bev.rasterizer import STOP_LINE_VALUES, goal_pixel
 from vtt_ros.scene import (
@@ -25,7 +25,7 @@ from vtt_ros.scene import (
     TrafficLightsFrame,
 )
 
-CFG = preset("paper")
+CFG = bev_preset("paper")
 EMPTY_MAP = PreparedMap(LaneMap(lanes=[Lane(1, [[-1000, -1000], [-999, -1000]])]))
 
 
@@ -186,7 +186,7 @@ def test_far_away_map_geometry_is_culled_and_huge_coordinates_are_safe():
 
 
 def test_fast_config_rasterizes_the_same_scene_consistently():
-    fast = preset("fast")
+    fast = bev_preset("fast")
     ego = EgoState(0, 0.0, 0.0, 0.0)
     obj = ObjectState(1, "car", 20.0, 0.0, 0.0, 4.0, 2.0)
     frames = [ObjectsFrame(0, [obj])] + [None] * (len(fast.history_offsets_s) - 1)
@@ -201,7 +201,7 @@ def test_invalid_config_is_rejected_with_reason():
     with pytest.raises(ValueError, match="unknown BEV config keys"):
         BevConfig.from_dict({"hieght_px": 10})
     with pytest.raises(ValueError, match="preset"):
-        preset("huge")
+        bev_preset("huge")
 
 
 def test_world_to_ego_matches_rep103():

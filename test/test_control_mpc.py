@@ -11,7 +11,7 @@ import pytest
 
 from vtt_ros.control import (
     CommandMode,
-    InputLimits,
+    ControlInputLimits,
     KinematicBicycle,
     MpcConfig,
     MpcController,
@@ -237,7 +237,7 @@ def test_non_finite_odometry_brakes_instead_of_solving():
 
 
 def test_input_problem_names_stale_missing_and_future_inputs():
-    lim = InputLimits(max_path_age_s=1.0, max_odometry_age_s=0.5, max_future_s=0.5)
+    lim = ControlInputLimits(max_path_age_s=1.0, max_odometry_age_s=0.5, max_future_s=0.5)
     traj, ego = plan(straight, 10.0), EgoState(10 * S, 0.0, 0.0, 0.0)
     assert input_problem(ego, traj, 10 * S + S // 2, lim) is None
     assert "no valid trajectory" in input_problem(ego, None, 10 * S, lim)

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 import msg_adapters as ma
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.bev.costmap import EgoGrid, to_occupancy_values
 from vtt_ros.bev.geometry import pixel_to_ego
 from vtt_ros.scene import EgoState
 
-CFG = preset("fast")
+CFG = bev_preset("fast")
 
 
 def ego_to_map(xy_ego: np.ndarray, ego: EgoState) -> np.ndarray:

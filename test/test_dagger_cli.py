@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.dagger.aggregate import check_no_leak
 from vtt_ros.dagger.cli import main
 from vtt_ros.logs.reader import read_log
@@ -32,12 +32,12 @@ def expert(tmp_path_factory):
         log = read_log(BAGS / name)
         entries.append({"log": os.path.relpath(BAGS / name, root), "map_id": map_id, "split": split,
                         "duration_s": log.duration_s, "scenario_types": log.scenario_types, "target": "straight"})
-        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, preset("fast"),
+        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, bev_preset("fast"),
                                 SampleSpec())
         save_samples(cache / f"{name}.npz", samples)
         cache_entries.append(CacheEntry(entries[-1]["log"], map_id, split, len(samples["stamp_ns"]), f"{name}.npz",
                                         log.scenario_types))
-    write_index(cache, "sampleexpert0001", {"bev": preset("fast").to_dict()}, cache_entries)
+    write_index(cache, "sampleexpert0001", {"bev": bev_preset("fast").to_dict()}, cache_entries)
     manifest = {"seed": 7, "maps": {m: {"split": s} for m, s in LOGS.values()}, "logs": entries}
     (root / "manifest.json").write_text(json.dumps(manifest))
     return root

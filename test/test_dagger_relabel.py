@@ -43,7 +43,7 @@ def in_map(target: np.ndarray, start: EgoState) -> tuple[np.ndarray, np.ndarray]
 def assert_feasible(target: np.ndarray, start: EgoState) -> None:
     xy, yaw = in_map(target, start)
     peaks = measure_motion(xy[:, 0], xy[:, 1], yaw, DT_S).max_abs()
-    assert peaks["curvature_per_m"] <= CFG.limits.max_curvature_per_m * 1.05
+    assert peaks["curvature_1pm"] <= CFG.limits.max_curvature_1pm * 1.05
     assert peaks["accel_mps2"] <= CFG.limits.max_accel_mps2 * 1.05
     assert np.all(target[:, 3] >= 0.0)
     steps = np.hypot(*np.diff(xy, axis=0).T)

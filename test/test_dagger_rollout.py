@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.dagger.relabel import RelabelConfig
 from vtt_ros.dagger.rollout import RolloutConfig, rollout_world_sim
 from vtt_ros.dagger.samples import is_dagger_log, relabel_log, relabelled_samples, save_labels, write_rollout_log
@@ -38,7 +38,7 @@ class RecordingBackend(ConstantVelocityBackend):
 @pytest.fixture(scope="module")
 def rolled(tmp_path_factory):
     source = read_log(LOG_DIR)
-    cfg = preset("fast")
+    cfg = bev_preset("fast")
     backend = RecordingBackend()
     rollout = rollout_world_sim(source, backend, cfg, RolloutConfig(max_s=3.0, sensor_range_m=SAMPLE_SENSOR_RANGE_M))
     log_dir = write_rollout_log(tmp_path_factory.mktemp("dagger") / "lane_change", rollout, source, 1, "recording")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.deploy.artifacts import artifact_path, onnx_for_checkpoint
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
@@ -21,7 +21,7 @@ from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.train.checkpoint import save_checkpoint
 
 torch.set_num_threads(1)
-FAST = preset("fast")
+FAST = bev_preset("fast")
 CFG = ModelConfig.from_bev_config(FAST, "tiny")
 
 
@@ -84,7 +84,7 @@ def test_export_is_made_once_and_redone_for_a_newer_checkpoint(checkpoint):
 def test_onnx_file_can_be_given_directly_and_geometry_is_checked(checkpoint):
     backend = OnnxBackend(onnx_for_checkpoint(checkpoint, "fp32"), num_threads=1)
     with pytest.raises(ValueError, match="BEV geometry"):
-        backend.check_bev(preset("paper"))
+        backend.check_bev(bev_preset("paper"))
 
 
 @pytest.mark.parametrize("precision, trajectory_m, svf", [("fp32", 1e-4, 1e-5), ("int8", 0.05, 0.02)])

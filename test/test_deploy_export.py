@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.deploy.export import (
     PARITY_TOLERANCE,
     check_parity,
@@ -29,7 +29,7 @@ from vtt_ros.model.value_iteration import SoftValueIteration
 from vtt_ros.train.checkpoint import load_model, save_checkpoint
 
 torch.set_num_threads(1)
-FAST = preset("fast")
+FAST = bev_preset("fast")
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import onnx
 import pytest
 import torch
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.deploy.export import compare_outputs, export_onnx, sample_frames, torch_outputs
 from vtt_ros.deploy.quantize import FrameReader, cached_frames, calibration_frames, fp32_nodes, quantize_int8
 from vtt_ros.deploy.runtime import OnnxPlanner
@@ -17,7 +17,7 @@ from vtt_ros.model.factory import build_model
 from vtt_ros.train.cache import CacheEntry, save_samples, write_index
 
 torch.set_num_threads(1)
-FAST = preset("fast")
+FAST = bev_preset("fast")
 CFG = ModelConfig.from_bev_config(FAST, "tiny")
 # (atol, rtol) of int8 vs torch fp32 on a random-init tiny model (a trained default model: see the report)
 INT8_TOLERANCE = {

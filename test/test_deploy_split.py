@@ -9,7 +9,7 @@ import onnx
 import pytest
 import torch
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.deploy.artifacts import onnx_for_checkpoint, split_onnx_for_checkpoint
 from vtt_ros.deploy.runtime import OnnxPlanner
 from vtt_ros.deploy.split import HEAD_OUTPUTS, TAIL_INPUTS, SplitOnnxPlanner, split_paths
@@ -20,7 +20,7 @@ from vtt_ros.planning.onnx_backend import OnnxBackend
 from vtt_ros.train.checkpoint import save_checkpoint
 
 torch.set_num_threads(1)
-FAST = preset("fast")
+FAST = bev_preset("fast")
 
 
 def tiny_checkpoint(root, kind):

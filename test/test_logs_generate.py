@@ -46,7 +46,7 @@ def assert_drivable(log):
     dt = np.diff([e.stamp_ns for e in log.ego]) / 1e9
     assert np.allclose(dt, 0.1)
     peaks = measure_motion(x, y, yaw, 0.1).max_abs()
-    assert peaks["curvature_per_m"] <= LIMITS.max_curvature_per_m, log.path
+    assert peaks["curvature_1pm"] <= LIMITS.max_curvature_1pm, log.path
     assert peaks["accel_mps2"] <= LIMITS.max_accel_mps2, log.path
     assert peaks["lat_accel_mps2"] <= LIMITS.max_lat_accel_mps2, log.path
     assert peaks["step_m"] < 0.1 * 20.0  # no jump: at most 20 m/s between samples

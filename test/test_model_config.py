@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from vtt_ros.bev.config import preset as bev_preset
+from vtt_ros.bev.config import bev_preset
 from vtt_ros.model import MODEL_KINDS, LossWeights, ModelConfig, build_model, preset
 
 

@@ -21,7 +21,7 @@ from sensor_msgs.msg import Image, JointState
 import msg_adapters as ma
 from msg_adapters.diagnostics import diagnostics_to_health
 from vtt_ros import topics
-from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset, state_vector
+from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset, state_vector
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
@@ -30,7 +30,7 @@ from vtt_ros.scene import EgoState, Lane, LaneMap
 from vtt_ros.train.checkpoint import save_checkpoint
 
 ROOT = FsPath(__file__).resolve().parents[1]
-FAST = preset("fast")
+FAST = bev_preset("fast")
 F = ma.RclpyFactory()
 EGO = EgoState(0, 50.0, 20.0, math.pi / 2, 8.0)
 ROAD = LaneMap(lanes=[Lane(1, [[50.0, -100.0], [50.0, 300.0]], width_m=3.5)])

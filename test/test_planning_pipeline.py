@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.planning.backends import BackendOutput, ConstantVelocityBackend
 from vtt_ros.planning.pipeline import PlanningPipeline
 from vtt_ros.scene import EgoState, Lane, LaneMap
 
-CFG = preset("fast")
+CFG = bev_preset("fast")
 POSE = EgoPose(100.0, 50.0, math.pi / 2)  # heading north
 ROAD = LaneMap(lanes=[Lane(1, [[100.0, 0.0], [100.0, 300.0]], width_m=3.5)])
 BEV = BevRasterizer(CFG).rasterize(BevScene(ego=EgoState(0, POSE.x_m, POSE.y_m, POSE.yaw_rad),

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.planning.prediction import predict_boxes_ego
 from vtt_ros.planning.safety import SafetyLimits, check_trajectory, safe_stop
 from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, ObjectState
 
-CFG = preset("fast")
+CFG = bev_preset("fast")
 DT = 0.5
 T = DT * np.arange(1, 13)
 EGO = EgoState(10**10, 0.0, 0.0, 0.0, 8.0)

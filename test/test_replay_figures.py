@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vtt_ros import examples as ex
-from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.planning.backends import BackendOutput
 from vtt_ros.replay.closed_loop import ClosedLoopEpisode, evaluate_episode
 from vtt_ros.replay.figures import episode_figure, frame_figure, scenario_bars
@@ -20,7 +20,7 @@ from vtt_ros.replay.score import score
 from vtt_ros.scene import EgoState, LightState
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-CFG = preset("fast")
+CFG = bev_preset("fast")
 T = 0.5 * np.arange(1, 13)
 
 

@@ -13,7 +13,7 @@ from rosbags.highlevel import AnyReader
 
 from msg_adapters import jazzy_typestore
 from vtt_ros import topics
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.harness.cli import main
 from vtt_ros.harness.runner import ReplayLossError, ReplayResult, check_no_loss
 from vtt_ros.model.config import ModelConfig
@@ -28,8 +28,8 @@ def setup(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("replay")
     shutil.copytree(BAGS / "lane_change", tmp / "logs" / "lane_change")
     shutil.copytree(BAGS / "maps", tmp / "logs" / "maps")  # world.json points at ../maps/<map>
-    cfg = ModelConfig.from_bev_config(preset("fast"), "tiny")
-    save_checkpoint(tmp / "tiny.pt", build_model(cfg), cfg, preset("fast"), {"data_hash": "test"})
+    cfg = ModelConfig.from_bev_config(bev_preset("fast"), "tiny")
+    save_checkpoint(tmp / "tiny.pt", build_model(cfg), cfg, bev_preset("fast"), {"data_hash": "test"})
     return tmp
 
 

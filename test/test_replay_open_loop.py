@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.replay.open_loop import displacement_errors, open_loop_metrics, svf_diff_percent
 from vtt_ros.scene import EgoState, Lane, LaneMap
 
-CFG = preset("fast")
+CFG = bev_preset("fast")
 T = 0.5 * np.arange(1, 13)
 ROAD = LaneMap(lanes=[Lane(1, [[-50.0, 0.0], [200.0, 0.0]], width_m=4.0)])
 BEV = BevRasterizer(CFG).rasterize(BevScene(ego=EgoState(0, 0, 0, 0), lane_map=PreparedMap(ROAD)))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vtt_ros import examples
-from vtt_ros.bev import BevInputs, BevRasterizer, preset, state_vector
+from vtt_ros.bev import BevInputs, BevRasterizer, bev_preset, state_vector
 from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, read_checkpoint
 
@@ -16,13 +16,13 @@ def test_shipped_checkpoint_is_small_and_complete():
     assert DEFAULT_CHECKPOINT.stat().st_size < 20 * 1024 * 1024
     payload = read_checkpoint(DEFAULT_CHECKPOINT)
     assert "optimizer" not in payload and payload["model_config"]["kind"] == "vtt"
-    assert payload["bev_config"] == preset("fast").to_dict() and len(payload["data_hash"]) == 16
+    assert payload["bev_config"] == bev_preset("fast").to_dict() and len(payload["data_hash"]) == 16
 
 
 def test_default_backend_drives_forward_on_an_open_road():
     backend = TorchBackend(num_threads=1)  # no path: the shipped default
-    backend.check_bev(preset("fast"))
-    cfg = preset("fast")
+    backend.check_bev(bev_preset("fast"))
+    cfg = bev_preset("fast")
     inputs = BevInputs(cfg)
     inputs.update_map(examples.intersection_map())
     route = examples.left_turn_route()

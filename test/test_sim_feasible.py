@@ -30,7 +30,7 @@ def _hairpin(radius_m=1.6):
 
 def _assert_within_bounds(traj):
     peaks = measure_motion(traj.x_m, traj.y_m, traj.yaw_rad, DT).max_abs()
-    assert peaks["curvature_per_m"] <= LIMITS.max_curvature_per_m
+    assert peaks["curvature_1pm"] <= LIMITS.max_curvature_1pm
     assert peaks["accel_mps2"] <= LIMITS.max_accel_mps2
     assert peaks["lat_accel_mps2"] <= LIMITS.max_lat_accel_mps2
     assert peaks["step_m"] < 3.0  # no position jumps at 10 Hz
@@ -53,7 +53,7 @@ def test_hairpin_u_turn_becomes_drivable():
     _assert_within_bounds(traj)
     heading_change = np.unwrap(traj.yaw_rad)[-1] - np.unwrap(traj.yaw_rad)[0]
     assert abs(abs(heading_change) - np.pi) < 0.3  # it still turns around
-    assert traj.y_m.max() - traj.y_m.min() >= 2.0 / LIMITS.max_curvature_per_m - 0.5  # a loop of radius >= 5 m
+    assert traj.y_m.max() - traj.y_m.min() >= 2.0 / LIMITS.max_curvature_1pm - 0.5  # a loop of radius >= 5 m
 
 
 def test_feasible_reference_is_kept():

@@ -19,7 +19,7 @@ from ros_helpers import child_pids, node_env, param_msg, spin_until, stop, udp_s
 
 import msg_adapters as ma
 from vtt_ros import topics
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.harness.player import BagPlayer, bag_topics, read_raw
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
@@ -33,8 +33,8 @@ BAG = Path(__file__).resolve().parents[1] / "bags" / "lane_change"
 def stack(request, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("stack")
     ckpt = tmp / "tiny.pt"
-    cfg = ModelConfig.from_bev_config(preset("fast"), "tiny")
-    save_checkpoint(ckpt, build_model(cfg), cfg, preset("fast"), {"data_hash": "test"})
+    cfg = ModelConfig.from_bev_config(bev_preset("fast"), "tiny")
+    save_checkpoint(ckpt, build_model(cfg), cfg, bev_preset("fast"), {"data_hash": "test"})
     log = open(tmp / "stack.log", "w")  # noqa: SIM115 - closed below
     mode = ["--isolated"] if request.param == "isolated" else []
     proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", *mode, "--ros-args",

@@ -60,7 +60,7 @@ def test_perturbed_samples_carry_feasible_recoveries(cache):
         xy = np.vstack([[0.0, 0.0], future[:, :2]])
         yaw = np.concatenate([[0.0], future[:, 2]])
         peaks = measure_motion(xy[:, 0], xy[:, 1], yaw, 0.5).max_abs()
-        assert peaks["curvature_per_m"] <= 0.2 * 1.05 and peaks["accel_mps2"] <= 4.0 * 1.05
+        assert peaks["curvature_1pm"] <= 0.2 * 1.05 and peaks["accel_mps2"] <= 4.0 * 1.05
 
 
 def test_recovery_rejoins_the_expert_path():

@@ -13,7 +13,7 @@ from sensor_msgs.msg import Image
 
 import msg_adapters as ma
 from vtt_ros import topics
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.harness.player import BagPlayer, bag_topics, read_raw
 from vtt_ros.logs.reader import read_log
 from vtt_ros.nodes.common import STREAM_QOS
@@ -21,7 +21,7 @@ from vtt_ros.train.samples import SampleSpec, build_samples, expert_future
 
 ROOT = Path(__file__).resolve().parents[1]
 BAG = ROOT / "bags" / "signalised_left_turn"
-FAST = preset("fast")
+FAST = bev_preset("fast")
 
 
 @pytest.fixture(scope="module")

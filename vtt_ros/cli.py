@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from vtt_ros import examples
-from vtt_ros.bev import BevInputs, BevRasterizer, preset, state_vector
+from vtt_ros.bev import BevInputs, BevRasterizer, bev_preset, state_vector
 from vtt_ros.bev.render import render_rgb
 from vtt_ros.bev.states import STATE_NAMES
 from vtt_ros.units import NS_PER_S
@@ -20,7 +20,7 @@ from vtt_ros.units import NS_PER_S
 
 def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
     """Rasterize the built-in intersection example; returns (raster [C, H, W], states [S])."""
-    cfg = preset(preset_name)
+    cfg = bev_preset(preset_name)
     inputs = BevInputs(cfg)
     inputs.update_map(examples.intersection_map())
     inputs.update_route(examples.left_turn_route())
@@ -39,7 +39,7 @@ def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
 
 def write_channels_png(raster: np.ndarray, preset_name: str, path: Path) -> None:
     """Composite RGB next to a grid of the individual channels."""
-    cfg = preset(preset_name)
+    cfg = bev_preset(preset_name)
     rgb = render_rgb(raster, cfg)
     tiles = [cv2.putText(np.dstack([c] * 3).copy(), name, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
                          (0, 255, 255), 1) for c, name in zip(raster, cfg.channel_names, strict=True)]
@@ -59,7 +59,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     elapsed_ms = (time.perf_counter() - t0) * 1e3
     png = out / f"bev_example_{args.preset}.png"
     write_channels_png(raster, args.preset, png)
-    summary = {"preset": args.preset, "shape": list(raster.shape), "channels": preset(args.preset).channel_names,
+    summary = {"preset": args.preset, "shape": list(raster.shape), "channels": bev_preset(args.preset).channel_names,
                "states": dict(zip(STATE_NAMES, map(float, states), strict=True)), "png": str(png),
                "build_and_rasterize_ms": round(elapsed_ms, 2)}
     (out / f"bev_example_{args.preset}.json").write_text(json.dumps(summary, indent=2))

@@ -1,9 +1,9 @@
 """Ego-centric BEV rasterization (ROS-free)."""
 
-from vtt_ros.bev.config import BevConfig, preset
-from vtt_ros.bev.inputs import BevInputs, InputLimits
+from vtt_ros.bev.config import BevConfig, bev_preset
+from vtt_ros.bev.inputs import BevInputLimits, BevInputs
 from vtt_ros.bev.rasterizer import BevRasterizer, BevScene, PreparedMap
 from vtt_ros.bev.states import STATE_NAMES, state_vector
 
-__all__ = ["BevConfig", "preset", "BevInputs", "InputLimits", "BevRasterizer", "BevScene", "PreparedMap",
+__all__ = ["BevConfig", "bev_preset", "BevInputs", "BevInputLimits", "BevRasterizer", "BevScene", "PreparedMap",
            "STATE_NAMES", "state_vector"]

@@ -93,7 +93,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def preset(name: str, **overrides: Any) -> BevConfig:
+def bev_preset(name: str, **overrides: Any) -> BevConfig:
     """A named configuration (``paper`` or ``fast``) with optional overrides."""
     if name not in PRESETS:
         raise ValueError(f"unknown BEV preset '{name}', choose one of {sorted(PRESETS)}")

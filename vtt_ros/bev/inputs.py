@@ -15,7 +15,7 @@ from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsF
 
 
 @dataclass
-class InputLimits:
+class BevInputLimits:
     """Staleness limits in seconds, relative to the node clock at draw time."""
 
     max_odometry_age_s: float = 0.5
@@ -26,9 +26,9 @@ class InputLimits:
 class BevInputs:
     """Holds the newest map, route, lights, ego state and the object history."""
 
-    def __init__(self, cfg: BevConfig, limits: InputLimits | None = None) -> None:
+    def __init__(self, cfg: BevConfig, limits: BevInputLimits | None = None) -> None:
         self.cfg = cfg
-        self.limits = limits or InputLimits()
+        self.limits = limits or BevInputLimits()
         self.prepared_map: PreparedMap | None = None
         self.route: Route | None = None
         self.lights: TrafficLightsFrame | None = None

@@ -7,9 +7,9 @@ from vtt_ros.control.bicycle import KinematicBicycle, curvature_from_steering, s
 from vtt_ros.control.command import ACTUATION_NAMES, CommandMode, ControlCommand
 from vtt_ros.control.mpc import MpcConfig, MpcController
 from vtt_ros.control.reference import Reference, resample
-from vtt_ros.control.safety import InputLimits, input_problem
+from vtt_ros.control.safety import ControlInputLimits, input_problem
 
 __all__ = [
-    "ACTUATION_NAMES", "CommandMode", "ControlCommand", "InputLimits", "KinematicBicycle", "MpcConfig",
+    "ACTUATION_NAMES", "CommandMode", "ControlCommand", "ControlInputLimits", "KinematicBicycle", "MpcConfig",
     "MpcController", "Reference", "curvature_from_steering", "input_problem", "resample", "steering_from_curvature",
 ]

@@ -13,7 +13,7 @@ from vtt_ros.units import NS_PER_S
 
 
 @dataclass
-class InputLimits:
+class ControlInputLimits:
     """Freshness limits in seconds."""
 
     max_path_age_s: float = 1.0  # a plan older than this is stale -> brake
@@ -22,7 +22,7 @@ class InputLimits:
 
 
 def input_problem(ego: EgoState | None, trajectory: Trajectory | None, now_ns: int,
-                  limits: InputLimits) -> str | None:
+                  limits: ControlInputLimits) -> str | None:
     """The reason not to track (brake instead), or None when both inputs are present and fresh."""
     if trajectory is None:
         return "no valid trajectory"

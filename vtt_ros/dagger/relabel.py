@@ -197,7 +197,7 @@ def heading_pinned_recovery(start: EgoState, expert_xy_m: np.ndarray, expert_spe
     yaw[0] = start.yaw_rad
     peaks = measure_motion(x, y, yaw, dt_s).max_abs()
     if not np.all(np.isfinite([x, y, yaw])) or peaks["accel_mps2"] > limits.max_accel_mps2 * 1.05 or \
-            peaks["curvature_per_m"] > limits.max_curvature_per_m * 1.05:
+            peaks["curvature_1pm"] > limits.max_curvature_1pm * 1.05:
         return None
     local = world_to_ego(np.stack([x[1:], y[1:]], axis=1), start)
     rel_yaw = np.angle(np.exp(1j * (yaw[1:] - start.yaw_rad)))

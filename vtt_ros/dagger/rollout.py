@@ -25,8 +25,7 @@ from vtt_ros.bev.states import EgoPose
 from vtt_ros.control.bicycle import KinematicBicycle
 from vtt_ros.control.command import CommandMode, ControlCommand
 from vtt_ros.control.mpc import MpcConfig, MpcController
-from vtt_ros.control.safety import InputLimits as ControlInputLimits
-from vtt_ros.control.safety import input_problem
+from vtt_ros.control.safety import ControlInputLimits, input_problem
 from vtt_ros.dagger.relabel import ExpertPath, RelabelConfig
 from vtt_ros.logs.reader import LogData
 from vtt_ros.planning.backends import PlannerBackend

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.harness.runner import (
     Harness,
@@ -96,7 +96,7 @@ class Evaluation:
     def __init__(self, args: argparse.Namespace) -> None:
         self.args = args
         self.out = Path(args.out)
-        self.bev_cfg = preset("fast")
+        self.bev_cfg = bev_preset("fast")
         self.open_loop_arrays: dict[str, dict[str, list]] = {}
         self.episodes: dict[str, list] = {}
         self.timing: dict[str, dict[str, float]] = {}

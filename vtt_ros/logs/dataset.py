@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from vtt_ros.bev import BevConfig, preset
+from vtt_ros.bev import BevConfig
 from vtt_ros.logs.reader import LogError, read_log
 from vtt_ros.train.augment import Augmentation
 from vtt_ros.train.cache import CacheEntry, data_hash, read_index, save_samples, write_index
@@ -76,7 +76,7 @@ def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, wor
 
 
 def default_settings(bev_preset: str = "fast", augment_probability: float = 0.3) -> CacheSettings:
-    return CacheSettings(bev=preset(bev_preset).to_dict(), spec=dataclasses.asdict(SampleSpec()),
+    return CacheSettings(bev=bev_preset(bev_preset).to_dict(), spec=dataclasses.asdict(SampleSpec()),
                          augment_probability=augment_probability)
 
 

@@ -21,7 +21,7 @@ from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
 from vtt_ros import topics
-from vtt_ros.bev import BevInputs, BevRasterizer, InputLimits, state_vector
+from vtt_ros.bev import BevInputLimits, BevInputs, BevRasterizer, state_vector
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.nodes.common import WarningThrottle, create_output_publisher, guarded, qos_of, run_node
 from vtt_ros.nodes.params import (
@@ -110,7 +110,7 @@ class BevNode(Node):
         values = self._values()
         self.cfg = bev_config_from_values(values)
         self.rasterizer = BevRasterizer(self.cfg)
-        limits = InputLimits(values["max_odometry_age_s"], values["max_objects_age_s"], values["max_lights_age_s"])
+        limits = BevInputLimits(values["max_odometry_age_s"], values["max_objects_age_s"], values["max_lights_age_s"])
         old = getattr(self, "inputs", None)
         self.inputs = BevInputs(self.cfg, limits)
         if old is not None:  # keep what we already received; the history buffer depends on the geometry

@@ -32,13 +32,13 @@ from sensor_msgs.msg import JointState
 import msg_adapters as ma
 from msg_adapters.control import command_to_actuation, command_to_twist
 from vtt_ros import topics
-from vtt_ros.control import CommandMode, ControlCommand, InputLimits, MpcConfig, MpcController, input_problem
+from vtt_ros.control import CommandMode, ControlCommand, ControlInputLimits, MpcConfig, MpcController, input_problem
 from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, create_output_publisher, guarded, qos_of, run_node
 from vtt_ros.nodes.params import float_range, int_range
 from vtt_ros.scene import EgoState, Trajectory
 
 _MPC = MpcConfig()
-_LIM = InputLimits()
+_LIM = ControlInputLimits()
 # name -> (default, description, range kwargs for ParameterDescriptor)
 PARAMETERS: dict[str, tuple[Any, str, dict[str, Any]]] = {
     "rate_hz": (20.0, "control (publish) rate, Hz", float_range(1.0, 200.0)),
@@ -95,9 +95,9 @@ def mpc_config_from_values(values: dict[str, Any]) -> MpcConfig:
     return config
 
 
-def limits_from_values(values: dict[str, Any]) -> InputLimits:
-    """InputLimits from parameter values."""
-    return InputLimits(float(values["max_path_age_s"]), float(values["max_odometry_age_s"]),
+def limits_from_values(values: dict[str, Any]) -> ControlInputLimits:
+    """ControlInputLimits from parameter values."""
+    return ControlInputLimits(float(values["max_path_age_s"]), float(values["max_odometry_age_s"]),
                        float(values["max_future_s"]))
 
 

@@ -29,7 +29,7 @@ from vtt_ros.sim.net import MapIndex
 from vtt_ros.sim.routes import EgoPlan, route_polyline
 from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import StepRecord, SumoWorld
-from vtt_ros.traj.feasible import FeasibilityLimits, Trajectory, feasible_trajectory
+from vtt_ros.traj.feasible import FeasibilityLimits, KinematicTrajectory, feasible_trajectory
 from vtt_ros.units import NS_PER_S
 
 _SUMO_LIGHTS = {"G": LightState.GREEN, "g": LightState.GREEN, "y": LightState.YELLOW, "Y": LightState.YELLOW,
@@ -103,7 +103,8 @@ def drive_ego(world: SumoWorld, plan: EgoPlan, max_duration_s: float, state_path
     return Episode(plan, records, start, reason)
 
 
-def expert_trajectory(records: list[StepRecord], dt_s: float, limits: FeasibilityLimits | None = None) -> Trajectory:
+def expert_trajectory(records: list[StepRecord], dt_s: float,
+                      limits: FeasibilityLimits | None = None) -> KinematicTrajectory:
     """Closest feasible rear-axle trajectory to the recorded SUMO ego poses."""
     xy = np.array([(r.ego_x_m, r.ego_y_m) for r in records], dtype=float)
     speed = np.array([r.ego_speed_mps for r in records], dtype=float)
@@ -146,7 +147,7 @@ def _light_state(states: dict[str, str], tls_id: str, link: int) -> LightState:
     return _SUMO_LIGHTS.get(text[link], LightState.UNKNOWN) if 0 <= link < len(text) else LightState.UNKNOWN
 
 
-def build_frames(episode: Episode, trajectory: Trajectory, lane_map: LaneMap, links: list[LightLink],
+def build_frames(episode: Episode, trajectory: KinematicTrajectory, lane_map: LaneMap, links: list[LightLink],
                  net: object, sensor: SensorModel) -> LogFrames:
     """Turn samples + the expert trajectory into the frames a log records (ego, objects, lights, route)."""
     rng = np.random.default_rng(sensor.seed)

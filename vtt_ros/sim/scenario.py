@@ -31,7 +31,7 @@ from vtt_ros.sim.net import NetSpec, file_sha256, generate_net, lane_map_from_ne
 from vtt_ros.sim.routes import TARGETS, EgoPlan, check_route, plan_route
 from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import SumoWorld, WorldSpec, spec_from_sumocfg
-from vtt_ros.traj.feasible import Trajectory, measure_motion
+from vtt_ros.traj.feasible import KinematicTrajectory, measure_motion
 
 WORLD_JSON = "world.json"
 TARGET_LABEL = {"left_turn": "left_turn", "right_turn": "right_turn", "u_turn": "u_turn",
@@ -187,7 +187,7 @@ def _next_plan(net: object, rng: np.random.Generator, balancer: ScenarioBalancer
     return None
 
 
-def offroad_frames(lane_map: LaneMap, trajectory: Trajectory, geometry: VehicleGeometry | None = None) -> int:
+def offroad_frames(lane_map: LaneMap, trajectory: KinematicTrajectory, geometry: VehicleGeometry | None = None) -> int:
     """Number of samples whose ego box centre is off the road (lanes and junction areas)."""
     geometry = geometry or VehicleGeometry()
     offset = geometry.center_offset_m
@@ -195,7 +195,7 @@ def offroad_frames(lane_map: LaneMap, trajectory: Trajectory, geometry: VehicleG
     return int(np.sum(~on_road_mask(lane_map, center)))
 
 
-def overlap_frames(episode: Episode, trajectory: Trajectory, geometry: VehicleGeometry | None = None,
+def overlap_frames(episode: Episode, trajectory: KinematicTrajectory, geometry: VehicleGeometry | None = None,
                    near_m: float = 15.0) -> int:
     """Number of samples in which the expert's box overlaps the true (noise-free) box of another vehicle."""
     geometry = geometry or VehicleGeometry()

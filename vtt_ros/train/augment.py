@@ -68,7 +68,7 @@ def recovery_trajectory(start: EgoState, expert_xy_m: np.ndarray, expert_speed_m
     yaw = np.concatenate([[start.yaw_rad], traj.yaw_rad[1:]])
     peaks = measure_motion(traj.x_m, traj.y_m, yaw, dt_s).max_abs()
     if peaks["accel_mps2"] > aug.limits.max_accel_mps2 * 1.05 or \
-            peaks["curvature_per_m"] > aug.limits.max_curvature_per_m * 1.05:
+            peaks["curvature_1pm"] > aug.limits.max_curvature_1pm * 1.05:
         return None
     local = world_to_ego(traj.xy[1:], start)
     rel_yaw = np.angle(np.exp(1j * (traj.yaw_rad[1:] - start.yaw_rad)))

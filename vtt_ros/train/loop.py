@@ -20,7 +20,7 @@ from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from vtt_ros.bev import BevConfig, preset
+from vtt_ros.bev import BevConfig, bev_preset
 from vtt_ros.bev.render import render_rgb
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model, count_parameters
@@ -90,7 +90,7 @@ class Trainer:
         self.ddp = setup_distributed()
         seed_everything(cfg.seed)
         torch.set_num_threads(max(1, cfg.num_threads))
-        self.bev_cfg = preset(cfg.data.bev_preset)
+        self.bev_cfg = bev_preset(cfg.data.bev_preset)
         self.model_cfg = model_config(cfg, self.bev_cfg)
         self.out_dir = Path(cfg.out_dir)
         cache = Path(cfg.data.cache_dir)

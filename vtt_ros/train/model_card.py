@@ -49,14 +49,14 @@ def evaluate_checkpoint(path: Path, cache: Path, split: str) -> tuple[dict[str, 
 
 def constant_velocity_metrics(cache: Path, split: str) -> dict[str, float]:
     """The same metrics for 'keep speed and heading'."""
-    from vtt_ros.bev import preset
+    from vtt_ros.bev import bev_preset
 
     raw = load_split(cache, split)
     keep = ~raw["perturbed"]
     t = 0.5 * np.arange(1, 13)
     v0 = np.maximum(raw["states"][keep, 0], 0.0)[:, None]
     plan = np.stack([v0 * t, 0 * v0 * t, 0 * v0 * t, v0 + 0 * t], axis=-1)
-    cfg = preset("fast")
+    cfg = bev_preset("fast")
     return open_loop_metrics(plan, raw["future"][keep].astype(float), raw["bev"][keep],
                              unpack_occupancy(raw["future_occ"][keep], cfg.width_px), cfg)
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, BevScene, InputLimits, state_vector
+from vtt_ros.bev import BevConfig, BevInputLimits, BevInputs, BevRasterizer, BevScene, state_vector
 from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
 from vtt_ros.train.augment import Augmentation, perturb_sample
@@ -58,7 +58,7 @@ def replay_rasters(lane_map: LaneMap, route: Route | None, ego: list[EgoState], 
 
     ``want_stamps`` limits the (expensive) drawing to those odometry stamps; all messages are still fed in order.
     """
-    inputs = BevInputs(cfg, InputLimits(max_odometry_age_s=1e9))
+    inputs = BevInputs(cfg, BevInputLimits(max_odometry_age_s=1e9))
     rasterizer = BevRasterizer(cfg)
     inputs.update_map(lane_map)
     if route is not None:

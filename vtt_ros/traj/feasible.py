@@ -3,7 +3,7 @@
 Given reference positions ``[T, 2]`` sampled every ``dt_s`` (and optionally reference speeds), return the
 trajectory of a kinematic bicycle's reference point (rear axle) that stays closest to it while satisfying
 
-- ``|curvature| <= max_curvature_per_m``            (path bound, e.g. 0.2 1/m)
+- ``|curvature| <= max_curvature_1pm``            (path bound, e.g. 0.2 1/m)
 - ``|longitudinal accel| <= max_accel_mps2``        (e.g. 4 m/s^2)
 - ``|lateral accel| = v^2 |curvature| <= max_lat_accel_mps2`` (e.g. 4 m/s^2)
 - forward motion only (``v >= 0``), no position jumps.
@@ -39,15 +39,18 @@ import scipy.sparse as sp
 class FeasibilityLimits:
     """Bounds of the kinematic bicycle; ``margin`` < 1 keeps solutions strictly inside them."""
 
-    max_curvature_per_m: float = 0.2
+    max_curvature_1pm: float = 0.2
     max_accel_mps2: float = 4.0
     max_lat_accel_mps2: float = 4.0
     margin: float = 0.9
 
 
 @dataclass
-class Trajectory:
-    """A time-sampled rear-axle trajectory; every array has shape [T] (SI units)."""
+class KinematicTrajectory:
+    """A time-sampled rear-axle trajectory with its accelerations and curvatures, every array [T] (SI units).
+
+    Not ``scene.Trajectory`` (a stamped plan as the planner publishes it): this one is what the expert and
+    the augmentations generate, before it is stamped."""
 
     t_s: np.ndarray
     x_m: np.ndarray
@@ -55,12 +58,12 @@ class Trajectory:
     yaw_rad: np.ndarray
     speed_mps: np.ndarray
     accel_mps2: np.ndarray
-    curvature_per_m: np.ndarray
+    curvature_1pm: np.ndarray
 
     @property
     def yaw_rate_radps(self) -> np.ndarray:
         """Yaw rate = speed * curvature, [T] rad/s."""
-        return self.speed_mps * self.curvature_per_m
+        return self.speed_mps * self.curvature_1pm
 
     @property
     def xy(self) -> np.ndarray:
@@ -73,7 +76,7 @@ class MotionStats:
     """Motion measured from poses alone (finite differences); arrays of shape [T-1] or [T-2]."""
 
     step_m: np.ndarray  # [T-1] distance between consecutive poses
-    curvature_per_m: np.ndarray  # [T-1] yaw change / distance, NaN where the car (almost) stands
+    curvature_1pm: np.ndarray  # [T-1] yaw change / distance, NaN where the car (almost) stands
     accel_mps2: np.ndarray  # [T-2] change of position-derived speed
     lat_accel_mps2: np.ndarray  # [T-1] speed * yaw rate
 
@@ -82,7 +85,7 @@ class MotionStats:
         def peak(values: np.ndarray) -> float:
             finite = values[np.isfinite(values)]
             return float(np.max(np.abs(finite))) if finite.size else 0.0
-        return {"step_m": peak(self.step_m), "curvature_per_m": peak(self.curvature_per_m),
+        return {"step_m": peak(self.step_m), "curvature_1pm": peak(self.curvature_1pm),
                 "accel_mps2": peak(self.accel_mps2), "lat_accel_mps2": peak(self.lat_accel_mps2)}
 
 
@@ -109,12 +112,12 @@ def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
 
 def feasible_trajectory(ref_xy: np.ndarray, dt_s: float, ref_speed_mps: np.ndarray | None = None,
                         limits: FeasibilityLimits | None = None, ds_m: float = 0.5,
-                        pin_start: bool = False, ref_yaw_rad: np.ndarray | None = None) -> Trajectory:
+                        pin_start: bool = False, ref_yaw_rad: np.ndarray | None = None) -> KinematicTrajectory:
     """Closest feasible trajectory to reference positions ``ref_xy`` [T, 2] m sampled every ``dt_s`` s.
 
     ``ref_speed_mps`` [T] (optional) adds a weak speed-tracking term; ``pin_start`` keeps the first position
     exactly; ``ref_yaw_rad`` [T] gives the heading while the reference stands still. Returns a
-    :class:`Trajectory` with the same number of samples.
+    :class:`KinematicTrajectory` with the same number of samples.
     """
     limits = limits or FeasibilityLimits()
     ref_xy = np.asarray(ref_xy, dtype=float)
@@ -136,12 +139,12 @@ def feasible_trajectory(ref_xy: np.ndarray, dt_s: float, ref_speed_mps: np.ndarr
     return _sample(path, path_s, heading, curvature, s, dt_s)
 
 
-def _standing(ref_xy: np.ndarray, dt_s: float, ref_yaw_rad: np.ndarray | None) -> Trajectory:
+def _standing(ref_xy: np.ndarray, dt_s: float, ref_yaw_rad: np.ndarray | None) -> KinematicTrajectory:
     count = len(ref_xy)
     delta = ref_xy[-1] - ref_xy[0]
     yaw = float(ref_yaw_rad[0]) if ref_yaw_rad is not None else float(np.arctan2(delta[1], delta[0]))
     zeros = np.zeros(count)
-    return Trajectory(np.arange(count) * dt_s, np.full(count, ref_xy[0, 0]), np.full(count, ref_xy[0, 1]),
+    return KinematicTrajectory(np.arange(count) * dt_s, np.full(count, ref_xy[0, 0]), np.full(count, ref_xy[0, 1]),
                       np.full(count, yaw), zeros.copy(), zeros.copy(), zeros.copy())
 
 
@@ -175,7 +178,7 @@ def smooth_path(path_ref: np.ndarray, ds_m: float, limits: FeasibilityLimits, pi
         theta = theta + np.round((start_yaw_rad - theta[0]) / (2 * np.pi)) * 2 * np.pi
     step = float(np.mean(np.hypot(seg[:, 0], seg[:, 1])))
     origin = path_ref[0].copy()
-    kappa_max = limits.max_curvature_per_m * limits.margin
+    kappa_max = limits.max_curvature_1pm * limits.margin
     theta = _feasible_headings(theta, kappa_max * step, start_yaw_rad)
     for _ in range(iterations):
         solution = _heading_qp(path_ref, theta, step, kappa_max, pin_start, start_yaw_rad, heading_weight,
@@ -374,11 +377,11 @@ def _solve_qp(hessian: sp.csc_matrix, gradient: np.ndarray, constraints: sp.csc_
 
 
 def _sample(path: np.ndarray, path_s: np.ndarray, heading: np.ndarray, curvature: np.ndarray, s: np.ndarray,
-            dt_s: float) -> Trajectory:
+            dt_s: float) -> KinematicTrajectory:
     x = np.interp(s, path_s, path[:, 0])
     y = np.interp(s, path_s, path[:, 1])
     yaw = wrap_angle(np.interp(s, path_s, heading))
     speed = np.gradient(s, dt_s)
     accel = np.gradient(speed, dt_s)
     kappa = np.interp(s, path_s, curvature)
-    return Trajectory(np.arange(len(s)) * dt_s, x, y, yaw, speed, accel, kappa)
+    return KinematicTrajectory(np.arange(len(s)) * dt_s, x, y, yaw, speed, accel, kappa)
