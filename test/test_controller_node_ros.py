@@ -101,7 +101,7 @@ def running(tmp_path_factory):
 
 def test_params_file_matches_declared_defaults_and_is_valid():
     params = read_params_file(PARAMS_FILE)
-    defaults = {name: default for name, (default, _d, _r) in PARAMETERS.items()}
+    defaults = {name: p.default for name, p in PARAMETERS.items()}
     assert params == defaults
     assert all(type(params[k]) is type(v) for k, v in defaults.items())  # 20.0 stays a double
     mpc_config_from_values(defaults)

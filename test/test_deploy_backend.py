@@ -41,7 +41,7 @@ def frames():
 
 
 def _node_values(checkpoint, runtime):
-    values = {k: default for k, (default, _d, _r) in PARAMETERS.items()}
+    values = {k: p.default for k, p in PARAMETERS.items()}
     values.update({k: getattr(FAST, k) for k in BEV_GEOMETRY if hasattr(FAST, k)})
     values.update(checkpoint=str(checkpoint), num_threads=1, runtime=runtime)
     return values

@@ -21,7 +21,8 @@ BIN = Path(sys.executable).parent
 @pytest.mark.parametrize("name", sorted(FILES))
 def test_params_files_match_declared_defaults(name):
     params = read_params_file(ROOT / "params" / name)
-    defaults = {key: default for key, (default, _d, _r) in FILES[name][0].items()}
+    table, _header, overlay = FILES[name]
+    defaults = {key: p.default for key, p in table.items()} if overlay is None else overlay
     assert params == defaults
     assert all(type(params[k]) is type(v) for k, v in defaults.items())  # 20.0 stays a double
 

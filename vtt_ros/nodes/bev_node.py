@@ -26,25 +26,37 @@ from vtt_ros.bev.states import EgoPose
 from vtt_ros.nodes.common import WarningThrottle, create_output_publisher, guarded, qos_of, run_node
 from vtt_ros.nodes.params import (
     BEV_GEOMETRY,
+    Param,
     ParameterTable,
     bev_config_from_values,
+    bound,
+    check_choices,
     declare_table,
-    float_range,
+    read_config,
     table_values,
 )
 
+_LIMITS = BevInputLimits()
 PARAMETERS: ParameterTable = {
     **BEV_GEOMETRY,
     # not "rate_hz": params files apply to every node of vtt-stack, and controller_node.rate_hz differs
-    "raster_rate_hz": (10.0, "raster rate when trigger=timer", float_range(0.1, 100.0)),
-    "trigger": ("timer", "'timer': draw at raster_rate_hz; 'odometry': draw for every new odometry message, once the "
-                "perception and lights of the same stamp are in (or sync_timeout_s passed)", {}),
-    "sync_timeout_s": (0.2, "trigger=odometry: wall time to wait for same-stamp perception", float_range(0.0, 5.0)),
-    "map_frame": ("map", "fixed frame of all inputs (REP 105)", {}),
-    "base_frame": ("base_link", "ego frame (rear axle)", {}),
-    "max_odometry_age_s": (0.5, "skip frames whose odometry is older than this", float_range(0.0, 60.0)),
-    "max_objects_age_s": (1.0, "draw no obstacles when perception is older than this", float_range(0.0, 60.0)),
-    "max_lights_age_s": (2.0, "treat lights as unknown when older than this", float_range(0.0, 60.0)),
+    "raster_rate_hz": Param(10.0, "BEV frames per second with trigger=timer, Hz (a change restarts the timer)",
+                            (0.1, 100.0)),
+    "trigger": Param("timer", "'timer': draw at raster_rate_hz; 'odometry': draw for every new odometry message, "
+                     "once the perception and lights of the same stamp are in (or sync_timeout_s passed)",
+                     choices=("timer", "odometry")),
+    "sync_timeout_s": Param(0.2, "trigger=odometry: wall time to wait for same-stamp perception before drawing "
+                            "without it, s", (0.0, 5.0)),
+    "map_frame": Param("map", "fixed frame every input must be in (REP 105); other frames are rejected"),
+    "base_frame": Param("base_link", "ego frame (rear axle): odometry child frame and frame of the outputs"),
+    **bound(BevInputLimits, {
+        "max_odometry_age_s": Param(_LIMITS.max_odometry_age_s, "no frame is drawn when the newest odometry is "
+                                    "older than this (node clock), s", (0.0, 60.0)),
+        "max_objects_age_s": Param(_LIMITS.max_objects_age_s, "obstacle channels stay empty when perception is "
+                                   "older than this, s", (0.0, 60.0)),
+        "max_lights_age_s": Param(_LIMITS.max_lights_age_s, "traffic lights count as unknown when older than "
+                                  "this, s", (0.0, 60.0)),
+    }),
 }
 SYNC_POLL_S = 0.02  # how often a frame waiting for its perception checks sync_timeout_s (wall clock)
 
@@ -86,9 +98,9 @@ class BevNode(Node):
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:
             values = self._values(params)
+            check_choices(PARAMETERS, values)
             bev_config_from_values(values)
-            if values["trigger"] not in ("timer", "odometry"):
-                raise ValueError(f"trigger must be 'timer' or 'odometry', not '{values['trigger']}'")
+            read_config(BevInputLimits, PARAMETERS, values)
         except (ValueError, TypeError) as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
@@ -110,7 +122,7 @@ class BevNode(Node):
         values = self._values()
         self.cfg = bev_config_from_values(values)
         self.rasterizer = BevRasterizer(self.cfg)
-        limits = BevInputLimits(values["max_odometry_age_s"], values["max_objects_age_s"], values["max_lights_age_s"])
+        limits = read_config(BevInputLimits, PARAMETERS, values)
         old = getattr(self, "inputs", None)
         self.inputs = BevInputs(self.cfg, limits)
         if old is not None:  # keep what we already received; the history buffer depends on the geometry

@@ -18,13 +18,12 @@ All parameters can change at run time; only ``horizon_steps`` rebuilds the QP, `
 
 from __future__ import annotations
 
-from dataclasses import fields
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -34,71 +33,73 @@ from msg_adapters.control import command_to_actuation, command_to_twist
 from vtt_ros import topics
 from vtt_ros.control import CommandMode, ControlCommand, ControlInputLimits, MpcConfig, MpcController, input_problem
 from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, create_output_publisher, guarded, qos_of, run_node
-from vtt_ros.nodes.params import float_range, int_range
+from vtt_ros.nodes.params import Param, ParameterTable, bound, declare_table, read_config, table_values
 from vtt_ros.scene import EgoState, Trajectory
 
 _MPC = MpcConfig()
 _LIM = ControlInputLimits()
-# name -> (default, description, range kwargs for ParameterDescriptor)
-PARAMETERS: dict[str, tuple[Any, str, dict[str, Any]]] = {
-    "rate_hz": (20.0, "control (publish) rate, Hz", float_range(1.0, 200.0)),
-    "horizon_steps": (_MPC.horizon_steps, "MPC horizon, steps of dt_s (rebuilds the QP)", int_range(2, 200)),
-    "dt_s": (_MPC.dt_s, "MPC step, s", float_range(0.01, 1.0)),
-    "weights.lateral": (_MPC.weight_lateral, "lateral position error, 1/m^2", float_range(0.0, 1e4)),
-    "weights.longitudinal": (_MPC.weight_longitudinal, "longitudinal position error, 1/m^2", float_range(0., 1e4)),
-    "weights.yaw": (_MPC.weight_yaw, "yaw error, 1/rad^2", float_range(0.0, 1e4)),
-    "weights.speed": (_MPC.weight_speed, "speed error, s^2/m^2", float_range(0.0, 1e4)),
-    "weights.accel": (_MPC.weight_accel, "accel deviation from the reference, s^4/m^2", float_range(0.0, 1e4)),
-    "weights.steer": (_MPC.weight_steer, "steering deviation from the reference, 1/rad^2", float_range(0., 1e4)),
-    "weights.steer_rate": (_MPC.weight_steer_rate, "steering rate, s^2/rad^2", float_range(0.0, 1e4)),
-    "weights.terminal_factor": (_MPC.terminal_factor, "state weights x this at the last step",
-                                float_range(0.01, 100.0)),
-    "limits.max_accel_mps2": (_MPC.max_accel_mps2, "largest acceleration, m/s^2", float_range(0.1, 10.0)),
-    "limits.max_decel_mps2": (_MPC.max_decel_mps2, "largest deceleration (positive), m/s^2", float_range(0.1, 15.)),
-    "limits.max_steer_rad": (_MPC.max_steer_rad, "largest front-wheel angle, rad", float_range(0.01, 1.2)),
-    "limits.max_steer_rate_radps": (_MPC.max_steer_rate_radps, "largest steering rate, rad/s",
-                                    float_range(0.01, 5.0)),
-    "brake_decel_mps2": (_MPC.brake_decel_mps2, "deceleration of a safety stop, m/s^2 (<= max_decel)",
-                         float_range(0.1, 15.0)),
-    "fallback_max_s": (_MPC.fallback_max_s, "after a solver failure reuse the previous solution this long, s",
-                       float_range(0.0, 5.0)),
-    "max_path_age_s": (_LIM.max_path_age_s, "brake when the newest path is older than this, s",
-                       float_range(0.05, 10.0)),
-    "max_odometry_age_s": (_LIM.max_odometry_age_s, "brake when odometry is older than this, s",
-                           float_range(0.01, 10.0)),
-    "max_future_s": (_LIM.max_future_s, "reject stamps further ahead of the clock than this, s",
-                     float_range(0.0, 10.0)),
-    "solver.max_iter": (_MPC.max_iter, "OSQP iteration limit", int_range(1, 100000)),
-    "solver.eps": (_MPC.eps, "OSQP eps_abs = eps_rel", float_range(1e-8, 1e-1)),
-    "solver.time_limit_s": (_MPC.time_limit_s, "OSQP time limit per solve, s (0 = none)", float_range(0.0, 1.0)),
-    "vehicle.wheelbase_m": (_MPC.wheelbase_m, "wheelbase, m", float_range(0.5, 10.0)),
-    "map_frame": ("map", "fixed frame of path and odometry (REP 105)", {}),
-    "base_frame": ("base_link", "ego frame (rear axle); frame of the commands", {}),
+PARAMETERS: ParameterTable = {
+    "rate_hz": Param(20.0, "commands per second, Hz (a change restarts the timer)", (1.0, 200.0)),
+    **bound(MpcConfig, {
+        "horizon_steps": Param(_MPC.horizon_steps, "MPC horizon in steps of dt_s (horizon_steps * dt_s <= 20 s; "
+                               "a change rebuilds the QP)", (2, 200)),
+        "dt_s": Param(_MPC.dt_s, "MPC step, s; also the spacing of /control/predicted_path", (0.01, 1.0)),
+        "weights.lateral": Param(_MPC.weight_lateral, "cost of lateral error to the path, 1/m^2",
+                                 (0.0, 1e4), field="weight_lateral"),
+        "weights.longitudinal": Param(_MPC.weight_longitudinal, "cost of position error along the path (being "
+                                      "ahead of / behind the plan's timing), 1/m^2", (0.0, 1e4),
+                                      field="weight_longitudinal"),
+        "weights.yaw": Param(_MPC.weight_yaw, "cost of heading error, 1/rad^2", (0.0, 1e4), field="weight_yaw"),
+        "weights.speed": Param(_MPC.weight_speed, "cost of speed error, s^2/m^2", (0.0, 1e4), field="weight_speed"),
+        "weights.accel": Param(_MPC.weight_accel, "cost of acceleration away from the plan's, s^4/m^2 (accel, "
+                               "steer, steer_rate: at least one > 0)", (0.0, 1e4), field="weight_accel"),
+        "weights.steer": Param(_MPC.weight_steer, "cost of steering angle away from the plan's curvature, "
+                               "1/rad^2", (0.0, 1e4), field="weight_steer"),
+        "weights.steer_rate": Param(_MPC.weight_steer_rate, "cost of steering rate (smoothness), s^2/rad^2",
+                                    (0.0, 1e4), field="weight_steer_rate"),
+        "weights.terminal_factor": Param(_MPC.terminal_factor, "the state weights are multiplied by this at the "
+                                         "last horizon step", (0.01, 100.0), field="terminal_factor"),
+        "limits.max_accel_mps2": Param(_MPC.max_accel_mps2, "hard bound on commanded acceleration, m/s^2",
+                                       (0.1, 10.0), field="max_accel_mps2"),
+        "limits.max_decel_mps2": Param(_MPC.max_decel_mps2, "hard bound on commanded deceleration (positive), "
+                                       "m/s^2; >= brake_decel_mps2", (0.1, 15.0), field="max_decel_mps2"),
+        "limits.max_steer_rad": Param(_MPC.max_steer_rad, "hard bound on the front-wheel angle, rad (< pi/2)",
+                                      (0.01, 1.2), field="max_steer_rad"),
+        "limits.max_steer_rate_radps": Param(_MPC.max_steer_rate_radps, "hard bound on the steering rate, rad/s",
+                                             (0.01, 5.0), field="max_steer_rate_radps"),
+        "brake_decel_mps2": Param(_MPC.brake_decel_mps2, "deceleration of a safety stop (no / stale / bad input), "
+                                  "m/s^2; <= limits.max_decel_mps2", (0.1, 15.0)),
+        "fallback_max_s": Param(_MPC.fallback_max_s, "after a solver failure the previous solution, shifted to now, "
+                                "is reused this long before braking, s", (0.0, 5.0)),
+        "solver.max_iter": Param(_MPC.max_iter, "OSQP iteration limit per solve", (1, 100000), field="max_iter"),
+        "solver.eps": Param(_MPC.eps, "OSQP eps_abs = eps_rel (smaller: more exact, slower)", (1e-8, 1e-1),
+                            field="eps"),
+        "solver.time_limit_s": Param(_MPC.time_limit_s, "OSQP wall-time limit per solve, s (0 = none); a solve "
+                                     "that hits it counts as a failure", (0.0, 1.0), field="time_limit_s"),
+        "vehicle.wheelbase_m": Param(_MPC.wheelbase_m, "rear axle to front axle of the bicycle model, m",
+                                     (0.5, 10.0), field="wheelbase_m"),
+    }),
+    **bound(ControlInputLimits, {
+        "max_path_age_s": Param(_LIM.max_path_age_s, "brake when the newest path is older than this (node "
+                                "clock), s", (0.05, 10.0)),
+        "max_odometry_age_s": Param(_LIM.max_odometry_age_s, "brake when the newest odometry is older than "
+                                    "this, s", (0.01, 10.0)),
+        "max_future_s": Param(_LIM.max_future_s, "brake on a path or odometry stamped further ahead of the clock "
+                              "than this, s", (0.0, 10.0)),
+    }),
+    "map_frame": Param("map", "fixed frame path and odometry must be in (REP 105); the predicted path's frame"),
+    "base_frame": Param("base_link", "ego frame (rear axle): odometry child frame and frame of the commands"),
 }
-# parameter name -> MpcConfig field
-_MPC_FIELDS = {
-    "horizon_steps": "horizon_steps", "dt_s": "dt_s", "vehicle.wheelbase_m": "wheelbase_m",
-    **{f"weights.{n}": f"weight_{n}" for n in ("lateral", "longitudinal", "yaw", "speed", "accel", "steer",
-                                                 "steer_rate")},
-    "weights.terminal_factor": "terminal_factor",
-    **{f"limits.{n}": n for n in ("max_accel_mps2", "max_decel_mps2", "max_steer_rad", "max_steer_rate_radps")},
-    "brake_decel_mps2": "brake_decel_mps2", "fallback_max_s": "fallback_max_s", "solver.max_iter": "max_iter",
-    "solver.eps": "eps", "solver.time_limit_s": "time_limit_s",
-}
-assert set(_MPC_FIELDS.values()) == {f.name for f in fields(MpcConfig)}
 
 
 def mpc_config_from_values(values: dict[str, Any]) -> MpcConfig:
     """MpcConfig from parameter values (raises ValueError with a reason when inconsistent)."""
-    config = MpcConfig(**{field: values[name] for name, field in _MPC_FIELDS.items()})
-    config.validate()
-    return config
+    return read_config(MpcConfig, PARAMETERS, values)
 
 
 def limits_from_values(values: dict[str, Any]) -> ControlInputLimits:
     """ControlInputLimits from parameter values."""
-    return ControlInputLimits(float(values["max_path_age_s"]), float(values["max_odometry_age_s"]),
-                       float(values["max_future_s"]))
+    return read_config(ControlInputLimits, PARAMETERS, values)
 
 
 class ControllerNode(Node):
@@ -106,8 +107,7 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("controller_node", **kwargs)
-        for name, (default, description, ranges) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=description, **ranges))
+        declare_table(self, PARAMETERS)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.factory = ma.RclpyFactory()
@@ -133,18 +133,13 @@ class ControllerNode(Node):
         return self.get_parameter(name).value
 
     def _values(self, changes: list[Parameter] | None = None) -> dict[str, Any]:
-        values = {name: self.param(name) for name in PARAMETERS}
-        for p in changes or []:
-            values[p.name] = p.value
-        return values
+        return table_values(self, PARAMETERS, changes)
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        unknown = [p.name for p in params if p.name not in PARAMETERS and not p.name.startswith("qos_overrides.")
-                   and p.name != "use_sim_time"]
-        if unknown:
-            return SetParametersResult(successful=False, reason=f"unknown parameter(s) {unknown}")
         try:
-            mpc_config_from_values(self._values(params))
+            values = self._values(params)
+            mpc_config_from_values(values)
+            limits_from_values(values)
         except (ValueError, TypeError) as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)

@@ -20,7 +20,6 @@ checks live in vtt_ros.planning.
 from __future__ import annotations
 
 import time
-from dataclasses import fields
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -47,11 +46,13 @@ from vtt_ros.nodes.common import (
 )
 from vtt_ros.nodes.params import (
     BEV_GEOMETRY,
+    Param,
     ParameterTable,
     bev_config_from_values,
+    bound,
+    check_choices,
     declare_table,
-    float_range,
-    int_range,
+    read_config,
     table_values,
 )
 from vtt_ros.planning.backends import ConstantVelocityBackend, PlannerBackend
@@ -64,33 +65,58 @@ PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
 OBJECTS_BUFFER = 20  # perception frames kept so a frame is checked against the objects of its own stamp
 
 _LIMITS = SafetyLimits()
+_GATE = "safety gate: a plan that "
 PARAMETERS: ParameterTable = {
     **BEV_GEOMETRY,
-    "backend": ("vtt", "'vtt': the checkpoint's network; 'constant_velocity': baseline", {}),
-    "checkpoint": ("", "vtt_ros checkpoint file; empty = the shipped default", {}),
-    "num_threads": (1, "torch intra-op threads (1: on 2 cores the three nodes and the sensors share, intra-op "
-                    "threads cost more latency than they save)", int_range(1, 64)),
-    "runtime": ("torch", "'torch' fp32, 'onnx' onnxruntime fp32, 'int8' onnxruntime int8 (exported on first use)", {}),
-    "vi_temperature": (1.0, "soft value iteration temperature (1 = as trained)", float_range(0.05, 20.0)),
-    "map_frame": ("map", "frame of the published trajectory and grids", {}),
-    "publish_cost_maps": (True, "publish the 12 temporal cost maps, aggregate and route SVF", {}),
-    "input_queue_depth": (1, "BEV images queued: 1 = always plan on the newest (a planner slower "
-                          "than its input skips frames instead of falling ever further behind); a replay that "
-                          "publishes frames ahead sets more", int_range(1, 100)),
-    "safety.enabled": (True, "rule-based gate: replace unsafe plans by a comfortable stop", {}),
-    **{f"safety.{f.name}": (getattr(_LIMITS, f.name), f"safety gate: {f.name}", float_range(0.0, 100.0))
-       for f in fields(SafetyLimits)},
+    "backend": Param("vtt", "'vtt': the checkpoint's network; 'constant_velocity': the baseline (keeps speed and "
+                     "heading); a change loads the new backend first and is rejected if it fails",
+                     choices=BACKENDS),
+    "checkpoint": Param("", "vtt_ros checkpoint file; empty = the shipped default; a change loads it (rejected "
+                        "with the reason if it fails or does not match the BEV geometry)"),
+    "num_threads": Param(1, "torch / onnxruntime intra-op threads (1: on 2 cores the three nodes and the sensors "
+                         "share, intra-op threads cost more latency than they save)", (1, 64)),
+    "runtime": Param("torch", "'torch' fp32, 'onnx' onnxruntime fp32, 'int8' onnxruntime int8 (exported on first "
+                     "use)", choices=RUNTIMES),
+    "vi_temperature": Param(1.0, "soft value iteration temperature (1 = as trained; lower: greedier plans)",
+                            (0.05, 20.0)),
+    "map_frame": Param("map", "frame of the published trajectory and grids"),
+    "publish_cost_maps": Param(True, "publish the 12 temporal cost maps, the aggregate and the route SVF (each only "
+                               "while it has a subscriber)"),
+    "input_queue_depth": Param(1, "BEV images queued: 1 = always plan on the newest (a planner slower than its "
+                               "input skips frames instead of falling ever further behind); a replay that "
+                               "publishes frames ahead sets more; a change resubscribes", (1, 100)),
+    "safety.enabled": Param(True, "rule-based gate: replace unsafe plans by a comfortable stop"),
+    **bound(SafetyLimits, {
+        "safety.max_accel_mps2": Param(_LIMITS.max_accel_mps2, _GATE + "accelerates harder than this, m/s^2, is "
+                                       "replaced", (0.0, 100.0), field="max_accel_mps2"),
+        "safety.max_decel_mps2": Param(_LIMITS.max_decel_mps2, _GATE + "brakes harder than this, m/s^2, is "
+                                       "replaced", (0.0, 100.0), field="max_decel_mps2"),
+        "safety.max_curvature_1pm": Param(_LIMITS.max_curvature_1pm, _GATE + "curves tighter than this, 1/m, is "
+                                          "replaced", (0.0, 100.0), field="max_curvature_1pm"),
+        "safety.max_speed_mps": Param(_LIMITS.max_speed_mps, _GATE + "goes faster than this, m/s, is replaced",
+                                      (0.0, 100.0), field="max_speed_mps"),
+        "safety.max_offroad_fraction": Param(_LIMITS.max_offroad_fraction, _GATE + "puts more than this fraction "
+                                             "of the footprint samples of a waypoint off the drivable area is "
+                                             "replaced", (0.0, 100.0), field="max_offroad_fraction"),
+        "safety.offroad_horizon_s": Param(_LIMITS.offroad_horizon_s, "only waypoints up to this time are checked "
+                                          "against the drivable area (the map may end), s", (0.0, 100.0),
+                                          field="offroad_horizon_s"),
+        "safety.collision_horizon_s": Param(_LIMITS.collision_horizon_s, "only waypoints up to this time are "
+                                            "checked against the predicted object boxes, s", (0.0, 100.0),
+                                            field="collision_horizon_s"),
+        "safety.safe_stop_decel_mps2": Param(_LIMITS.safe_stop_decel_mps2, "deceleration of the comfortable stop "
+                                             "that replaces an unsafe plan, m/s^2", (0.0, 100.0),
+                                             field="safe_stop_decel_mps2"),
+    }),
 }
 
 
 def make_backend(values: dict[str, Any]) -> PlannerBackend:
     """Build the backend a parameter set asks for (raises ValueError / CheckpointError with a reason)."""
+    check_choices(PARAMETERS, values, ("backend",))
     if values["backend"] == "constant_velocity":
         return ConstantVelocityBackend()
-    if values["backend"] != "vtt":
-        raise ValueError(f"backend must be one of {BACKENDS}, not '{values['backend']}'")
-    if values["runtime"] not in RUNTIMES:
-        raise ValueError(f"runtime must be one of {RUNTIMES}, not '{values['runtime']}'")
+    check_choices(PARAMETERS, values, ("runtime",))
     if values["runtime"] == "torch":
         from vtt_ros.planning.vtt_backend import TorchBackend  # torch is imported only when needed
 
@@ -154,9 +180,10 @@ class PlannerNode(Node):
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         names = {p.name for p in params}
-        values = table_values(self, PARAMETERS, params)
         try:
+            values = table_values(self, PARAMETERS, params)
             bev_config_from_values(values)
+            read_config(SafetyLimits, PARAMETERS, values)
             if names & {"backend", "checkpoint", "num_threads", "runtime", *BEV_GEOMETRY}:
                 # load now, so that a bad checkpoint is rejected with its reason and the old one keeps running
                 self._pending_backend = make_backend(values)
@@ -194,7 +221,7 @@ class PlannerNode(Node):
                 backend.set_temperature(values["vi_temperature"])
             except ValueError as err:  # only at start-up: at run time the on-set callback rejected it already
                 self.get_logger().error(f"vi_temperature {values['vi_temperature']} not applied: {err}")
-        limits = SafetyLimits(**{f.name: values[f"safety.{f.name}"] for f in fields(SafetyLimits)})
+        limits = read_config(SafetyLimits, PARAMETERS, values)
         self.pipeline = PlanningPipeline(backend, bev_config_from_values(values), limits,
                                          safety_enabled=values["safety.enabled"])
 

@@ -1,0 +1,62 @@
+"""The nodes' parameter tables: params files generated from them and in sync, every config field bound once,
+values read into the typed configs and whole-set validation with a reason (ROS-free paths of vtt_ros.nodes)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from vtt_ros.bev import BevConfig, BevInputLimits, bev_preset
+from vtt_ros.control import ControlInputLimits, MpcConfig
+from vtt_ros.nodes import bev_node, controller_node, planner_node
+from vtt_ros.nodes.params import bev_config_from_values, check_choices, read_config, unbound_fields
+from vtt_ros.nodes.write_params import FILES, render
+from vtt_ros.planning.safety import SafetyLimits
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("name", sorted(FILES))
+def test_params_file_is_what_write_params_generates(name):
+    assert (ROOT / "params" / name).read_text() == render(name), \
+        f"params/{name} is out of sync with its table: run `python -m vtt_ros.nodes.write_params`"
+
+
+@pytest.mark.parametrize("config, table", [
+    (BevConfig, bev_node.PARAMETERS), (BevInputLimits, bev_node.PARAMETERS), (BevConfig, planner_node.PARAMETERS),
+    (SafetyLimits, planner_node.PARAMETERS), (MpcConfig, controller_node.PARAMETERS),
+    (ControlInputLimits, controller_node.PARAMETERS)])
+def test_every_config_field_has_one_parameter_with_its_default(config, table):
+    assert unbound_fields(config, table) == set()
+    defaults = {name: p.default for name, p in table.items()}
+    assert read_config(config, table, defaults) == config()
+
+
+def test_descriptions_say_more_than_the_name():
+    for table in (bev_node.PARAMETERS, planner_node.PARAMETERS, controller_node.PARAMETERS):
+        for name, p in table.items():
+            spelled = name.split(".")[-1].replace("_", " ")
+            assert len(p.description) >= 15 and not p.description.endswith(spelled), name
+            assert isinstance(p.default, str) or not p.choices, name
+
+
+def test_fast_overlay_is_the_fast_preset():
+    _table, _header, overlay = FILES["bev_fast.yaml"]
+    defaults = {name: p.default for name, p in bev_node.PARAMETERS.items()}
+    assert bev_config_from_values({**defaults, **overlay}) == bev_preset("fast")
+
+
+def test_values_are_read_into_the_configs_and_rejected_with_a_reason():
+    values = {name: p.default for name, p in controller_node.PARAMETERS.items()}
+    values.update({"weights.lateral": 7.0, "solver.max_iter": 9, "max_future_s": 0.25})
+    mpc = controller_node.mpc_config_from_values(values)
+    assert (mpc.weight_lateral, mpc.max_iter) == (7.0, 9)
+    assert controller_node.limits_from_values(values).max_future_s == 0.25
+    with pytest.raises(ValueError, match="brake_decel_mps2"):
+        controller_node.mpc_config_from_values({**values, "brake_decel_mps2": 9.0})  # > limits.max_decel_mps2
+    bev = {name: p.default for name, p in bev_node.PARAMETERS.items()}
+    with pytest.raises(ValueError, match="ego pixel"):
+        bev_config_from_values({**bev, "ego_row": 600})
+    with pytest.raises(ValueError, match="trigger must be one of"):
+        check_choices(bev_node.PARAMETERS, {**bev, "trigger": "lidar"})
