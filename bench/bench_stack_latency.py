@@ -40,7 +40,7 @@ import msg_adapters as ma
 from vtt_ros import topics
 from vtt_ros.harness.runner import OUTPUT_TOPICS, Harness, StackOptions, StackProcess
 from vtt_ros.logs.reader import LogData, read_log
-from vtt_ros.units import NS_PER_S
+from vtt_ros.units import NS_PER_MS, NS_PER_S
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE_OUTPUTS = {t: OUTPUT_TOPICS[t] for t in (topics.TRAJECTORY.name, topics.ACTUATION.name)}
@@ -157,7 +157,7 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
             harness.spin_until(lambda d=due: time.time_ns() >= d, 1.0)
             stamp = time.time_ns()
             sent.append(stamp)
-            lateness_ms.append((stamp - due) / 1e6)
+            lateness_ms.append((stamp - due) / NS_PER_MS)
             publish_frame(harness, log, k, stamp, factory)
         harness.spin_until(lambda: False, 1.0)  # the last answers
         cpu_end_s = process_cpu_s(stack.proc.pid)
@@ -184,14 +184,14 @@ def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_h
     command_ns = np.array(sorted(commands), dtype=np.int64)
     for k, stamp in enumerate(sent):
         got = received.get(stamp)
-        by_frame.append(None if got is None else round((got - stamp) / 1e6, 1))
+        by_frame.append(None if got is None else round((got - stamp) / NS_PER_MS, 1))
         if got is None or got - stamp > NS_PER_S:
             dropped_frames.append(k)
             continue
-        plan_ms.append((got - stamp) / 1e6)
+        plan_ms.append((got - stamp) / NS_PER_MS)
         after = np.searchsorted(command_ns, got)
         if after < len(command_ns):
-            command_ms.append((command_ns[after] - stamp) / 1e6)
+            command_ms.append((command_ns[after] - stamp) / NS_PER_MS)
     dropped = 1.0 - len(plan_ms) / max(1, len(sent))
     duration_s = (sent[-1] - sent[0]) / NS_PER_S + 1.0 / rate_hz if sent else 0.0
     plans_per_s = len(plan_ms) / duration_s if duration_s > 0 else 0.0  # frames planned per second of input
