@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from vtt_ros.bev import BevConfig
+from vtt_ros.bev import BevConfig, bev_preset
 from vtt_ros.logs.reader import LogError, read_log
 from vtt_ros.train.augment import Augmentation
 from vtt_ros.train.cache import CacheEntry, data_hash, read_index, save_samples, write_index
@@ -75,8 +75,8 @@ def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, wor
     return read_index(out_dir)
 
 
-def default_settings(bev_preset: str = "fast", augment_probability: float = 0.3) -> CacheSettings:
-    return CacheSettings(bev=bev_preset(bev_preset).to_dict(), spec=dataclasses.asdict(SampleSpec()),
+def default_settings(preset_name: str = "fast", augment_probability: float = 0.3) -> CacheSettings:
+    return CacheSettings(bev=bev_preset(preset_name).to_dict(), spec=dataclasses.asdict(SampleSpec()),
                          augment_probability=augment_probability)
 
 
