@@ -35,6 +35,7 @@ from vtt_ros.nodes.params import (
     read_config,
     table_values,
 )
+from vtt_ros.units import NS_PER_S
 
 _LIMITS = BevInputLimits()
 PARAMETERS: ParameterTable = {
@@ -206,7 +207,7 @@ class BevNode(Node):
     @guarded
     def on_sync_timeout(self) -> None:
         if self._pending_since_ns is not None and \
-                time.monotonic_ns() - self._pending_since_ns > self.param("sync_timeout_s") * 1e9:
+                time.monotonic_ns() - self._pending_since_ns > self.param("sync_timeout_s") * NS_PER_S:
             # draw without the late stream; a frame that cannot be drawn yet (no map) stays pending
             if self.publish_frame():
                 self._done_pending()

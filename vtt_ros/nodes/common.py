@@ -17,6 +17,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from vtt_ros import topics
+from vtt_ros.units import NS_PER_S
 
 # Latched inputs/outputs (map, route, cost maps): one message, kept for late joiners (like nav2's map).
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -46,7 +47,7 @@ class WarningThrottle:
 
     def __init__(self, node: Node, period_s: float = WARN_THROTTLE_S) -> None:
         self.node = node
-        self.period_ns = int(period_s * 1e9)
+        self.period_ns = int(period_s * NS_PER_S)
         self._last_ns: dict[str, int] = {}
 
     def __call__(self, text: str | None, kind: str | None = None) -> None:
