@@ -37,12 +37,13 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 import msg_adapters as ma
+from vtt_ros import topics
 from vtt_ros.harness.runner import OUTPUT_TOPICS, Harness, StackOptions, StackProcess
 from vtt_ros.logs.reader import LogData, read_log
+from vtt_ros.units import NS_PER_MS, NS_PER_S
 
 ROOT = Path(__file__).resolve().parents[1]
-NS_PER_S = 1_000_000_000
-VEHICLE_OUTPUTS = {t: OUTPUT_TOPICS[t] for t in ("/planning/trajectory", "/control/actuation")}
+VEHICLE_OUTPUTS = {t: OUTPUT_TOPICS[t] for t in (topics.TRAJECTORY.name, topics.ACTUATION.name)}
 MAX_DROPPED = 0.02
 STACKS = {"one-process": "vtt-stack (multi-threaded executor)", "one-process-st": "vtt-stack --executor "
           "single-threaded", "isolated": "vtt-stack --isolated (one process per node)"}
@@ -83,25 +84,25 @@ def raise_own_priority() -> bool:
 
 def publish_frame(harness: Harness, log: LogData, k: int, stamp_ns: int, factory: ma.RclpyFactory) -> None:
     """Frame ``k`` of the log (perception, lights, odometry) restamped to ``stamp_ns``."""
-    for frames, topic, convert in ((log.objects, "/perception/objects", ma.objects_to_markers),
-                                   (log.lights, "/perception/traffic_lights", ma.lights_to_markers)):
+    for frames, topic, convert in ((log.objects, topics.OBJECTS.name, ma.objects_to_markers),
+                                   (log.lights, topics.LIGHTS.name, ma.lights_to_markers)):
         if k < len(frames):
             msg = convert(replace(frames[k], stamp_ns=stamp_ns), factory)
             harness.publish_raw(topic, stamp_ns, bytes(serialize_message(msg)))
     odom = ma.ego_to_odometry(replace(log.ego[k], stamp_ns=stamp_ns), factory)
-    harness.publish_raw("/localization/odometry", stamp_ns, bytes(serialize_message(odom)))
+    harness.publish_raw(topics.ODOMETRY.name, stamp_ns, bytes(serialize_message(odom)))
 
 
 def paper_checkpoint(folder: Path) -> Path:
     """A seeded random-init paper-size checkpoint (512 x 512 BEV; latency does not depend on the weights)."""
     import torch
 
-    from vtt_ros.bev import preset
+    from vtt_ros.bev import bev_preset
     from vtt_ros.model.config import ModelConfig
     from vtt_ros.model.factory import build_model
     from vtt_ros.train.checkpoint import save_checkpoint
 
-    bev_cfg = preset("paper")
+    bev_cfg = bev_preset("paper")
     cfg = ModelConfig.from_bev_config(bev_cfg, "paper")
     torch.manual_seed(0)
     path = folder / "bench_paper.pt"
@@ -136,7 +137,7 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
                       outputs=OUTPUT_TOPICS if visualiser else VEHICLE_OUTPUTS)
     factory = ma.RclpyFactory()
     commands: list[int] = []  # receive wall ns of /control/actuation
-    harness.node.create_subscription(ma.factory.rclpy_class("sensor_msgs/msg/JointState"), "/control/actuation",
+    harness.node.create_subscription(ma.factory.rclpy_class(topics.ACTUATION.msg_type), topics.ACTUATION.name,
                                      lambda _m: commands.append(time.time_ns()), 10)
     sent: list[int] = []
     lateness_ms: list[float] = []  # input sent after its due time (the harness itself stalled)
@@ -144,9 +145,9 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
         harness.wait_ready(stack)
         raised = raise_own_priority()
         now = time.time_ns()
-        harness.publish_raw("/map/lanes", now, bytes(serialize_message(ma.lane_map_to_markers(log.lane_map, now,
+        harness.publish_raw(topics.MAP.name, now, bytes(serialize_message(ma.lane_map_to_markers(log.lane_map, now,
                                                                                                  factory))))
-        harness.publish_raw("/planning/route", now, bytes(serialize_message(ma.route_to_path(log.route, factory))))
+        harness.publish_raw(topics.ROUTE.name, now, bytes(serialize_message(ma.route_to_path(log.route, factory))))
         harness.spin_until(lambda: False, 1.0)
         cpu_start_s = process_cpu_s(stack.proc.pid)
         frames = min(len(log.ego), int(seconds * rate_hz))
@@ -156,7 +157,7 @@ def run(config: str, runtime: str, stack_kind: str, visualiser: bool, seconds: f
             harness.spin_until(lambda d=due: time.time_ns() >= d, 1.0)
             stamp = time.time_ns()
             sent.append(stamp)
-            lateness_ms.append((stamp - due) / 1e6)
+            lateness_ms.append((stamp - due) / NS_PER_MS)
             publish_frame(harness, log, k, stamp, factory)
         harness.spin_until(lambda: False, 1.0)  # the last answers
         cpu_end_s = process_cpu_s(stack.proc.pid)
@@ -183,14 +184,14 @@ def summarise(name: str, runtime: str, stack_kind: str, visualiser: bool, rate_h
     command_ns = np.array(sorted(commands), dtype=np.int64)
     for k, stamp in enumerate(sent):
         got = received.get(stamp)
-        by_frame.append(None if got is None else round((got - stamp) / 1e6, 1))
+        by_frame.append(None if got is None else round((got - stamp) / NS_PER_MS, 1))
         if got is None or got - stamp > NS_PER_S:
             dropped_frames.append(k)
             continue
-        plan_ms.append((got - stamp) / 1e6)
+        plan_ms.append((got - stamp) / NS_PER_MS)
         after = np.searchsorted(command_ns, got)
         if after < len(command_ns):
-            command_ms.append((command_ns[after] - stamp) / 1e6)
+            command_ms.append((command_ns[after] - stamp) / NS_PER_MS)
     dropped = 1.0 - len(plan_ms) / max(1, len(sent))
     duration_s = (sent[-1] - sent[0]) / NS_PER_S + 1.0 / rate_hz if sent else 0.0
     plans_per_s = len(plan_ms) / duration_s if duration_s > 0 else 0.0  # frames planned per second of input

@@ -34,6 +34,7 @@ from bench_mpc import CONFIGS as MPC_CONFIGS  # noqa: E402
 from bench_mpc import bench as bench_mpc  # noqa: E402
 
 import vtt_ros.bev as bev_presets  # noqa: E402
+from vtt_ros import topics  # noqa: E402
 from vtt_ros.bev import BevRasterizer, state_vector  # noqa: E402
 from vtt_ros.bev.states import EgoPose  # noqa: E402
 from vtt_ros.control import MpcController  # noqa: E402
@@ -270,7 +271,7 @@ def bench_full_stack(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str,
 
 def bench_training(cfg_name: str, batch_size: int, repeats: int) -> float:
     """Training samples/s (forward + losses + backward, torch, synthetic batch)."""
-    cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
+    cfg = ModelConfig.from_bev_config(bev_presets.bev_preset(CONFIGS[cfg_name]), cfg_name)
     model = build_model(cfg)
     batch = synthetic_batch(cfg, batch_size, seed=0)
 
@@ -314,7 +315,7 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
         harness.wait_ready(stack)
         # the planner subscribes after its backend is loaded (int8 sessions take longest): wait for it
         planner_up = harness.spin_until(lambda: all(harness.node.count_subscribers(t) > 0 for t in
-                                                    ("/planning/bev", "/planning/bev_states")), 60.0)
+                                                    (topics.BEV.name, topics.BEV_STATES.name)), 60.0)
         if not planner_up:
             raise RuntimeError(f"planner_node never subscribed its inputs (log: {stack.log_path})")
         harness.spin_until(lambda: False, 1.5)  # discovery between bev_node and planner_node settles
@@ -340,7 +341,7 @@ def planner_inference_ms(bag: Path) -> list[float]:
 
     values = []
     with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
-        connections = [c for c in reader.connections if c.topic == "/diagnostics"]
+        connections = [c for c in reader.connections if c.topic == topics.DIAGNOSTICS_TOPIC.name]
         for connection, _t, raw in reader.messages(connections=connections):
             for health in diagnostics_to_health(reader.deserialize(raw, connection.msgtype)):
                 if "backend_ms" in health.values:
@@ -585,7 +586,7 @@ def machine_info() -> dict[str, object]:
 
 def random_checkpoint(folder: Path, cfg_name: str) -> Path:
     """A seeded random-init checkpoint of a preset (timings do not depend on the weights)."""
-    bev_cfg = bev_presets.preset(CONFIGS[cfg_name])
+    bev_cfg = bev_presets.bev_preset(CONFIGS[cfg_name])
     cfg = ModelConfig.from_bev_config(bev_cfg, cfg_name)
     torch.manual_seed(0)
     path = folder / f"bench_{cfg_name}.pt"
@@ -629,7 +630,7 @@ def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extr
     add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
     if replay:
         add_replay_rows(rows, extra, cfg_name, checkpoint, stages["model (whole graph)"])
-    cfg = ModelConfig.from_bev_config(bev_presets.preset(CONFIGS[cfg_name]), cfg_name)
+    cfg = ModelConfig.from_bev_config(bev_presets.bev_preset(CONFIGS[cfg_name]), cfg_name)
     extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, vi_measured_ms(stages))
 
 

@@ -14,8 +14,8 @@ from vtt_ros.dagger.relabel import ExpertPath, RelabelConfig, relabel_state
 from vtt_ros.logs.reader import read_log
 from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import measure_motion
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 BAGS = Path(__file__).resolve().parents[1] / "bags"
 CFG = RelabelConfig()
 DT_S = CFG.spec.dt_s
@@ -43,7 +43,7 @@ def in_map(target: np.ndarray, start: EgoState) -> tuple[np.ndarray, np.ndarray]
 def assert_feasible(target: np.ndarray, start: EgoState) -> None:
     xy, yaw = in_map(target, start)
     peaks = measure_motion(xy[:, 0], xy[:, 1], yaw, DT_S).max_abs()
-    assert peaks["curvature_per_m"] <= CFG.limits.max_curvature_per_m * 1.05
+    assert peaks["curvature_1pm"] <= CFG.limits.max_curvature_1pm * 1.05
     assert peaks["accel_mps2"] <= CFG.limits.max_accel_mps2 * 1.05
     assert np.all(target[:, 3] >= 0.0)
     steps = np.hypot(*np.diff(xy, axis=0).T)

@@ -25,16 +25,15 @@ from vtt_ros.bev.states import EgoPose
 from vtt_ros.control.bicycle import KinematicBicycle
 from vtt_ros.control.command import CommandMode, ControlCommand
 from vtt_ros.control.mpc import MpcConfig, MpcController
-from vtt_ros.control.safety import InputLimits as ControlInputLimits
-from vtt_ros.control.safety import input_problem
+from vtt_ros.control.safety import ControlInputLimits, input_problem
 from vtt_ros.dagger.relabel import ExpertPath, RelabelConfig
 from vtt_ros.logs.reader import LogData
 from vtt_ros.planning.backends import PlannerBackend
 from vtt_ros.planning.pipeline import PlanningPipeline
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame, VehicleGeometry
 from vtt_ros.sim.episode import LogFrames
+from vtt_ros.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 SIM_STEP_NS = NS_PER_S // 10  # the harness's step
 
 

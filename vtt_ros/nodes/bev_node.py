@@ -20,37 +20,44 @@ from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
-from vtt_ros.bev import BevInputs, BevRasterizer, InputLimits, state_vector
+from vtt_ros import topics
+from vtt_ros.bev import BevInputLimits, BevInputs, BevRasterizer, state_vector
 from vtt_ros.bev.states import EgoPose
-from vtt_ros.nodes.common import (
-    LATCHED_QOS,
-    STREAM_QOS,
-    WarningThrottle,
-    create_output_publisher,
-    guarded,
-    run_node,
-)
+from vtt_ros.nodes.common import WarningThrottle, create_output_publisher, guarded, qos_of, run_node
 from vtt_ros.nodes.params import (
     BEV_GEOMETRY,
+    Param,
     ParameterTable,
     bev_config_from_values,
+    bound,
+    check_choices,
     declare_table,
-    float_range,
+    read_config,
     table_values,
 )
+from vtt_ros.units import NS_PER_S
 
+_LIMITS = BevInputLimits()
 PARAMETERS: ParameterTable = {
     **BEV_GEOMETRY,
     # not "rate_hz": params files apply to every node of vtt-stack, and controller_node.rate_hz differs
-    "raster_rate_hz": (10.0, "raster rate when trigger=timer", float_range(0.1, 100.0)),
-    "trigger": ("timer", "'timer': draw at raster_rate_hz; 'odometry': draw for every new odometry message, once the "
-                "perception and lights of the same stamp are in (or sync_timeout_s passed)", {}),
-    "sync_timeout_s": (0.2, "trigger=odometry: wall time to wait for same-stamp perception", float_range(0.0, 5.0)),
-    "map_frame": ("map", "fixed frame of all inputs (REP 105)", {}),
-    "base_frame": ("base_link", "ego frame (rear axle)", {}),
-    "max_odometry_age_s": (0.5, "skip frames whose odometry is older than this", float_range(0.0, 60.0)),
-    "max_objects_age_s": (1.0, "draw no obstacles when perception is older than this", float_range(0.0, 60.0)),
-    "max_lights_age_s": (2.0, "treat lights as unknown when older than this", float_range(0.0, 60.0)),
+    "raster_rate_hz": Param(10.0, "BEV frames per second with trigger=timer, Hz (a change restarts the timer)",
+                            (0.1, 100.0)),
+    "trigger": Param("timer", "'timer': draw at raster_rate_hz; 'odometry': draw for every new odometry message, "
+                     "once the perception and lights of the same stamp are in (or sync_timeout_s passed)",
+                     choices=("timer", "odometry")),
+    "sync_timeout_s": Param(0.2, "trigger=odometry: wall time to wait for same-stamp perception before drawing "
+                            "without it, s", (0.0, 5.0)),
+    "map_frame": Param("map", "fixed frame every input must be in (REP 105); other frames are rejected"),
+    "base_frame": Param("base_link", "ego frame (rear axle): odometry child frame and frame of the outputs"),
+    **bound(BevInputLimits, {
+        "max_odometry_age_s": Param(_LIMITS.max_odometry_age_s, "no frame is drawn when the newest odometry is "
+                                    "older than this (node clock), s", (0.0, 60.0)),
+        "max_objects_age_s": Param(_LIMITS.max_objects_age_s, "obstacle channels stay empty when perception is "
+                                   "older than this, s", (0.0, 60.0)),
+        "max_lights_age_s": Param(_LIMITS.max_lights_age_s, "traffic lights count as unknown when older than "
+                                  "this, s", (0.0, 60.0)),
+    }),
 }
 SYNC_POLL_S = 0.02  # how often a frame waiting for its perception checks sync_timeout_s (wall clock)
 
@@ -66,13 +73,13 @@ class BevNode(Node):
         self.factory = ma.RclpyFactory()
         self._warn = WarningThrottle(self)
         self._configure()
-        self.bev_pub = create_output_publisher(self, Image, "/planning/bev", STREAM_QOS)
-        self.states_pub = create_output_publisher(self, JointState, "/planning/bev_states", STREAM_QOS)
-        self.create_subscription(MarkerArray, "/map/lanes", self.on_map, LATCHED_QOS)
-        self.create_subscription(Path, "/planning/route", self.on_route, LATCHED_QOS)
-        self.create_subscription(MarkerArray, "/perception/objects", self.on_objects, STREAM_QOS)
-        self.create_subscription(MarkerArray, "/perception/traffic_lights", self.on_lights, STREAM_QOS)
-        self.create_subscription(Odometry, "/localization/odometry", self.on_odometry, STREAM_QOS)
+        self.bev_pub = create_output_publisher(self, Image, topics.BEV.name, qos_of(topics.BEV))
+        self.states_pub = create_output_publisher(self, JointState, topics.BEV_STATES.name, qos_of(topics.BEV_STATES))
+        self.create_subscription(MarkerArray, topics.MAP.name, self.on_map, qos_of(topics.MAP))
+        self.create_subscription(Path, topics.ROUTE.name, self.on_route, qos_of(topics.ROUTE))
+        self.create_subscription(MarkerArray, topics.OBJECTS.name, self.on_objects, qos_of(topics.OBJECTS))
+        self.create_subscription(MarkerArray, topics.LIGHTS.name, self.on_lights, qos_of(topics.LIGHTS))
+        self.create_subscription(Odometry, topics.ODOMETRY.name, self.on_odometry, qos_of(topics.ODOMETRY))
         self.frames_published = 0
         self._pending_since_ns: int | None = None
         self.timer = self._raster_timer()
@@ -92,9 +99,9 @@ class BevNode(Node):
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:
             values = self._values(params)
+            check_choices(PARAMETERS, values)
             bev_config_from_values(values)
-            if values["trigger"] not in ("timer", "odometry"):
-                raise ValueError(f"trigger must be 'timer' or 'odometry', not '{values['trigger']}'")
+            read_config(BevInputLimits, PARAMETERS, values)
         except (ValueError, TypeError) as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
@@ -116,7 +123,7 @@ class BevNode(Node):
         values = self._values()
         self.cfg = bev_config_from_values(values)
         self.rasterizer = BevRasterizer(self.cfg)
-        limits = InputLimits(values["max_odometry_age_s"], values["max_objects_age_s"], values["max_lights_age_s"])
+        limits = read_config(BevInputLimits, PARAMETERS, values)
         old = getattr(self, "inputs", None)
         self.inputs = BevInputs(self.cfg, limits)
         if old is not None:  # keep what we already received; the history buffer depends on the geometry
@@ -132,10 +139,10 @@ class BevNode(Node):
         except ma.AdapterError as err:
             return self._warn(f"map rejected: {err}")
         for text in warnings[:5]:
-            self._warn(f"/map/lanes: {text}")
+            self._warn(f"{topics.MAP.name}: {text}")
         problem = self.inputs.update_map(lane_map)
         if problem:
-            return self._warn(f"/map/lanes: {problem}")
+            return self._warn(f"{topics.MAP.name}: {problem}")
         self.get_logger().info(f"map: {len(lane_map.lanes)} lanes, {len(lane_map.drivable_areas)} polygons")
         self._draw_if_synced()  # an odometry frame that arrived before the map
 
@@ -153,7 +160,7 @@ class BevNode(Node):
         except ma.AdapterError as err:
             return self._warn(f"objects rejected: {err}")
         for text in warnings[:5]:
-            self._warn(f"/perception/objects: {text}")
+            self._warn(f"{topics.OBJECTS.name}: {text}")
         self._warn(self.inputs.update_objects(frame))
         self._draw_if_synced()
 
@@ -200,7 +207,7 @@ class BevNode(Node):
     @guarded
     def on_sync_timeout(self) -> None:
         if self._pending_since_ns is not None and \
-                time.monotonic_ns() - self._pending_since_ns > self.param("sync_timeout_s") * 1e9:
+                time.monotonic_ns() - self._pending_since_ns > self.param("sync_timeout_s") * NS_PER_S:
             # draw without the late stream; a frame that cannot be drawn yet (no map) stays pending
             if self.publish_frame():
                 self._done_pending()
