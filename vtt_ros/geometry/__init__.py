@@ -17,10 +17,17 @@ Modules: :mod:`.frames` (map <-> ego <-> pixel), :mod:`.boxes` (corners, footpri
 """
 
 from vtt_ros.geometry.boxes import box_corners, boxes_corners, boxes_overlap, footprint_boxes
-from vtt_ros.geometry.frames import (ego_to_pixel, ego_to_world, pixel_to_ego, poses_to_frames, wrap_angle,
-                                     world_to_ego)
-from vtt_ros.geometry.polylines import (arc_lengths, crossing_arc, dedupe, point_at, point_segment_distance, project,
-                                        segment_projections, segments_cross)
+from vtt_ros.geometry.frames import ego_to_pixel, ego_to_world, pixel_to_ego, poses_to_frames, world_to_ego, wrap_angle
+from vtt_ros.geometry.polylines import (
+                                     arc_lengths,
+                                     crossing_arc,
+                                     dedupe,
+                                     point_at,
+                                     point_segment_distance,
+                                     project,
+                                     segment_projections,
+                                     segments_cross,
+)
 from vtt_ros.geometry.road import LaneSurface, on_road, points_in_polygon
 
 __all__ = [
