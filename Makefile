@@ -43,7 +43,7 @@ lint: $(DEV_STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench_bev.py
 	$(BIN)/python bench/bench_mpc.py
-	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_suite.py
+	OMP_NUM_THREADS=1 $(BIN)/python -m bench.bench_suite
 	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_stack_latency.py --runtime torch int8
 	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_stack_latency.py --harness vehicle --rate-hz 30 \
 		--out bench/stack_capacity.json

@@ -12,7 +12,7 @@ and torch's ``nn.TransformerEncoder`` path it replaced).
 ``--suite-rows``: instead, re-run bench_suite's model-stage (torch / ONNX / int8), in-process full-stack,
 training samples/s and soft-VI-bound rows at both configs and replace exactly those rows of bench/results.json
 (replay, MPC and accuracy rows are left as they are), timed by the thread's CPU clock (the machine is shared).
-Run: .venv/bin/python bench/bench_model.py [--repeats N] [--threads 1 2] [--suite-rows]
+Run: .venv/bin/python -m bench.bench_model [--repeats N] [--threads 1 2] [--suite-rows]
 """
 
 from __future__ import annotations
@@ -22,13 +22,13 @@ import json
 import os
 import platform
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
+from bench import bench_suite as suite
 from vtt_ros.model import MODEL_KINDS, build_model, compute_losses, count_parameters, preset
 from vtt_ros.model.encoder import encoder_layer_inference, normalize_bev
 from vtt_ros.model.synthetic import synthetic_batch
@@ -102,11 +102,8 @@ def paper_frame_stages(repeats: int) -> dict[str, float]:
             model.tokenizer(cost_logits), tokens, model.state_embed(states), states[:, 0]),
         "whole frame (model forward)": lambda: model(batch["bev"], batch["states"]),
     }
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_suite import interleaved_ms
-
     with torch.inference_mode():
-        return interleaved_ms(fns, repeats, warmup=1, clock=time.thread_time)
+        return suite.interleaved_ms(fns, repeats, warmup=1, clock=time.thread_time)
 
 
 class _ThreadClock:
@@ -123,9 +120,6 @@ class _ThreadClock:
 def suite_rows(repeats: int, results_path: Path) -> None:
     """Re-run bench_suite's model-stage, in-process full-stack, training and soft-VI-bound rows (both configs)
     and replace those rows / entries of ``results_path``; all other rows are kept."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import bench_suite as suite
-
     suite.THREADS = 1
     suite.time = _ThreadClock()  # the suite's timers read this thread's CPU time (see _ThreadClock)
     torch.set_num_threads(1)

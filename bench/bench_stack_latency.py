@@ -94,6 +94,7 @@ def publish_frame(harness: Harness, log: LogData, k: int, stamp_ns: int, factory
 
 def paper_checkpoint(folder: Path) -> Path:
     """A seeded random-init paper-size checkpoint (512 x 512 BEV; latency does not depend on the weights)."""
+    # torch and the model code only for the paper config (the default config needs no checkpoint of its own)
     import torch
 
     from vtt_ros.bev import preset

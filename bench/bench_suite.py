@@ -8,7 +8,7 @@ the MPC QP, training samples/s, and the soft-VI memory-traffic bound. The runtim
 a median over repeats. ONNX per-stage times come from onnxruntime's node profiler on the full graph (stage =
 node-name scope); the ONNX totals from unprofiled runs.
 
-    .venv/bin/python bench/bench_suite.py [--repeats 20] [--quick] [--out bench/results.json]
+    .venv/bin/python -m bench.bench_suite [--repeats 20] [--quick] [--out bench/results.json]
 """
 
 from __future__ import annotations
@@ -28,27 +28,26 @@ from pathlib import Path
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_bev import busy_inputs  # noqa: E402
-from bench_mpc import CONFIGS as MPC_CONFIGS  # noqa: E402
-from bench_mpc import bench as bench_mpc  # noqa: E402
-
-import vtt_ros.bev as bev_presets  # noqa: E402
-from vtt_ros.bev import BevRasterizer, state_vector  # noqa: E402
-from vtt_ros.bev.states import EgoPose  # noqa: E402
-from vtt_ros.control import MpcController  # noqa: E402
-from vtt_ros.deploy.artifacts import DEFAULT_INT8_MODE, onnx_for_checkpoint  # noqa: E402
-from vtt_ros.deploy.graph import ConvSoftValueIteration  # noqa: E402
-from vtt_ros.deploy.runtime import TEMPERATURE_INPUT, session_options  # noqa: E402
-from vtt_ros.model import build_model, compute_losses  # noqa: E402
-from vtt_ros.model.config import ModelConfig  # noqa: E402
-from vtt_ros.model.encoder import normalize_bev  # noqa: E402
-from vtt_ros.model.synthetic import synthetic_batch  # noqa: E402
-from vtt_ros.model.value_iteration import SoftValueIteration, soft_vi_svf_inference  # noqa: E402
-from vtt_ros.planning.onnx_backend import OnnxBackend  # noqa: E402
-from vtt_ros.planning.pipeline import PlanningPipeline  # noqa: E402
-from vtt_ros.planning.vtt_backend import TorchBackend  # noqa: E402
-from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, save_checkpoint  # noqa: E402
+import vtt_ros.bev as bev_presets
+from bench.bench_bev import busy_inputs
+from bench.bench_mpc import CONFIGS as MPC_CONFIGS
+from bench.bench_mpc import bench as bench_mpc
+from vtt_ros.bev import BevRasterizer, state_vector
+from vtt_ros.bev.states import EgoPose
+from vtt_ros.control import MpcController
+from vtt_ros.deploy.artifacts import DEFAULT_INT8_MODE, onnx_for_checkpoint
+from vtt_ros.deploy.graph import ConvSoftValueIteration
+from vtt_ros.deploy.runtime import TEMPERATURE_INPUT, session_options
+from vtt_ros.model import build_model, compute_losses
+from vtt_ros.model.config import ModelConfig
+from vtt_ros.model.encoder import normalize_bev
+from vtt_ros.model.synthetic import synthetic_batch
+from vtt_ros.model.value_iteration import SoftValueIteration, soft_vi_svf_inference
+from vtt_ros.planning.evaluate import compare_runtimes
+from vtt_ros.planning.onnx_backend import OnnxBackend
+from vtt_ros.planning.pipeline import PlanningPipeline
+from vtt_ros.planning.vtt_backend import TorchBackend
+from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, save_checkpoint
 
 S = 1_000_000_000
 ROOT = Path(__file__).resolve().parents[1]
@@ -290,7 +289,7 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
     Returns wall / sim seconds, frames, x real time and the median input -> plan latency (ms): from the last
     input message of a stamp to the trajectory of that stamp arriving at the harness.
     """
-    from vtt_ros.harness.runner import Harness, StackOptions, StackProcess, run_open_loop
+    from vtt_ros.harness.runner import Harness, StackOptions, StackProcess, run_open_loop  # rclpy: replay rows only
 
     params = [str(ROOT / "params" / "bev.yaml")] + ([str(ROOT / "params" / "bev_fast.yaml")]
                                                     if CONFIGS[cfg_name] == "fast" else [])
@@ -562,8 +561,6 @@ def add(rows: list[dict], row: str, cfg_name: str, unit: str, values: dict[str, 
 
 def add_accuracy_rows(rows: list[dict], checkpoint: Path, cache: Path, frames: int) -> dict:
     """Open-loop Table-I metrics of a trained checkpoint under the three runtimes (val split of ``cache``)."""
-    from vtt_ros.deploy.evaluate import compare_runtimes
-
     result = compare_runtimes(checkpoint, cache, frames)
     metrics = result["metrics"]
     for name in metrics["torch"]:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from vtt_ros.dagger.evaluate import comparison, held_out_logs, markdown, one_plan_per_frame
-from vtt_ros.train.model_card import DAGGER_HEADING, dagger_section, with_dagger_section
+from vtt_ros.model_card import DAGGER_HEADING, dagger_section, with_dagger_section
 
 
 def episode(name: str, types: list[str], ds: float, collisions: int = 0, status: str = "completed") -> dict:

@@ -109,7 +109,7 @@ def test_torchrun_ddp_two_processes(data_root):
 
 
 def test_model_card_compares_against_constant_velocity(data_root, tmp_path):
-    from vtt_ros.train.model_card import main as card_main
+    from vtt_ros.model_card import main as card_main
 
     out = tmp_path / "CARD.md"
     assert card_main(["--checkpoints", str(data_root / "runs" / "run" / "best.pt"), "--cache",

@@ -46,6 +46,7 @@ from vtt_ros.dagger.relabel import RelabelConfig
 from vtt_ros.dagger.rollout import RolloutConfig, rollout_world_sim
 from vtt_ros.dagger.samples import relabel_log, relabelled_samples, save_labels, write_rollout_log
 from vtt_ros.logs.reader import LogError, read_log
+from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.train.cache import read_index, save_samples
 from vtt_ros.train.checkpoint import CheckpointError, read_checkpoint
@@ -83,8 +84,6 @@ def _save_state(out: Path, state: dict[str, Any]) -> None:
 
 def collect_round(plan: RoundPlan, k: int, policy: Path, expert: dict[str, Any]) -> list[dict[str, Any]]:
     """Roll out, record, relabel and cache one round's logs (finished ones are reused); their entries."""
-    from vtt_ros.planning.vtt_backend import TorchBackend
-
     round_dir = plan.out / f"round_{k}"
     expert_dir = plan.manifest_path.parent
     splits = map_splits(expert)

@@ -12,7 +12,11 @@ import hashlib
 import os
 from pathlib import Path
 
-from vtt_ros.deploy.runtime import GRAPH_VERSION
+from vtt_ros.deploy.export import export_onnx
+from vtt_ros.deploy.quantize import quantize_int8
+from vtt_ros.deploy.runtime import GRAPH_VERSION, META_GRAPH_VERSION
+from vtt_ros.deploy.split import SPLIT_KINDS, export_split, split_paths
+from vtt_ros.train.checkpoint import CheckpointError, load_model, read_checkpoint
 
 PRECISIONS = ("fp32", "int8")
 DEFAULT_INT8_MODE = "dynamic"  # needs no calibration data at run time; `vtt-export --int8` does static too
@@ -41,16 +45,12 @@ def graph_version(path: Path) -> str:
     """The ``vtt_ros.graph_version`` metadata of an ONNX file ('1' when absent: exported before versioning)."""
     import onnx
 
-    from vtt_ros.deploy.runtime import META_GRAPH_VERSION
-
     props = onnx.load(str(path), load_external_data=False).metadata_props
     return next((p.value for p in props if p.key == META_GRAPH_VERSION), "1")
 
 
 def onnx_for_checkpoint(checkpoint: Path | str, precision: str = "fp32") -> Path:
     """Path of an up-to-date ``precision`` ('fp32' | 'int8') ONNX export of ``checkpoint`` (made if needed)."""
-    from vtt_ros.train.checkpoint import CheckpointError
-
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, not '{precision}'")
     checkpoint = Path(checkpoint)
@@ -73,9 +73,6 @@ def _temporary(path: Path) -> Path:
 
 
 def _export(checkpoint: Path, out: Path) -> None:
-    from vtt_ros.deploy.export import export_onnx
-    from vtt_ros.train.checkpoint import load_model
-
     model, _, bev_cfg, _ = load_model(checkpoint)
     tmp = _temporary(out)
     export_onnx(model, bev_cfg, tmp)
@@ -83,8 +80,6 @@ def _export(checkpoint: Path, out: Path) -> None:
 
 
 def _quantise(fp32: Path, out: Path) -> None:
-    from vtt_ros.deploy.quantize import quantize_int8
-
     tmp = _temporary(out)
     quantize_int8(fp32, tmp, DEFAULT_INT8_MODE)
     tmp.replace(out)
@@ -96,9 +91,6 @@ SPLIT_SUFFIXES = {"fp32": ".head.onnx", "int8": ".int8.head.onnx"}
 def split_onnx_for_checkpoint(checkpoint: Path | str, precision: str = "fp32") -> Path | None:
     """Head file of an up-to-date split export (``vtt_ros.deploy.split``; the tail is its sibling) of
     ``checkpoint``, made if needed; None for model kinds that are not split (the one-graph file serves them)."""
-    from vtt_ros.deploy.split import SPLIT_KINDS, split_paths
-    from vtt_ros.train.checkpoint import CheckpointError, read_checkpoint
-
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, not '{precision}'")
     checkpoint = Path(checkpoint)
@@ -120,9 +112,6 @@ def split_onnx_for_checkpoint(checkpoint: Path | str, precision: str = "fp32") -
 
 
 def _export_split(checkpoint: Path, head: Path) -> None:
-    from vtt_ros.deploy.split import export_split, split_paths
-    from vtt_ros.train.checkpoint import load_model
-
     model, _, bev_cfg, _ = load_model(checkpoint)
     tmp_head = head.with_name(f".{os.getpid()}.{head.name}")  # ends in .head.onnx, as export_split wants
     written = export_split(model, bev_cfg, tmp_head)

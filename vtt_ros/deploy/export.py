@@ -25,7 +25,8 @@ import numpy as np
 import torch
 
 from vtt_ros.bev import BevConfig
-from vtt_ros.deploy.graph import ExportGraph, output_names
+from vtt_ros.deploy.graph import ExportGraph, output_names, sample_frames
+from vtt_ros.deploy.quantize import calibration_frames, quantize_int8
 from vtt_ros.deploy.runtime import (
     GRAPH_VERSION,
     META_BEV_CONFIG,
@@ -33,9 +34,10 @@ from vtt_ros.deploy.runtime import (
     META_MODEL_CONFIG,
     META_PRECISION,
     OnnxPlanner,
+    set_metadata,
 )
 from vtt_ros.model.output import PlannerModel
-from vtt_ros.model.synthetic import synthetic_sample
+from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model
 
 DEFAULT_OPSET = 17  # onnxruntime >= 1.14 runs it; LayerNormalization is native from 17
 # (atol, rtol) per output, fp32 ONNX vs torch: float reassociation only (see test_deploy_export.py)
@@ -65,16 +67,6 @@ class ParityReport:
         return {**asdict(self), "passed": self.passed}
 
 
-def sample_frames(model: PlannerModel, count: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``count`` synthetic (bev uint8 ``[1, C, H, W]``, states float32 ``[1, S]``) frames for the model's geometry."""
-    rng = np.random.default_rng(seed)
-    frames = []
-    for _ in range(count):
-        sample = synthetic_sample(model.cfg, rng)
-        frames.append((sample["bev"][None], sample["states"][None].astype(np.float32)))
-    return frames
-
-
 def export_onnx(model: PlannerModel, bev_cfg: BevConfig, out_path: Path | str,
                 opset: int = DEFAULT_OPSET) -> Path:
     """Trace ``ExportGraph(model)`` at batch 1 into ``out_path`` with the model / BEV configs as metadata."""
@@ -98,16 +90,6 @@ def export_onnx(model: PlannerModel, bev_cfg: BevConfig, out_path: Path | str,
     onnx.checker.check_model(proto)
     onnx.save(proto, str(out_path))
     return out_path
-
-
-def set_metadata(proto: object, values: dict[str, str]) -> None:
-    """Insert / replace ``metadata_props`` entries of an ``onnx.ModelProto``."""
-    kept = [p for p in proto.metadata_props if p.key not in values]
-    del proto.metadata_props[:]
-    proto.metadata_props.extend(kept)
-    for key, value in values.items():
-        entry = proto.metadata_props.add()
-        entry.key, entry.value = key, value
 
 
 def torch_outputs(model: PlannerModel, bev: np.ndarray, states: np.ndarray,
@@ -171,8 +153,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     """Export, check parity (exit 1 on failure), optionally quantise; prints a JSON report."""
-    from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model
-
     args = parse_args(argv)
     torch.set_num_threads(1)
     model, _, bev_cfg, _ = load_model(args.checkpoint or DEFAULT_CHECKPOINT)
@@ -180,8 +160,6 @@ def main(argv: list[str] | None = None) -> int:
     parity = check_parity(model, path, args.check_frames)
     report = {"onnx": str(path), "opset": args.opset, "bytes": path.stat().st_size, "parity": parity.to_dict()}
     if args.int8 is not None:
-        from vtt_ros.deploy.quantize import calibration_frames, quantize_int8
-
         frames = None
         if args.quant == "static":
             frames = calibration_frames(model, args.calibration_frames, args.calibration_cache)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -39,6 +40,7 @@ from vtt_ros.deploy.runtime import INPUT_NAMES, TEMPERATURE_INPUT
 from vtt_ros.model.encoder import BevEncoder, multi_head_attention
 from vtt_ros.model.grid import NUM_ACTIONS
 from vtt_ros.model.output import PlannerModel
+from vtt_ros.model.synthetic import synthetic_sample
 from vtt_ros.model.value_iteration import EXP_FLOOR, NEG_VALUE, SoftValueIteration
 
 OUTPUT_FIELDS = ("waypoints", "controls", "cost_logits", "svf", "value")
@@ -203,3 +205,13 @@ def output_names(model: PlannerModel) -> tuple[str, ...]:
     if kind == "p2t":
         return ("waypoints", "controls", "svf", "value")
     return OUTPUT_FIELDS
+
+
+def sample_frames(model: PlannerModel, count: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``count`` synthetic (bev uint8 ``[1, C, H, W]``, states float32 ``[1, S]``) frames for the model's geometry."""
+    rng = np.random.default_rng(seed)
+    frames = []
+    for _ in range(count):
+        sample = synthetic_sample(model.cfg, rng)
+        frames.append((sample["bev"][None], sample["states"][None].astype(np.float32)))
+    return frames

@@ -13,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vtt_ros.deploy.runtime import META_PRECISION, TEMPERATURE_INPUT
+from vtt_ros.deploy.graph import sample_frames
+from vtt_ros.deploy.runtime import META_PRECISION, TEMPERATURE_INPUT, set_metadata
 from vtt_ros.model.output import PlannerModel
+from vtt_ros.train.cache import load_samples, read_index
 
 QUANT_MODES = ("static", "dynamic")
 QUANTISED_OPS = ["Conv", "MatMul", "Gemm"]
@@ -44,8 +46,6 @@ class FrameReader:
 
 def cached_frames(cache_dir: Path, count: int, split: str = "train") -> list[Frame]:
     """``count`` frames spread evenly over the logs of ``split`` in a sample cache (loads one log at a time)."""
-    from vtt_ros.train.cache import load_samples, read_index
-
     index = read_index(Path(cache_dir))
     if index is None:
         raise FileNotFoundError(f"no sample cache in {cache_dir}")
@@ -67,8 +67,6 @@ def calibration_frames(model: PlannerModel, count: int, cache_dir: Path | None =
     """Frames of the training split of ``cache_dir``, or synthetic frames when no cache is given."""
     if cache_dir is not None:
         return cached_frames(cache_dir, count)
-    from vtt_ros.deploy.export import sample_frames
-
     return sample_frames(model, count, seed=123)
 
 
@@ -116,8 +114,6 @@ def quantize_int8(fp32_path: Path | str, out_path: Path | str, mode: str = "stat
 
 def _mark_precision(path: Path, precision: str) -> None:
     import onnx
-
-    from vtt_ros.deploy.export import set_metadata
 
     proto = onnx.load(str(path))
     set_metadata(proto, {META_PRECISION: precision})

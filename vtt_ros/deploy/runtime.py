@@ -32,6 +32,16 @@ def session_options(num_threads: int = 1) -> object:
     return options
 
 
+def set_metadata(proto: object, values: dict[str, str]) -> None:
+    """Insert / replace ``metadata_props`` entries of an ``onnx.ModelProto``."""
+    kept = [p for p in proto.metadata_props if p.key not in values]
+    del proto.metadata_props[:]
+    proto.metadata_props.extend(kept)
+    for key, value in values.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
+
+
 def read_metadata(session: object, path: Path) -> tuple[ModelConfig, BevConfig, str, int]:
     """(model config, BEV config, precision, graph version) from a vtt_ros ONNX file's metadata."""
     meta = session.get_modelmeta().custom_metadata_map

@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from vtt_ros.bev import BevConfig
-from vtt_ros.deploy.graph import ExportGraph
+from vtt_ros.deploy.graph import ExportGraph, sample_frames
 from vtt_ros.deploy.runtime import (
     GRAPH_VERSION,
     META_BEV_CONFIG,
@@ -33,6 +33,7 @@ from vtt_ros.deploy.runtime import (
     META_PRECISION,
     read_metadata,
     session_options,
+    set_metadata,
 )
 from vtt_ros.model.encoder import normalize_bev
 from vtt_ros.model.output import PlannerModel
@@ -78,8 +79,6 @@ def export_split(model: PlannerModel, bev_cfg: BevConfig, head_path: Path | str,
                  opset: int = 17) -> tuple[Path, Path]:
     """Trace the head and tail graphs of ``model`` (kind in ``SPLIT_KINDS``) at batch 1."""
     import onnx
-
-    from vtt_ros.deploy.export import sample_frames, set_metadata
 
     if model.cfg.kind not in SPLIT_KINDS:
         raise ValueError(f"model kind '{model.cfg.kind}' has no VI between encoder and decoder to split at")

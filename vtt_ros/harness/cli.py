@@ -40,6 +40,7 @@ from vtt_ros.harness.runner import (
 from vtt_ros.logs.reader import LogData, LogError, read_log
 from vtt_ros.model.grid import GridGeometry
 from vtt_ros.model.targets import footprint_targets
+from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.replay.closed_loop import ClosedLoopEpisode, evaluate_episode
 from vtt_ros.replay.figures import episode_figure, frame_figure, scenario_bars
 from vtt_ros.replay.open_loop import open_loop_metrics
@@ -222,8 +223,6 @@ def write_figures(evaluation: Evaluation, scored: dict[str, Any], logs: list[Pat
 
 
 def _frame_figures(evaluation: Evaluation, logs: list[Path], figures_dir: Path) -> list[Path]:
-    from vtt_ros.planning.vtt_backend import TorchBackend
-
     backend = TorchBackend(evaluation.args.checkpoint or None, evaluation.args.threads)
     paths = []
     for log_path in logs:

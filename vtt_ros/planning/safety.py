@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.footprint import footprint_pixels, lookup
 from vtt_ros.bev.geometry import boxes_corners
-from vtt_ros.planning.footprint import footprint_pixels, lookup
 
 
 @dataclass

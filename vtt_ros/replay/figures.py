@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import matplotlib
 
@@ -20,7 +20,6 @@ from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 from vtt_ros.bev.config import BevConfig  # noqa: E402
 from vtt_ros.bev.geometry import ego_to_pixel  # noqa: E402
 from vtt_ros.bev.render import render_rgb  # noqa: E402
-from vtt_ros.planning.backends import BackendOutput  # noqa: E402
 from vtt_ros.replay.closed_loop import ClosedLoopEpisode, EpisodeMetrics  # noqa: E402
 from vtt_ros.replay.report import scenario_rows  # noqa: E402
 
@@ -28,7 +27,18 @@ PLAN_STYLE = {"color": "cyan", "marker": "o", "markersize": 3, "linewidth": 1.5,
 EXPERT_STYLE = {"color": "orange", "marker": "x", "markersize": 3, "linewidth": 1.5, "label": "expert future"}
 
 
-def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: BackendOutput | None = None,
+class PlanOutput(Protocol):
+    """What ``frame_figure`` draws of a plan: the fields of ``vtt_ros.planning.backends.BackendOutput`` (named
+    here, not imported: the metrics sit below the planning layer)."""
+
+    trajectory_ego: np.ndarray
+    cost_maps: np.ndarray | None
+    route_svf: np.ndarray | None
+    grid_stride_px: float
+    svf_stride_px: float
+
+
+def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: PlanOutput | None = None,
                  expert_ego: np.ndarray | None = None, title: str = "", dpi: int = 100) -> Path:
     """BEV, max over the cost maps and the route SVF, each with the plan and the expert future; the cost maps
     one by one underneath.

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from vtt_ros.bev.config import BevConfig
-from vtt_ros.planning.footprint import footprint_pixels, lookup
+from vtt_ros.bev.footprint import footprint_pixels, lookup
 
 OFFROAD_FOOTPRINT_SHARE = 0.25
 HORIZONS_S = (3.0, 6.0)

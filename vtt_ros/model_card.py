@@ -1,9 +1,12 @@
 """Evaluate checkpoints on the held-out (test-map) split and write the model card of the shipped checkpoint.
 
-Run: ``python -m vtt_ros.train.model_card --checkpoints out/train/vtt_default/best.pt out/train/vtn_default/best.pt
+Run: ``python -m vtt_ros.model_card --checkpoints out/train/vtt_default/best.pt out/train/vtn_default/best.pt
 ... --cache data/cache_fast --out vtt_ros/resources/MODEL_CARD.md`` (ROS-free; the cache holds the samples).
 ``--dagger-table out/dagger/eval/table.json [--dagger-notes NOTES.md]`` adds the closed-loop DAgger section
 (alone, without ``--checkpoints``, it only rewrites that section of an existing card).
+
+An entry point above both ``vtt_ros.train`` and ``vtt_ros.dagger`` (the card has a section of each), so neither
+package imports the other's reporting code.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from vtt_ros.bev import preset
+from vtt_ros.dagger.evaluate import markdown as dagger_markdown
 from vtt_ros.replay.open_loop import open_loop_metrics
 from vtt_ros.replay.report import OPEN_LOOP_COLUMNS, markdown_table
 from vtt_ros.train.cache import load_split, read_index
@@ -49,8 +54,6 @@ def evaluate_checkpoint(path: Path, cache: Path, split: str) -> tuple[dict[str, 
 
 def constant_velocity_metrics(cache: Path, split: str) -> dict[str, float]:
     """The same metrics for 'keep speed and heading'."""
-    from vtt_ros.bev import preset
-
     raw = load_split(cache, split)
     keep = ~raw["perturbed"]
     t = 0.5 * np.arange(1, 13)
@@ -120,8 +123,6 @@ DAGGER_HEADING = "## Closed loop: DAgger round vs perturbation-only (held-out ma
 def dagger_section(table: dict[str, Any], notes: str = "") -> str:
     """The closed-loop before / after table of ``vtt_ros.dagger.evaluate table`` (its ``table.json``) as a card
     section; ``notes`` (Markdown) says what was run and what the numbers mean."""
-    from vtt_ros.dagger.evaluate import markdown as dagger_markdown
-
     return "\n".join([DAGGER_HEADING, "", dagger_markdown(table), notes.strip(), ""])
 
 

@@ -1,6 +1,6 @@
 """Open-loop accuracy of a backend (torch / onnx / int8) on cached frames: the paper's Table-I columns.
 
-    python -m vtt_ros.deploy.evaluate --checkpoint C --cache data/cache_fast --frames 300 [--int8-mode static]
+    python -m vtt_ros.planning.evaluate --checkpoint C --cache data/cache_fast --frames 300 [--int8-mode static]
 
 prints one JSON object: metrics per runtime and the change of each metric vs torch fp32.
 """
@@ -19,15 +19,16 @@ from vtt_ros.bev import BevConfig
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.targets import build_targets
 from vtt_ros.planning.backends import PlannerBackend
+from vtt_ros.planning.onnx_backend import OnnxBackend
+from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.replay.open_loop import open_loop_metrics
+from vtt_ros.train.cache import load_samples, read_index
 from vtt_ros.train.dataset import unpack_occupancy
 
 
 def cached_eval_frames(cache_dir: Path, cfg: ModelConfig, count: int, split: str = "val") -> dict[str, np.ndarray]:
     """``count`` frames spread over the ``split`` logs: bev ``[N, C, H, W]``, states ``[N, S]``, expert
     ``[N, T, 4]``, future_occ ``[N, T, H, W]`` (0/1), cost_targets ``[N, T, hc, wc]``."""
-    from vtt_ros.train.cache import load_samples, read_index
-
     index = read_index(Path(cache_dir))
     if index is None:
         raise FileNotFoundError(f"no sample cache in {cache_dir}")
@@ -63,9 +64,6 @@ def backend_metrics(backend: PlannerBackend, frames: dict[str, np.ndarray], bev_
 def compare_runtimes(checkpoint: Path, cache_dir: Path, count: int, int8_path: Path | None = None,
                      num_threads: int = 1) -> dict[str, Any]:
     """Metrics of torch fp32, onnx fp32 and int8 (``int8_path`` or the checkpoint's default int8) + deltas."""
-    from vtt_ros.planning.onnx_backend import OnnxBackend
-    from vtt_ros.planning.vtt_backend import TorchBackend
-
     torch_backend = TorchBackend(checkpoint, num_threads)
     backends = {"torch": torch_backend, "onnx": OnnxBackend(checkpoint, "fp32", num_threads),
                 "int8": OnnxBackend(int8_path or checkpoint, "int8", num_threads)}
