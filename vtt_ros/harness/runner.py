@@ -13,6 +13,7 @@ No wall-clock sleeps pace the replay; a missing answer within ``answer_timeout_s
 
 from __future__ import annotations
 
+import functools
 import subprocess
 import sys
 import time
@@ -64,9 +65,15 @@ def private_domain_id() -> int:
     return reserve_private_domain(1, 100)
 
 
-# One private domain per harness process (harness node + the stacks it starts), so concurrent replays and other
-# ROS programs on this machine never see each other's latched plans or nodes.
-HARNESS_DOMAIN_ID = private_domain_id()
+@functools.cache
+def harness_domain_id() -> int:
+    """The one private domain of this harness process (harness node + the stacks it starts), so concurrent
+    replays and other ROS programs on this machine never see each other's latched plans or nodes.
+
+    Reserved on the first call (the first stack or harness node started), not at import: importing this module
+    claims no domain lock.
+    """
+    return private_domain_id()
 
 
 class ReplayLossError(RuntimeError):
@@ -82,7 +89,7 @@ class StackOptions:
     params_files: list[str] = field(default_factory=list)
     num_threads: int = 1
     extra_params: dict[str, str] = field(default_factory=dict)
-    domain_id: int = HARNESS_DOMAIN_ID
+    domain_id: int | None = None  # None: this process's harness_domain_id()
     isolated: bool = False  # vtt-stack --isolated: one process per node
     executor: str = "multi-threaded"  # vtt-stack --executor (one-process stack)
     # planner_node's BEV queue: replays publish frames ahead and must lose none (None: the node's default, 1)
@@ -123,7 +130,7 @@ class StackProcess:
         self.log_path = log_path
         self._log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
         env = confined_env()
-        env["ROS_DOMAIN_ID"] = str(options.domain_id)
+        env["ROS_DOMAIN_ID"] = str(harness_domain_id() if options.domain_id is None else options.domain_id)
         self.proc = subprocess.Popen(args, env=env, stdout=self._log, stderr=subprocess.STDOUT)
 
     def alive(self) -> bool:
@@ -143,13 +150,14 @@ class StackProcess:
 class Harness:
     """The harness node: publishes inputs, records outputs into ``out_bag``, waits for the stack's answers."""
 
-    def __init__(self, out_bag: Path, domain_id: int = HARNESS_DOMAIN_ID, answer_timeout_s: float = 20.0,
+    def __init__(self, out_bag: Path, domain_id: int | None = None, answer_timeout_s: float = 20.0,
                  outputs: dict[str, tuple[str, QoSProfile]] | None = None) -> None:
         """``outputs``: the stack topics to subscribe and record (default: all of ``OUTPUT_TOPICS``); the plan
-        and the actuation are always subscribed, the cost maps only when listed."""
+        and the actuation are always subscribed, the cost maps only when listed; ``domain_id`` None: this
+        process's ``harness_domain_id()``."""
         confine_this_process()  # the same DDS profile as the stack process, or the user's own for both
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        rclpy.init(context=self.context, domain_id=harness_domain_id() if domain_id is None else domain_id)
         self.node = rclpy.create_node("vtt_replay_harness", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
