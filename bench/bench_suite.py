@@ -175,7 +175,7 @@ def torch_stage_fns(model: torch.nn.Module, bev: torch.Tensor, states: torch.Ten
         "reward_head": inference(lambda: (planner.pooled_inputs(bev_f), planner.reward_head(tokens))),
         "soft_vi_svf": inference(lambda: planner.vi(reward, goal, start)),  # the planner's: fused kernel
         "soft_vi_svf (log-space)": inference(lambda: soft_vi_svf_inference(
-            reward, goal, start, planner.vi.horizon, planner.vi.goal_miss_value, planner.vi.temperature)),
+            reward, goal, start, planner.vi.horizon, planner.vi.goal_miss_value, 1.0)),
         "soft_vi_svf (conv form)": inference(lambda: conv_vi(reward, goal, start)),
         "decoder": inference(lambda: model.decoder(svf)),
         "low_level": inference(lambda: model.head(model.tokenizer(cost_logits), tokens, model.state_embed(states),
@@ -414,8 +414,7 @@ class _ViOnly(torch.nn.Module):
 
     def forward(self, reward: torch.Tensor, goal: torch.Tensor, start: torch.Tensor,
                 temperature: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        self.vi.temperature = temperature
-        _, svf, value = self.vi(reward, goal, start)
+        _, svf, value = self.vi(reward, goal, start, temperature)
         return svf, value
 
 

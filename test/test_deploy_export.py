@@ -53,9 +53,8 @@ def test_conv_value_iteration_equals_training_one(start, temperature):
     goal = (torch.rand(2, h, w) > 0.9).float()
     cell = torch.tensor([start, start])
     training, conv = SoftValueIteration(k, -50.0), ConvSoftValueIteration(k, -50.0, h, w)
-    training.temperature = conv.temperature = temperature
-    ref_policy, ref_svf, ref_value = training(reward, goal, cell)
-    none, svf, value = conv(reward, goal, cell)
+    ref_policy, ref_svf, ref_value = training(reward, goal, cell, temperature)
+    none, svf, value = conv(reward, goal, cell, temperature)
     assert none is None
     torch.testing.assert_close(value, ref_value, atol=1e-4, rtol=1e-6)
     torch.testing.assert_close(svf, ref_svf, atol=1e-6, rtol=1e-5)
@@ -130,6 +129,7 @@ def test_vi_temperature_input_changes_the_onnx_output_and_matches_torch(exported
     at_one = [planner.run(bev, states) for bev, states in frames]
     assert all(np.array_equal(a["svf"], planner.run(bev, states, 1.0)["svf"]) for a, (bev, states) in
                zip(at_one, frames, strict=True))
+    torch_at_one = torch_outputs(model, *frames[0])
     for temperature in (0.25, 3.0):
         onnx_out = [planner.run(bev, states, temperature) for bev, states in frames]
         torch_out = [torch_outputs(model, bev, states, temperature) for bev, states in frames]
@@ -139,7 +139,8 @@ def test_vi_temperature_input_changes_the_onnx_output_and_matches_torch(exported
         # the temperature really acts: visitation and values move far beyond the parity tolerance
         assert max(np.abs(o["svf"] - a["svf"]).max() for o, a in zip(onnx_out, at_one, strict=True)) > 1e-2
         assert max(np.abs(o["value"] - a["value"]).max() for o, a in zip(onnx_out, at_one, strict=True)) > 1e-1
-    assert model.planner.vi.temperature == 1.0  # torch_outputs restores the knob
+    # the temperature is an argument of the forward call: no model state is left behind
+    assert np.array_equal(torch_outputs(model, *frames[0])["svf"], torch_at_one["svf"])
 
 
 def _as_version_1(path, out):

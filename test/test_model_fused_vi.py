@@ -111,13 +111,13 @@ def test_underflow_is_reported_not_returned():
 
 def test_module_falls_back_to_torch_on_underflow_and_counts_it():
     vi = SoftValueIteration(8, -50.0)
-    vi.need_log_policy, vi.temperature = False, 0.05
+    vi.need_log_policy = False
     reward = torch.zeros(1, 8, 8)
     reward[0, 5:, :] = -400.0
     goal = torch.zeros(1, 8, 8)
     goal[0, 0, 0] = 1.0
     with torch.inference_mode():
-        log_policy, svf, _ = vi(reward, goal, torch.tensor([[7, 7]]))
+        log_policy, svf, _ = vi(reward, goal, torch.tensor([[7, 7]]), 0.05)
     assert vi.last_implementation == "torch" and vi.fused_fallbacks == 1 and log_policy is not None
     assert torch.allclose(svf.sum(dim=(2, 3)), torch.ones(1, 8), atol=1e-5)
 

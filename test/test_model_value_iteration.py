@@ -242,9 +242,8 @@ def test_inference_path_is_bit_identical_to_the_autograd_path(temperature):
     goal = (torch.rand(3, 32, 32) > 0.95).float()
     start = torch.tensor([[22, 16], [0, 31], [31, 0]])
     vi = SoftValueIteration(24)
-    vi.temperature = temperature
     with torch.inference_mode():
-        fast = vi(reward, goal, start)
+        fast = vi(reward, goal, start, temperature)
     log_policy, value = soft_value_iteration(reward, goal, 24, -50.0, temperature)
     for got, want in zip(fast, (log_policy, propagate_svf(log_policy, start), value), strict=True):
         assert torch.equal(got, want)

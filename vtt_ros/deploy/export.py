@@ -95,16 +95,8 @@ def export_onnx(model: PlannerModel, bev_cfg: BevConfig, out_path: Path | str,
 def torch_outputs(model: PlannerModel, bev: np.ndarray, states: np.ndarray,
                   temperature: float = 1.0) -> dict[str, np.ndarray]:
     """The torch model's outputs for one frame at soft-VI ``temperature``, named like the ONNX outputs."""
-    vi = getattr(getattr(model, "planner", None), "vi", None)
-    kept = getattr(vi, "temperature", 1.0)
-    if vi is not None:
-        vi.temperature = float(temperature)
-    try:
-        with torch.inference_mode():
-            out = model(torch.from_numpy(bev), torch.from_numpy(states))
-    finally:
-        if vi is not None:
-            vi.temperature = kept
+    with torch.inference_mode():
+        out = model(torch.from_numpy(bev), torch.from_numpy(states), float(temperature))
     return {name: getattr(out, name).numpy() for name in output_names(model)}
 
 

@@ -57,17 +57,17 @@ def one_hot_taps() -> torch.Tensor:
 class ConvSoftValueIteration(nn.Module):
     """Drop-in for :class:`SoftValueIteration` on a fixed ``h x w`` grid (same maths, conv form, no log_policy).
 
-    forward(reward [B, h, w], goal [B, h, w], start_cell long [B, 2]) -> (None, svf [B, K, h, w], value [B, h, w])
+    forward(reward [B, h, w], goal [B, h, w], start_cell long [B, 2], temperature=1.0)
+        -> (None, svf [B, K, h, w], value [B, h, w])
 
-    ``temperature`` (float, or a float tensor: the ``vi_temperature`` graph input when exported) is read at
-    every call, like ``SoftValueIteration.temperature``.
+    ``temperature``: a float, or a float tensor (the ``vi_temperature`` graph input when exported), as the
+    ``temperature`` argument of ``SoftValueIteration``.
     """
 
     def __init__(self, horizon: int, goal_miss_value: float, height: int, width: int) -> None:
         super().__init__()
         self.horizon, self.goal_miss_value = horizon, goal_miss_value
         self.height, self.width = height, width
-        self.temperature: float | torch.Tensor = 1.0
         self.register_buffer("taps", one_hot_taps(), persistent=False)
 
     def step_policies(self, reward: torch.Tensor, goal: torch.Tensor,
@@ -105,9 +105,9 @@ class ConvSoftValueIteration(nn.Module):
             svf.append(occupancy)
         return torch.cat(svf, dim=1)
 
-    def forward(self, reward: torch.Tensor, goal: torch.Tensor,
-                start_cell: torch.Tensor) -> tuple[None, torch.Tensor, torch.Tensor]:
-        steps, value = self.step_policies(reward.float(), goal.float(), self.temperature)
+    def forward(self, reward: torch.Tensor, goal: torch.Tensor, start_cell: torch.Tensor,
+                temperature: float | torch.Tensor = 1.0) -> tuple[None, torch.Tensor, torch.Tensor]:
+        steps, value = self.step_policies(reward.float(), goal.float(), temperature)
         return None, self.propagate(steps, start_cell), value
 
 
@@ -179,13 +179,7 @@ class ExportGraph(nn.Module):
 
     def forward(self, bev: torch.Tensor, states: torch.Tensor,
                 vi_temperature: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
-        if self.vi is not None:
-            self.vi.temperature = 1.0 if vi_temperature is None else vi_temperature
-        try:
-            out = self.model(bev, states)
-        finally:
-            if self.vi is not None:
-                self.vi.temperature = 1.0
+        out = self.model(bev, states, 1.0 if vi_temperature is None else vi_temperature)
         return tuple(getattr(out, name) for name in self.names)
 
 

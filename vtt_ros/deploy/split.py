@@ -138,9 +138,9 @@ class SplitOnnxPlanner:
             raise ValueError(f"bev {np.shape(bev)} / states {states.shape}: expected {expected} / "
                              f"(1, {self.model_cfg.state_dim})")
         reward, goal, tokens = self.head.run(None, {"bev": np.ascontiguousarray(bev, dtype=np.uint8)})
-        self.vi.temperature = 1.0 if temperature is None else float(temperature)
         with torch.inference_mode():
-            _, svf, value = self.vi(torch.from_numpy(reward), torch.from_numpy(goal), self.start)
+            _, svf, value = self.vi(torch.from_numpy(reward), torch.from_numpy(goal), self.start,
+                                    1.0 if temperature is None else float(temperature))
         self.last_soft_vi = self.vi.last_implementation
         svf_np = svf.numpy()
         waypoints, controls, cost_logits = self.tail.run(None, {"svf": svf_np, "tokens": tokens, "states": states})

@@ -51,10 +51,11 @@ class P2tModel(PlannerModel):
             grid = F.interpolate(grid, scale_factor=self.upsample, mode="nearest")
         return torch.einsum("bkhw,bdhw->bkd", svf.to(grid.dtype), grid)
 
-    def forward(self, bev: torch.Tensor, states: torch.Tensor) -> PlannerOutput:
+    def forward(self, bev: torch.Tensor, states: torch.Tensor,
+                vi_temperature: float | torch.Tensor = 1.0) -> PlannerOutput:
         bev, states = self.prepare_inputs(bev, states)
         tokens = self.encoder(bev)
-        high = self.planner(tokens, bev)
+        high = self.planner(tokens, bev, vi_temperature)
         state = self.state_embed(states)
         _, plan_hidden = self.plan_encoder(self.plan_context(tokens, high.svf))
         h0 = torch.tanh(self.init_decoder(torch.cat([plan_hidden[0], state], dim=-1)))[None]
@@ -79,7 +80,8 @@ class BcModel(PlannerModel):
         self.mlp = nn.Sequential(nn.Linear(2 * d, 4 * d), nn.GELU(), nn.Linear(4 * d, cfg.num_waypoints * 4))
         self.register_buffer("scale", torch.tensor(BC_OUTPUT_SCALE), persistent=False)
 
-    def forward(self, bev: torch.Tensor, states: torch.Tensor) -> PlannerOutput:
+    def forward(self, bev: torch.Tensor, states: torch.Tensor,
+                vi_temperature: float | torch.Tensor = 1.0) -> PlannerOutput:  # noqa: ARG002 - no soft VI
         bev, states = self.prepare_inputs(bev, states)
         pooled = self.norm(self.encoder(bev).mean(dim=1))
         raw = self.mlp(torch.cat([pooled, self.state_embed(states)], dim=-1)).view(bev.shape[0], -1, 4)

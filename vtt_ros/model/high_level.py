@@ -101,9 +101,11 @@ class GridPlanner(nn.Module):
         goal, obstacles = self.pooled_inputs(bev)
         return -F.softplus(raw) - self.obstacle_penalty * obstacles, goal
 
-    def forward(self, features: torch.Tensor, bev: torch.Tensor) -> HighLevelResult:
-        """``features``: whatever the reward head takes (tokens ``[B, N, D]``); ``bev [B, C, H, W]`` in 0..1."""
+    def forward(self, features: torch.Tensor, bev: torch.Tensor,
+                vi_temperature: float | torch.Tensor = 1.0) -> HighLevelResult:
+        """``features``: whatever the reward head takes (tokens ``[B, N, D]``); ``bev [B, C, H, W]`` in 0..1;
+        ``vi_temperature``: the soft VI's temperature (1 = as trained)."""
         reward, goal = self.reward_and_goal(features, bev)
         start = self.ego_cell.expand(bev.shape[0], 2)
-        log_policy, svf, value = self.vi(reward, goal, start)
+        log_policy, svf, value = self.vi(reward, goal, start, vi_temperature)
         return HighLevelResult(reward=reward, value=value, log_policy=log_policy, svf=svf)

@@ -40,7 +40,8 @@ class PlannerOutput:
 
 
 class PlannerModel(nn.Module):
-    """Base: ``forward(bev [B, C, H, W] uint8 or float 0..1, states [B, S]) -> PlannerOutput``."""
+    """Base: ``forward(bev [B, C, H, W] uint8 or float 0..1, states [B, S], vi_temperature=1.0) -> PlannerOutput``
+    (``vi_temperature``: the soft VI's temperature, 1 = as trained; kinds without a soft VI ignore it)."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()

@@ -204,8 +204,11 @@ def soft_vi_svf_inference(reward: torch.Tensor, goal: torch.Tensor, start_cell: 
 class SoftValueIteration(nn.Module):
     """Goal-conditioned soft VI + SVF propagation; no learnable weights.
 
-    forward(reward [B, H, W], goal [B, H, W], start_cell long [B, 2])
+    forward(reward [B, H, W], goal [B, H, W], start_cell long [B, 2], temperature=1.0)
         -> (log_policy [B, K, 9, H, W] or None, svf [B, K, H, W], value [B, H, W] or None)
+
+    ``temperature``: tau of the soft max (1 = as trained; an inference-time argument, e.g. planner_node's
+    ``vi_temperature``, never a weight or a state of the module).
 
     Without a gradient to track (inference, or neither reward nor goal requires grad) it runs
     ``soft_vi_svf_inference`` (same results, no per-step allocations). With ``need_log_policy = False`` (the
@@ -220,24 +223,23 @@ class SoftValueIteration(nn.Module):
         super().__init__()
         self.horizon = horizon
         self.goal_miss_value = goal_miss_value
-        self.temperature = 1.0  # an inference-time knob (planner_node vi_temperature), not a weight
         self.need_log_policy = True
         self.need_value = True
         self.last_implementation = "torch"
         self.fused_fallbacks = 0
 
-    def forward(self, reward: torch.Tensor, goal: torch.Tensor,
-                start_cell: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+    def forward(self, reward: torch.Tensor, goal: torch.Tensor, start_cell: torch.Tensor,
+                temperature: float = 1.0) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
         if not (torch.is_grad_enabled() and (reward.requires_grad or goal.requires_grad)):
             if not self.need_log_policy and fused_vi.available():
                 fused = fused_vi.soft_vi_svf(reward, goal, start_cell, self.horizon, self.goal_miss_value,
-                                             self.temperature, with_value=self.need_value)
+                                             temperature, with_value=self.need_value)
                 if fused is not None:
                     self.last_implementation = "fused"
                     return None, fused[0], fused[1]
                 self.fused_fallbacks += reward.device.type == "cpu"
             self.last_implementation = "torch"
             return soft_vi_svf_inference(reward, goal, start_cell, self.horizon, self.goal_miss_value,
-                                         self.temperature)
-        log_policy, value = soft_value_iteration(reward, goal, self.horizon, self.goal_miss_value, self.temperature)
+                                         temperature)
+        log_policy, value = soft_value_iteration(reward, goal, self.horizon, self.goal_miss_value, temperature)
         return log_policy, propagate_svf(log_policy, start_cell), value

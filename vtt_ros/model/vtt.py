@@ -28,10 +28,11 @@ class VttModel(PlannerModel):
         self.tokenizer = CostMapTokenizer(cfg)
         self.head = TrajectoryHead(cfg)
 
-    def forward(self, bev: torch.Tensor, states: torch.Tensor) -> PlannerOutput:
+    def forward(self, bev: torch.Tensor, states: torch.Tensor,
+                vi_temperature: float | torch.Tensor = 1.0) -> PlannerOutput:
         bev, states = self.prepare_inputs(bev, states)
         tokens = self.encoder(bev)
-        high = self.planner(tokens, bev)
+        high = self.planner(tokens, bev, vi_temperature)
         waypoints, controls, cost_logits = self.decode(high.svf, tokens, states)
         return PlannerOutput(waypoints=waypoints, controls=controls, cost_logits=cost_logits, reward=high.reward,
                              value=high.value, log_policy=high.log_policy, svf=high.svf)

@@ -26,6 +26,7 @@ class TorchBackend:
         self.model, self.model_cfg, self.bev_cfg, self.meta = load_model(path)
         self.checkpoint = path
         self.name = f"torch:{self.model_cfg.kind}"
+        self.temperature = 1.0  # soft-VI temperature of every infer call (set_temperature)
         self._vi = getattr(getattr(self.model, "planner", None), "vi", None)
         if self._vi is not None:  # the planner publishes neither: the fused kernel skips both
             self._vi.need_log_policy = self._vi.need_value = False
@@ -35,9 +36,9 @@ class TorchBackend:
         torch.set_num_threads(max(1, int(num_threads)))
 
     def set_temperature(self, temperature: float) -> None:
-        """Soft value-iteration temperature at run time (1.0 = as trained); needs a model with a VI stage."""
-        if self._vi is not None:
-            self._vi.temperature = float(temperature)
+        """Soft value-iteration temperature at run time (1.0 = as trained); a model without a VI stage (``bc``)
+        ignores it."""
+        self.temperature = float(temperature)
 
     def check_bev(self, cfg: BevConfig) -> None:
         """Raise ValueError when the node's BEV geometry is not the one the model was trained on."""
@@ -47,7 +48,7 @@ class TorchBackend:
         t0 = time.perf_counter()
         with torch.inference_mode():
             out = self.model(torch.from_numpy(np.ascontiguousarray(bev))[None],
-                             torch.from_numpy(np.asarray(states, dtype=np.float32))[None])
+                             torch.from_numpy(np.asarray(states, dtype=np.float32))[None], self.temperature)
         t1 = time.perf_counter()
         cost_maps = out.cost_maps[0].numpy() if out.cost_maps is not None else None
         route_svf = out.svf[0].sum(dim=0).clamp(max=1.0).numpy() if out.svf is not None else None
