@@ -67,3 +67,52 @@ def test_default_matches_fast_bev_and_derived_grids():
     paper = preset("paper")
     assert paper.vi_grid.ego_cell == (22, 16) and paper.vi_grid.cell_m == pytest.approx(3.2)
     assert set(MODEL_KINDS) == {"vtt", "vtn", "p2t", "bc"}
+
+
+def test_model_config_holds_its_bev_and_round_trips_it():
+    bev = bev_preset("fast", goal_block_px=4)
+    cfg = ModelConfig.from_bev_config(bev, "tiny")
+    assert cfg.bev == bev and cfg.bev is not bev  # its own copy
+    data = cfg.to_dict()
+    assert data["bev"] == bev.to_dict() and "resolution_m" not in data and "goal_channel" not in data
+    assert ModelConfig.from_dict(json.loads(json.dumps(data))) == cfg
+    assert ModelConfig().bev == bev_preset("fast") and preset("paper").bev == bev_preset("paper")
+
+
+FLAT_FAST = {"kind": "vtt", "bev_height_px": 128, "bev_width_px": 128, "resolution_m": 0.8, "ego_row": 90,
+             "ego_col": 64, "in_channels": 12, "goal_channel": 11, "drivable_channel": 0, "obstacle_channel": 5,
+             "vehicle_length_m": 4.8, "vehicle_width_m": 1.9, "rear_overhang_m": 1.0, "embed_dim": 32}
+
+
+def test_flat_geometry_of_older_dicts_is_folded_into_the_bev():
+    cfg = ModelConfig.from_dict(FLAT_FAST)
+    assert cfg == preset("default", embed_dim=32)
+    paper = ModelConfig.from_dict({**FLAT_FAST, "bev_height_px": 512, "bev_width_px": 512, "resolution_m": 0.2,
+                                   "ego_row": 362, "ego_col": 256})
+    assert paper.bev == bev_preset("paper")  # the BEV preset with that raster
+    given = bev_preset("fast", light_lookahead_m=40.0)
+    assert ModelConfig.from_dict(FLAT_FAST, given).bev == given  # e.g. a checkpoint's bev_config
+    longer = ModelConfig.from_dict({**FLAT_FAST, "vehicle_length_m": 5.2})
+    assert longer.vehicle_length_m == longer.bev.vehicle.length_m == 5.2
+    with pytest.raises(ValueError, match="obstacle_channel 4"):
+        ModelConfig.from_dict({**FLAT_FAST, "obstacle_channel": 4})
+
+
+def test_shipped_checkpoint_with_flat_fields_loads_with_its_bev_config():
+    from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model, read_checkpoint
+
+    payload = read_checkpoint(DEFAULT_CHECKPOINT)
+    assert "resolution_m" in payload["model_config"] and "bev" not in payload["model_config"]  # written flat
+    _, model_cfg, bev_cfg, _ = load_model(DEFAULT_CHECKPOINT)
+    assert bev_cfg is model_cfg.bev and bev_cfg.to_dict() == payload["bev_config"]
+    assert (model_cfg.bev_height_px, model_cfg.resolution_m, model_cfg.goal_channel) == (128, 0.8, 11)
+    assert model_cfg.to_dict()["bev"] == payload["bev_config"]
+
+
+def test_flat_geometry_in_train_model_overrides_sets_the_model_bev():
+    from vtt_ros.train.config import TrainConfig
+    from vtt_ros.train.loop import model_config
+
+    cfg = TrainConfig.from_dict({"model_preset": "tiny", "model_overrides": {"ego_row": 80, "goal_channel": 11}})
+    model_cfg = model_config(cfg, bev_preset("fast"))
+    assert model_cfg.bev == bev_preset("fast", ego_row=80) and model_cfg.ego_row == 80

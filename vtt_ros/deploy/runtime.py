@@ -47,9 +47,10 @@ def read_metadata(session: object, path: Path) -> tuple[ModelConfig, BevConfig, 
     meta = session.get_modelmeta().custom_metadata_map
     if META_MODEL_CONFIG not in meta or META_BEV_CONFIG not in meta:
         raise ValueError(f"{path} was not written by vtt-export (no vtt_ros metadata)")
-    return (ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG])),
-            BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG])), meta.get(META_PRECISION, "fp32"),
-            int(meta.get(META_GRAPH_VERSION, "1")))
+    # files exported before ModelConfig held its BevConfig store flat geometry fields: folded into the BEV config
+    model_cfg = ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG]),
+                                      BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG])))
+    return model_cfg, model_cfg.bev, meta.get(META_PRECISION, "fp32"), int(meta.get(META_GRAPH_VERSION, "1"))
 
 
 class OnnxPlanner:

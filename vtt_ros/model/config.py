@@ -1,7 +1,8 @@
 """Model and loss configuration (plain dataclasses, dict round-trip, unknown keys rejected).
 
-``ModelConfig`` holds everything a model and its losses need: the BEV geometry (raster size, resolution, ego
-pixel, channel indices), the network sizes, the value-iteration settings, the low-level bounds and the loss
+``ModelConfig`` holds everything a model and its losses need: the BEV geometry (``bev``: the
+:class:`vtt_ros.bev.config.BevConfig` the model reads, the one definition of raster size, resolution, ego pixel,
+vehicle and channel layout), the network sizes, the value-iteration settings, the low-level bounds and the loss
 weights (``LossWeights``). Presets:
 
 - ``default``: small and fast on 2 CPU cores, for the ``fast`` 128 x 128 @ 0.8 m BEV (``vtt_ros.bev.config``).
@@ -14,6 +15,10 @@ Derived grids (all share the BEV's field of view, see :class:`vtt_ros.model.grid
 - value-iteration (VI) grid: token grid x ``reward_upsample`` (cell = ``patch_px / reward_upsample`` px);
 - cost-map grid: VI grid x ``cost_upsample``;
 - auxiliary-loss raster: BEV / ``aux_raster_stride``.
+
+Older dicts (checkpoints, ONNX metadata, ``model_overrides`` written before ``bev`` existed) carry the geometry as
+flat fields (``bev_height_px``, ``resolution_m``, ``goal_channel``, ...): ``ModelConfig.from_dict`` converts them
+(:func:`upgrade_flat_geometry`).
 """
 
 from __future__ import annotations
@@ -21,9 +26,20 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
+from vtt_ros.bev.config import PRESETS as BEV_PRESETS
+from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.config import preset as bev_preset
 from vtt_ros.model.grid import GridGeometry
 
 MODEL_KINDS = ("vtt", "vtn", "p2t", "bc")
+DEFAULT_BEV_PRESET = "fast"  # the BEV of ModelConfig() and of the 'default' / 'tiny' presets
+# Flat geometry fields of model config dicts written before ModelConfig held a BevConfig -> BevConfig field
+FLAT_GEOMETRY = {"bev_height_px": "height_px", "bev_width_px": "width_px", "resolution_m": "resolution_m",
+                 "ego_row": "ego_row", "ego_col": "ego_col"}
+FLAT_VEHICLE = {"vehicle_length_m": "length_m", "vehicle_width_m": "width_m", "rear_overhang_m": "rear_overhang_m"}
+# ... and the flat fields that the BEV's channel layout determines (checked against it, then dropped)
+FLAT_CHANNELS = {"in_channels": None, "goal_channel": "goal", "drivable_channel": "drivable_area",
+                 "obstacle_channel": "obstacles_t-0.0s"}
 
 
 @dataclass
@@ -65,23 +81,16 @@ class LossWeights:
 
 @dataclass
 class ModelConfig:
-    """Model kind, input geometry, network sizes, VI settings, low-level bounds and loss weights."""
+    """Model kind, input geometry (``bev``), network sizes, VI settings, low-level bounds and loss weights.
+
+    The geometry read-outs (``bev_height_px``, ``resolution_m``, ``goal_channel``, ``vehicle_length_m``, ...) are
+    properties of ``bev``, not fields of their own.
+    """
 
     kind: str = "vtt"  # vtt | vtn (CNN encoder) | p2t (CNN reward + GRU head) | bc (encoder -> waypoints)
-    # --- input geometry (mirror of vtt_ros.bev.config.BevConfig; use from_bev_config) ---
-    bev_height_px: int = 128
-    bev_width_px: int = 128
-    resolution_m: float = 0.8
-    ego_row: int = 90
-    ego_col: int = 64
-    in_channels: int = 12
+    # --- input: the raster the model reads (geometry, vehicle, channel layout) and the state vector ---
+    bev: BevConfig = field(default_factory=lambda: bev_preset(DEFAULT_BEV_PRESET))
     state_dim: int = 7
-    goal_channel: int = 11
-    drivable_channel: int = 0
-    obstacle_channel: int = 5  # obstacles at t-0.0 s (VI obstacle penalty, static collision fallback)
-    vehicle_length_m: float = 4.8
-    vehicle_width_m: float = 1.9
-    rear_overhang_m: float = 1.0
     state_scale: tuple[float, ...] = (10.0, 0.5, 1.0, 1.0, 1.0, 1.0, 50.0)  # states are divided by this
     # --- encoder ---
     patch_px: int = 8  # total stride of the conv patch stem (power of 2)
@@ -109,6 +118,8 @@ class ModelConfig:
     loss: LossWeights = field(default_factory=LossWeights)
 
     def __post_init__(self) -> None:
+        # an own copy: presets and callers keep theirs (BevConfig is mutable)
+        self.bev = BevConfig.from_dict(self.bev if isinstance(self.bev, dict) else self.bev.to_dict())
         if isinstance(self.loss, dict):
             self.loss = LossWeights.from_dict(self.loss)
         self.state_scale = tuple(float(s) for s in self.state_scale)
@@ -134,11 +145,6 @@ class ModelConfig:
             problems.append(f"embed_dim {self.embed_dim} not divisible by num_heads {self.num_heads}")
         if self.bev_height_px % self.aux_raster_stride or self.bev_width_px % self.aux_raster_stride:
             problems.append("BEV size not divisible by aux_raster_stride")
-        for name in ("goal_channel", "drivable_channel", "obstacle_channel"):
-            if not 0 <= getattr(self, name) < self.in_channels:
-                problems.append(f"{name} {getattr(self, name)} outside 0..{self.in_channels - 1}")
-        if not (0 <= self.ego_row < self.bev_height_px and 0 <= self.ego_col < self.bev_width_px):
-            problems.append("ego pixel outside the BEV")
         if len(self.state_scale) != self.state_dim or min(self.state_scale) <= 0:
             problems.append(f"state_scale needs {self.state_dim} positive values")
         if self.goal_miss_value > 0 or self.obstacle_penalty < 0:
@@ -147,6 +153,56 @@ class ModelConfig:
             problems.append("dt_s, accel_max_mps2 and curvature_max_1pm must be > 0")
         if problems:
             raise ValueError("invalid model config: " + "; ".join(problems))
+
+    # --- geometry read-outs of ``bev`` ---
+    @property
+    def bev_height_px(self) -> int:
+        return self.bev.height_px
+
+    @property
+    def bev_width_px(self) -> int:
+        return self.bev.width_px
+
+    @property
+    def resolution_m(self) -> float:
+        return self.bev.resolution_m
+
+    @property
+    def ego_row(self) -> int:
+        return self.bev.ego_row
+
+    @property
+    def ego_col(self) -> int:
+        return self.bev.ego_col
+
+    @property
+    def in_channels(self) -> int:
+        return self.bev.num_channels
+
+    @property
+    def goal_channel(self) -> int:
+        return self.bev.channel_index("goal")
+
+    @property
+    def drivable_channel(self) -> int:
+        return self.bev.channel_index("drivable_area")
+
+    @property
+    def obstacle_channel(self) -> int:
+        """Obstacles at t-0.0 s (VI obstacle penalty, static collision fallback)."""
+        return self.bev.channel_index("obstacles_t-0.0s")
+
+    @property
+    def vehicle_length_m(self) -> float:
+        return self.bev.vehicle.length_m
+
+    @property
+    def vehicle_width_m(self) -> float:
+        return self.bev.vehicle.width_m
+
+    @property
+    def rear_overhang_m(self) -> float:
+        return self.bev.vehicle.rear_overhang_m
 
     # --- derived grids ---
     def _grid(self, stride_px: int) -> GridGeometry:
@@ -178,31 +234,68 @@ class ModelConfig:
 
     # --- dict round-trip ---
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON / YAML types (tuples become lists, ``loss`` a nested dict)."""
+        """Plain JSON / YAML types (tuples become lists, ``bev`` and ``loss`` nested dicts)."""
         return _plain(asdict(self))
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> ModelConfig:
-        """Build from a plain dict (e.g. YAML); unknown keys (also inside ``loss``) are an error."""
+    def from_dict(cls, values: dict[str, Any], bev: BevConfig | None = None) -> ModelConfig:
+        """Build from a plain dict (e.g. YAML); unknown keys (also inside ``loss``) are an error.
+
+        Flat geometry fields of older dicts are converted (:func:`upgrade_flat_geometry`; ``bev``: the BEV the
+        dict was written with, e.g. a checkpoint's ``bev_config``).
+        """
+        values = upgrade_flat_geometry(values, bev)
         _reject_unknown(cls, values, "model")
         return cls(**values)
 
     @classmethod
-    def from_bev_config(cls, bev: Any, preset_name: str = "default", **overrides: Any) -> ModelConfig:
-        """A preset with the geometry and channel indices taken from a ``vtt_ros.bev.config.BevConfig``."""
-        geometry = {
-            "bev_height_px": bev.height_px, "bev_width_px": bev.width_px, "resolution_m": bev.resolution_m,
-            "ego_row": bev.ego_row, "ego_col": bev.ego_col, "in_channels": bev.num_channels,
-            "goal_channel": bev.channel_index("goal"), "drivable_channel": bev.channel_index("drivable_area"),
-            "obstacle_channel": bev.channel_index("obstacles_t-0.0s"),
-            "vehicle_length_m": bev.vehicle.length_m, "vehicle_width_m": bev.vehicle.width_m,
-            "rear_overhang_m": bev.vehicle.rear_overhang_m,
-        }
-        return preset(preset_name, **{**geometry, **overrides})
+    def from_bev_config(cls, bev: BevConfig, preset_name: str = "default", **overrides: Any) -> ModelConfig:
+        """A preset on the BEV ``bev`` (its geometry, vehicle and channel layout)."""
+        return preset(preset_name, **{"bev": bev, **overrides})
 
     def with_kind(self, kind: str) -> ModelConfig:
         """A copy with another model kind (validated)."""
         return replace(self, kind=kind)
+
+
+def upgrade_flat_geometry(values: dict[str, Any], bev: BevConfig | None = None) -> dict[str, Any]:
+    """``values`` with the flat geometry fields of an older model config dict folded into its ``bev``.
+
+    The BEV they refine: ``values["bev"]``, else ``bev``, else the BEV preset whose raster matches the flat
+    fields (``fast`` when none does: the old ``ModelConfig`` default). Flat raster / vehicle fields set it
+    (as overrides always did); the channel fields must agree with its channel layout (ValueError otherwise).
+    Dicts without flat fields come back unchanged.
+    """
+    flat = set(values) & (set(FLAT_GEOMETRY) | set(FLAT_VEHICLE) | set(FLAT_CHANNELS))
+    if not flat:
+        return values
+    out = {k: v for k, v in values.items() if k not in flat}
+    base = out.get("bev", bev)
+    if base is None:
+        base = bev_preset(_matching_bev_preset({FLAT_GEOMETRY[k]: values[k] for k in flat & set(FLAT_GEOMETRY)}))
+    elif isinstance(base, dict):
+        base = BevConfig.from_dict(base)
+    geometry = {FLAT_GEOMETRY[k]: values[k] for k in flat & set(FLAT_GEOMETRY)}
+    vehicle = {FLAT_VEHICLE[k]: values[k] for k in flat & set(FLAT_VEHICLE)}
+    upgraded = replace(base, **geometry, vehicle=replace(base.vehicle, **vehicle))
+    for key in sorted(flat & set(FLAT_CHANNELS)):
+        channel = FLAT_CHANNELS[key]
+        expected = upgraded.num_channels if channel is None else \
+            (upgraded.channel_index(channel) if channel in upgraded.channel_names else None)
+        if values[key] != expected:
+            raise ValueError(f"invalid model config: {key} {values[key]} does not match the BEV's channel layout "
+                             f"({expected})")
+    out["bev"] = upgraded
+    return out
+
+
+def _matching_bev_preset(geometry: dict[str, Any]) -> str:
+    """The first BEV preset (``fast`` first) whose fields include ``geometry``, else ``fast``."""
+    for name in (DEFAULT_BEV_PRESET, *BEV_PRESETS):
+        candidate = bev_preset(name).to_dict()
+        if all(candidate[k] == v for k, v in geometry.items()):
+            return name
+    return DEFAULT_BEV_PRESET
 
 
 def _plain(values: dict[str, Any]) -> dict[str, Any]:
@@ -220,9 +313,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     # 128x128 @ 0.8 m BEV: 16x16 tokens, 32x32 VI grid (3.2 m cells), 64x64 cost maps (1.6 m).
     "default": {},
     # 512x512 @ 0.2 m BEV: 32x32 tokens of 256-d, 6 layers; 32x32 VI grid (3.2 m), 128x128 cost maps (0.8 m).
-    "paper": {"bev_height_px": 512, "bev_width_px": 512, "resolution_m": 0.2, "ego_row": 362, "ego_col": 256,
-              "patch_px": 16, "embed_dim": 256, "depth": 6, "num_heads": 8, "mlp_ratio": 4.0,
-              "reward_upsample": 1, "decoder_channels": 64, "cost_upsample": 4, "rnn_hidden": 256,
+    "paper": {"bev": bev_preset("paper"), "patch_px": 16, "embed_dim": 256, "depth": 6, "num_heads": 8,
+              "mlp_ratio": 4.0, "reward_upsample": 1, "decoder_channels": 64, "cost_upsample": 4, "rnn_hidden": 256,
               "aux_raster_stride": 4},
     # Unit tests: default geometry, minimal widths.
     "tiny": {"embed_dim": 32, "depth": 1, "num_heads": 2, "decoder_channels": 16, "rnn_hidden": 32},

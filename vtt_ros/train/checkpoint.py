@@ -46,10 +46,12 @@ def read_checkpoint(path: Path | str) -> dict[str, Any]:
 
 
 def load_model(path: Path | str) -> tuple[PlannerModel, ModelConfig, BevConfig, dict[str, Any]]:
-    """(model in eval mode, model config, the BEV config it was trained on, the rest of the checkpoint)."""
+    """(model in eval mode, model config, the BEV config it was trained on (``model_cfg.bev``), the rest of the
+    checkpoint). Checkpoints written before ModelConfig held its BevConfig (flat geometry fields, e.g. the
+    shipped one) load too: their ``bev_config`` is the BEV the flat fields are folded into."""
     payload = read_checkpoint(path)
-    model_cfg = ModelConfig.from_dict(payload["model_config"])
-    bev_cfg = BevConfig.from_dict(payload["bev_config"])
+    model_cfg = ModelConfig.from_dict(payload["model_config"], BevConfig.from_dict(payload["bev_config"]))
+    bev_cfg = model_cfg.bev
     model = build_model(model_cfg)
     try:
         model.load_state_dict(payload["state_dict"])
