@@ -33,6 +33,7 @@ from vtt_ros.planning.backends import PlannerBackend
 from vtt_ros.planning.pipeline import PlanningPipeline
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame, VehicleGeometry
 from vtt_ros.sim.episode import LogFrames
+from vtt_ros.sim.sumo_env import SimError
 
 NS_PER_S = 1_000_000_000
 SIM_STEP_NS = NS_PER_S // 10  # the harness's step
@@ -124,7 +125,6 @@ class InProcessStack:
 def rollout_world_sim(log: LogData, backend: PlannerBackend, bev_cfg: BevConfig,
                       cfg: RolloutConfig | None = None) -> Rollout:
     """Drive the log's SUMO world with ``backend`` (see the module docstring); other agents react to the ego."""
-    from vtt_ros.sim.sumo_env import SimError
     from vtt_ros.sim.world_sim import WorldSim  # libsumo: one simulation per process
 
     cfg = cfg or RolloutConfig()
