@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -39,6 +40,7 @@ from vtt_ros.deploy.runtime import INPUT_NAMES, TEMPERATURE_INPUT
 from vtt_ros.model.encoder import BevEncoder, multi_head_attention
 from vtt_ros.model.grid import NUM_ACTIONS
 from vtt_ros.model.output import PlannerModel
+from vtt_ros.model.synthetic import synthetic_sample
 from vtt_ros.model.value_iteration import EXP_FLOOR, NEG_VALUE, SoftValueIteration
 
 OUTPUT_FIELDS = ("waypoints", "controls", "cost_logits", "svf", "value")
@@ -55,17 +57,17 @@ def one_hot_taps() -> torch.Tensor:
 class ConvSoftValueIteration(nn.Module):
     """Drop-in for :class:`SoftValueIteration` on a fixed ``h x w`` grid (same maths, conv form, no log_policy).
 
-    forward(reward [B, h, w], goal [B, h, w], start_cell long [B, 2]) -> (None, svf [B, K, h, w], value [B, h, w])
+    forward(reward [B, h, w], goal [B, h, w], start_cell long [B, 2], temperature=1.0)
+        -> (None, svf [B, K, h, w], value [B, h, w])
 
-    ``temperature`` (float, or a float tensor: the ``vi_temperature`` graph input when exported) is read at
-    every call, like ``SoftValueIteration.temperature``.
+    ``temperature``: a float, or a float tensor (the ``vi_temperature`` graph input when exported), as the
+    ``temperature`` argument of ``SoftValueIteration``.
     """
 
     def __init__(self, horizon: int, goal_miss_value: float, height: int, width: int) -> None:
         super().__init__()
         self.horizon, self.goal_miss_value = horizon, goal_miss_value
         self.height, self.width = height, width
-        self.temperature: float | torch.Tensor = 1.0
         self.register_buffer("taps", one_hot_taps(), persistent=False)
 
     def step_policies(self, reward: torch.Tensor, goal: torch.Tensor,
@@ -103,9 +105,9 @@ class ConvSoftValueIteration(nn.Module):
             svf.append(occupancy)
         return torch.cat(svf, dim=1)
 
-    def forward(self, reward: torch.Tensor, goal: torch.Tensor,
-                start_cell: torch.Tensor) -> tuple[None, torch.Tensor, torch.Tensor]:
-        steps, value = self.step_policies(reward.float(), goal.float(), self.temperature)
+    def forward(self, reward: torch.Tensor, goal: torch.Tensor, start_cell: torch.Tensor,
+                temperature: float | torch.Tensor = 1.0) -> tuple[None, torch.Tensor, torch.Tensor]:
+        steps, value = self.step_policies(reward.float(), goal.float(), temperature)
         return None, self.propagate(steps, start_cell), value
 
 
@@ -177,13 +179,7 @@ class ExportGraph(nn.Module):
 
     def forward(self, bev: torch.Tensor, states: torch.Tensor,
                 vi_temperature: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
-        if self.vi is not None:
-            self.vi.temperature = 1.0 if vi_temperature is None else vi_temperature
-        try:
-            out = self.model(bev, states)
-        finally:
-            if self.vi is not None:
-                self.vi.temperature = 1.0
+        out = self.model(bev, states, 1.0 if vi_temperature is None else vi_temperature)
         return tuple(getattr(out, name) for name in self.names)
 
 
@@ -203,3 +199,13 @@ def output_names(model: PlannerModel) -> tuple[str, ...]:
     if kind == "p2t":
         return ("waypoints", "controls", "svf", "value")
     return OUTPUT_FIELDS
+
+
+def sample_frames(model: PlannerModel, count: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``count`` synthetic (bev uint8 ``[1, C, H, W]``, states float32 ``[1, S]``) frames for the model's geometry."""
+    rng = np.random.default_rng(seed)
+    frames = []
+    for _ in range(count):
+        sample = synthetic_sample(model.cfg, rng)
+        frames.append((sample["bev"][None], sample["states"][None].astype(np.float32)))
+    return frames

@@ -32,14 +32,25 @@ def session_options(num_threads: int = 1) -> object:
     return options
 
 
+def set_metadata(proto: object, values: dict[str, str]) -> None:
+    """Insert / replace ``metadata_props`` entries of an ``onnx.ModelProto``."""
+    kept = [p for p in proto.metadata_props if p.key not in values]
+    del proto.metadata_props[:]
+    proto.metadata_props.extend(kept)
+    for key, value in values.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
+
+
 def read_metadata(session: object, path: Path) -> tuple[ModelConfig, BevConfig, str, int]:
     """(model config, BEV config, precision, graph version) from a vtt_ros ONNX file's metadata."""
     meta = session.get_modelmeta().custom_metadata_map
     if META_MODEL_CONFIG not in meta or META_BEV_CONFIG not in meta:
         raise ValueError(f"{path} was not written by vtt-export (no vtt_ros metadata)")
-    return (ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG])),
-            BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG])), meta.get(META_PRECISION, "fp32"),
-            int(meta.get(META_GRAPH_VERSION, "1")))
+    # files exported before ModelConfig held its BevConfig store flat geometry fields: folded into the BEV config
+    model_cfg = ModelConfig.from_dict(json.loads(meta[META_MODEL_CONFIG]),
+                                      BevConfig.from_dict(json.loads(meta[META_BEV_CONFIG])))
+    return model_cfg, model_cfg.bev, meta.get(META_PRECISION, "fp32"), int(meta.get(META_GRAPH_VERSION, "1"))
 
 
 class OnnxPlanner:
