@@ -28,7 +28,7 @@ from typing import Any
 
 from vtt_ros.bev.config import PRESETS as BEV_PRESETS
 from vtt_ros.bev.config import BevConfig
-from vtt_ros.bev.config import preset as bev_preset
+from vtt_ros.bev.config import bev_preset
 from vtt_ros.model.grid import GridGeometry
 
 MODEL_KINDS = ("vtt", "vtn", "p2t", "bc")
