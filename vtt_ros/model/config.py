@@ -27,8 +27,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from vtt_ros.bev.config import PRESETS as BEV_PRESETS
-from vtt_ros.bev.config import BevConfig
-from vtt_ros.bev.config import bev_preset
+from vtt_ros.bev.config import BevConfig, bev_preset
 from vtt_ros.model.grid import GridGeometry
 
 MODEL_KINDS = ("vtt", "vtn", "p2t", "bc")
