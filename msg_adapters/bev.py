@@ -38,6 +38,16 @@ def bev_to_image(raster: np.ndarray, stamp_ns: int, factory: MessageFactory, fra
         encoding=f"8UC{channels}", is_bigendian=0, step=width * channels, data=interleaved.reshape(-1))
 
 
+def rgb_to_image(rgb: np.ndarray, stamp_ns: int, factory: MessageFactory, frame_id: str = "base_link") -> Any:
+    """``uint8 [H, W, 3]`` picture -> sensor_msgs/Image ``rgb8`` (what RViz and Foxglove display)."""
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise AdapterError(f"an rgb8 picture must be uint8 [H, W, 3], got {rgb.dtype} {rgb.shape}")
+    height, width = rgb.shape[:2]
+    return factory.new(
+        "sensor_msgs/msg/Image", header=make_header(factory, stamp_ns, frame_id), height=height, width=width,
+        encoding="rgb8", is_bigendian=0, step=width * 3, data=np.ascontiguousarray(rgb).reshape(-1))
+
+
 def bev_from_image(msg: Any) -> tuple[int, np.ndarray]:
     """sensor_msgs/Image ``8UC<C>`` -> (stamp_ns, ``uint8 [C, H, W]``); AdapterError on any inconsistency."""
     match = _ENCODING.match(msg.encoding)

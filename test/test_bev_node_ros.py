@@ -7,6 +7,7 @@ import os
 import time
 from pathlib import Path as FsPath
 
+import numpy as np
 import pytest
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
@@ -16,6 +17,8 @@ from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
 from vtt_ros import examples, topics
+from vtt_ros.bev import bev_preset
+from vtt_ros.bev.render import render_rgb
 from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 from vtt_ros.scene import EgoState, LaneMap
@@ -112,6 +115,24 @@ def test_image_and_states_are_paired_and_shaped(running):
     assert values[0] == pytest.approx(examples.ego_approaching().speed_mps)
     assert (pose.x_m, pose.y_m) == pytest.approx((examples.ego_approaching().x_m, examples.ego_approaching().y_m))
     assert raster[10].max() == 255 and raster[0].max() == 255 and raster[11].max() == 255  # ego, drivable, goal
+
+
+def test_a_viewer_gets_the_bev_rendered_as_rgb8_for_the_same_stamp(running):
+    _, harness, _ = running
+    pictures: list[Image] = []
+    harness.node.create_subscription(Image, topics.BEV_RGB.name, pictures.append, STREAM_QOS)
+    spin_until(harness.executor, lambda: harness.node.count_publishers(topics.BEV_RGB.name) > 0, 5.0)
+    spin_until(harness.executor, lambda: False, 1.0)  # discovery: bev_node must see the subscription
+    harness.drive(3)
+    spin_until(harness.executor, lambda: bool(pictures), 5.0)
+    assert pictures, "no /planning/bev_rgb while subscribed"
+    picture = pictures[-1]
+    assert picture.encoding == "rgb8" and (picture.height, picture.width) == (512, 512)
+    rasters = {ma.bev_from_image(i)[0]: ma.bev_from_image(i)[1] for i in harness.images}
+    stamp = ma.stamp_to_ns(picture.header.stamp)
+    assert stamp in rasters
+    expected = render_rgb(rasters[stamp], bev_preset("paper"))
+    assert np.array_equal(np.asarray(picture.data, dtype=np.uint8).reshape(512, 512, 3), expected)
 
 
 def test_bad_inputs_are_skipped_and_the_node_survives(running):

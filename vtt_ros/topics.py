@@ -40,6 +40,8 @@ ODOMETRY = Topic("/localization/odometry", "nav_msgs/msg/Odometry", STREAM)
 # -- bev_node -> planner_node ---------------------------------------------------------------------------
 BEV = Topic("/planning/bev", "sensor_msgs/msg/Image", STREAM)
 BEV_STATES = Topic("/planning/bev_states", JOINT_STATE, STREAM)
+# the BEV drawn as an rgb8 picture for RViz / Foxglove (published only while someone subscribes)
+BEV_RGB = Topic("/planning/bev_rgb", "sensor_msgs/msg/Image", STREAM)
 # -- planner_node -------------------------------------------------------------------------------------
 TRAJECTORY = Topic("/planning/trajectory", NAV_PATH, LATCHED)
 NUM_COST_MAPS = 12  # one grid per 0.5 s plan step, t = 0.5 .. 6.0 s

@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-CLOCK_TOPIC = "/clock"
+from vtt_ros import topics
+
+CLOCK_TOPIC = topics.CLOCK.name
 DEFAULT_CLOCK_HZ = 40.0  # ros2 bag play's default --clock rate
 PROGRESS_PERIOD_S = 0.25
 

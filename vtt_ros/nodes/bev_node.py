@@ -22,6 +22,7 @@ from visualization_msgs.msg import MarkerArray
 import msg_adapters as ma
 from vtt_ros import topics
 from vtt_ros.bev import BevInputLimits, BevInputs, BevRasterizer, state_vector
+from vtt_ros.bev.render import render_rgb
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.nodes.common import WarningThrottle, create_output_publisher, guarded, qos_of, run_node
 from vtt_ros.nodes.params import (
@@ -75,6 +76,7 @@ class BevNode(Node):
         self._configure()
         self.bev_pub = create_output_publisher(self, Image, topics.BEV.name, qos_of(topics.BEV))
         self.states_pub = create_output_publisher(self, JointState, topics.BEV_STATES.name, qos_of(topics.BEV_STATES))
+        self.rgb_pub = create_output_publisher(self, Image, topics.BEV_RGB.name, qos_of(topics.BEV_RGB))
         self.create_subscription(MarkerArray, topics.MAP.name, self.on_map, qos_of(topics.MAP))
         self.create_subscription(Path, topics.ROUTE.name, self.on_route, qos_of(topics.ROUTE))
         self.create_subscription(MarkerArray, topics.OBJECTS.name, self.on_objects, qos_of(topics.OBJECTS))
@@ -227,6 +229,8 @@ class BevNode(Node):
         self.bev_pub.publish(ma.bev_to_image(raster, stamp, self.factory, base))
         pose = EgoPose(scene.ego.x_m, scene.ego.y_m, scene.ego.yaw_rad)
         self.states_pub.publish(ma.states_to_msg(states, pose, stamp, self.factory, base))
+        if self.rgb_pub.get_subscription_count():  # a picture for a viewer only: costs ~1 ms per frame
+            self.rgb_pub.publish(ma.rgb_to_image(render_rgb(raster, self.cfg), stamp, self.factory, base))
         self.inputs.mark_drawn(stamp)
         self.frames_published += 1
         return True
