@@ -53,6 +53,7 @@ from vtt_ros.train.samples import SampleSpec, build_samples
 
 MODES = ("open-loop", "log-sim", "world-sim")
 PLANNERS = ("vtt", "constant_velocity", "expert")
+PLANNERS_WITHOUT_COST_MAPS = frozenset({"constant_velocity"})
 
 
 def find_logs(path: Path, split: str | None) -> list[Path]:
@@ -125,7 +126,8 @@ class Evaluation:
                 harness.wait_ready(stack)
                 if self.args.mode == "open-loop":
                     result = run_open_loop(harness, stack, log_path, self.args.max_seconds,
-                                           self.args.frames_in_flight)
+                                           self.args.frames_in_flight,
+                                           expect_cost_maps=planner not in PLANNERS_WITHOUT_COST_MAPS)
                     self._add_open_loop(planner, log, result.plans, result.cost_maps)
                 elif self.args.mode == "log-sim":
                     result = run_log_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m, self.args.max_seconds)

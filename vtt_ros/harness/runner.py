@@ -3,12 +3,20 @@
 - open-loop: publish the recorded inputs stamp by stamp (lock-step: the next stamp goes out when the plan of
   this one is in), record every output, return the plans.
 - log-sim: the ego is simulated: each 0.1 s step publishes the log's perception / lights at that time and the
-  simulated odometry, waits for the plan, advances the clock half a step so the controller answers with the new
-  plan, and moves the ego with that command through the kinematic bicycle. Other agents replay the log.
+  simulated odometry, waits for the plan and for the controller's command for that plan (controller_node runs
+  ``lockstep``: one command per plan, at the plan's stamp), and moves the ego with that command through the
+  kinematic bicycle. Other agents replay the log.
 - world-sim: the same loop, but other agents come from the log's SUMO world (restarted from its saved state),
   where the ego vehicle is moved to the simulated pose each step, so traffic reacts to it.
 
 No wall-clock sleeps pace the replay; a missing answer within ``answer_timeout_s`` is a loss and fails loudly.
+
+Deterministic: the same replay twice gives identical plans, commands and metrics. Every node's output depends
+only on its inputs, never on arrival timing: within one stamp perception and lights go out before the odometry
+that triggers the frame (bev_node draws when that stamp's perception is in, as the training samples are made);
+the controller answers plans in lock-step instead of on a timer; and its solver gets no wall-time limit
+(``solver.time_limit_s: 0``, ``solver.max_iter`` still bounds a solve), which under load would cut solves short at
+different iterations.
 """
 
 from __future__ import annotations
@@ -42,6 +50,8 @@ from vtt_ros.scene import EgoState, ObjectsFrame, TrafficLightsFrame, Trajectory
 from vtt_ros.units import NS_PER_S
 
 SIM_STEP_NS = NS_PER_S // 10
+# controller_node in replays: one command per plan at the plan's stamp, no wall-time limit on a solve
+REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0"}
 RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COST_TOPICS = [t.name for t in topics.GRIDS]
 # topic -> (msgtype, QoS) of every stack output the harness records
@@ -113,7 +123,7 @@ class StackProcess:
         for params_file in options.params_files:
             args += ["--params-file", params_file]
         params = {"use_sim_time": "true", "trigger": "odometry", "backend": options.backend,
-                  "num_threads": str(options.num_threads), **options.extra_params}
+                  "num_threads": str(options.num_threads), **REPLAY_CONTROLLER_PARAMS, **options.extra_params}
         if options.checkpoint:
             params["checkpoint"] = options.checkpoint
         if options.input_queue_depth is not None:
@@ -236,6 +246,15 @@ class Harness:
             raise ReplayLossError(f"no /control/actuation after {after_ns} ns (log: {stack.log_path})")
         return self.commands[min(s for s in self.commands if s >= after_ns)]
 
+    def wait_command_for(self, plan_stamp_ns: int, stack: StackProcess) -> Any:
+        """The lockstep controller's command for the plan of ``plan_stamp_ns`` (stamped with it)."""
+        if not self.spin_until(lambda: plan_stamp_ns in self.commands or not stack.alive(), self.answer_timeout_s) \
+                or plan_stamp_ns not in self.commands:
+            raise ReplayLossError(f"no /control/actuation for the plan of {plan_stamp_ns} within "
+                                  f"{self.answer_timeout_s} s (is controller_node running with lockstep:=true? "
+                                  f"log: {stack.log_path})")
+        return self.commands[plan_stamp_ns]
+
     def wait_ready(self, stack: StackProcess, timeout_s: float = 90.0) -> None:
         """The stack is up when every node has subscribed its input (the planner loads its checkpoint first)."""
         wanted = {("bev_node", topics.ODOMETRY.name), ("planner_node", topics.BEV.name),
@@ -259,7 +278,7 @@ class Harness:
 
 
 def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float | None = None,
-                  frames_in_flight: int = 1) -> ReplayResult:
+                  frames_in_flight: int = 1, expect_cost_maps: bool | None = None) -> ReplayResult:
     """Publish the bag's inputs and collect one plan per odometry stamp (the first ``max_s``).
 
     ``frames_in_flight = 1``: lock-step (the next stamp goes out when the plan of this one is in).
@@ -268,9 +287,10 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float
     frames waiting for their plan; bev_node and the harness then work while planner_node infers, so the
     replay runs at the pace of the slower side (the planner at the paper config; bev_node + harness at the
     default one). The plans are the same: every frame is still planned on its own inputs.
+    ``expect_cost_maps``: the backend publishes cost maps (wait for them with each plan); None: unknown.
     """
     start = time.monotonic()
-    messages = list(read_raw(bag))
+    messages = odometry_last_in_each_stamp(list(read_raw(bag)))
     if max_s is not None and messages:
         end_ns = messages[0][2] + int(max_s * NS_PER_S)
         messages = [m for m in messages if m[2] <= end_ns]
@@ -290,9 +310,9 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float
             if frames_in_flight > 1:
                 harness.wait_drawn(t_ns, stack)
             while len(waiting) >= frames_in_flight:
-                _collect_plan(harness, stack, result, waiting.pop(0))
+                _collect_plan(harness, stack, result, waiting.pop(0), expect_cost_maps)
     while waiting:
-        _collect_plan(harness, stack, result, waiting.pop(0))
+        _collect_plan(harness, stack, result, waiting.pop(0), expect_cost_maps)
     result.wall_s = time.monotonic() - start
     result.sim_s = (odometry_stamps[-1] - odometry_stamps[0]) / NS_PER_S if len(odometry_stamps) > 1 else 0.0
     result.recorded = dict(harness.recorder.counts)
@@ -300,10 +320,24 @@ def run_open_loop(harness: Harness, stack: StackProcess, bag: Path, max_s: float
     return result
 
 
-def _collect_plan(harness: Harness, stack: StackProcess, result: ReplayResult, t_ns: int) -> None:
+def odometry_last_in_each_stamp(messages: list[tuple[str, str, int, bytes]]) -> list[tuple[str, str, int, bytes]]:
+    """Bag messages in stamp order with each stamp's odometry after its perception and lights (a stable sort).
+
+    A bag records the topics of one stamp in any order. bev_node draws a frame when its odometry arrives and the
+    perception of that stamp is in; before the first perception message it cannot know one will come and draws
+    at once. Sending odometry last makes every frame, the first included, see its own perception.
+    """
+    return sorted(messages, key=lambda m: (m[2], m[0] == topics.ODOMETRY.name))
+
+
+def _collect_plan(harness: Harness, stack: StackProcess, result: ReplayResult, t_ns: int,
+                  expect_cost_maps: bool | None) -> None:
     result.plans[t_ns] = ma.trajectory_from_path(harness.wait_plan(t_ns, stack))
-    if harness.cost_maps or result.cost_maps or len(result.plans) == 1:  # a backend without cost maps: no wait
-        harness.spin_until(lambda: len(harness.cost_maps.get(t_ns, {})) == 12, 0.5)
+    if expect_cost_maps:  # published right after the plan: wait for all 12, however loaded the machine is
+        harness.spin_until(lambda: len(harness.cost_maps.get(t_ns, {})) == 12 or not stack.alive(),
+                           harness.answer_timeout_s)
+    elif expect_cost_maps is None and (harness.cost_maps or result.cost_maps or len(result.plans) == 1):
+        harness.spin_until(lambda: len(harness.cost_maps.get(t_ns, {})) == 12, 0.5)  # unknown backend: a guess
     maps = harness.cost_maps_at(t_ns)
     if maps is not None:
         result.cost_maps[t_ns] = maps
@@ -400,9 +434,7 @@ def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_
             harness.publish_msg(topics.LIGHTS.name, t, ma.lights_to_markers(lights, factory))
         harness.publish_msg(topics.ODOMETRY.name, t, ma.ego_to_odometry(ego, factory))
         result.plans[t] = ma.trajectory_from_path(harness.wait_plan(t, stack))
-        half = t + SIM_STEP_NS // 2
-        harness.publish_clock(half)  # the controller's timer fires on this tick with the new plan
-        command = command_from_msgs(harness.wait_command(half, stack))
+        command = command_from_msgs(harness.wait_command_for(t, stack))  # lockstep: the command for plan t
         ego = bicycle.step(ego, command.accel_mps2, command.steering_rad, SIM_STEP_NS / NS_PER_S)
     result.wall_s = time.monotonic() - start
     result.sim_s = (stamps[-1] - t0) / NS_PER_S

@@ -1,8 +1,10 @@
 """controller_node: track the planner's Path with the LTV-MPC (thin rclpy shell; math in vtt_ros.control).
 
 Subscribes ``/planning/trajectory`` (nav_msgs/Path in ``map``, poses stamped at plan time + k * 0.5 s) and
-``/localization/odometry`` (nav_msgs/Odometry, ``map`` -> ``base_link``). Every ``1 / rate_hz`` s it publishes,
-with the identical header (stamp = now, ``base_link``):
+``/localization/odometry`` (nav_msgs/Odometry, ``map`` -> ``base_link``). Every ``1 / rate_hz`` s
+(``lockstep: false``, live use) or once per received plan at the plan's stamp (``lockstep: true``: in step with
+the planner, what replays use for identical results run after run) it publishes, with the identical header
+(stamp = now, ``base_link``):
 
 - ``/control/cmd_twist`` geometry_msgs/TwistStamped: ``linear.x`` target speed (m/s), ``angular.z`` yaw rate;
 - ``/control/actuation`` sensor_msgs/JointState: ``name = [accel_mps2, steering_angle_rad, curvature_1pm]``,
@@ -33,13 +35,24 @@ from msg_adapters.control import command_to_actuation, command_to_twist
 from vtt_ros import topics
 from vtt_ros.control import CommandMode, ControlCommand, ControlInputLimits, MpcConfig, MpcController, input_problem
 from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, create_output_publisher, guarded, qos_of, run_node
-from vtt_ros.nodes.params import Param, ParameterTable, bound, declare_table, read_config, table_values
+from vtt_ros.nodes.params import (
+    Param,
+    ParameterTable,
+    bound,
+    check_choices,
+    declare_table,
+    read_config,
+    table_values,
+)
 from vtt_ros.scene import EgoState, Trajectory
 
 _MPC = MpcConfig()
 _LIM = ControlInputLimits()
 PARAMETERS: ParameterTable = {
-    "rate_hz": Param(20.0, "commands per second, Hz (a change restarts the timer)", (1.0, 200.0)),
+    "lockstep": Param(False, "false: one command every 1/rate_hz s (live use); true: one command per received "
+                      "plan, computed at the plan's stamp once odometry of that stamp is in - lock-step with the "
+                      "planner, identical results run after run (replays)"),
+    "rate_hz": Param(20.0, "lockstep=false: commands per second, Hz (a change restarts the timer)", (1.0, 200.0)),
     **bound(MpcConfig, {
         "horizon_steps": Param(_MPC.horizon_steps, "MPC horizon in steps of dt_s (horizon_steps * dt_s <= 20 s; "
                                "a change rebuilds the QP)", (2, 200)),
@@ -126,7 +139,14 @@ class ControllerNode(Node):
         # a volatile subscription, as before (the plan is published latched for late-joining visualisers)
         self.create_subscription(Path, topics.TRAJECTORY.name, self.on_trajectory, STREAM_QOS)
         self.create_subscription(Odometry, topics.ODOMETRY.name, self.on_odometry, qos_of(topics.ODOMETRY))
-        self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
+        self._pending_plan_stamp_ns: int | None = None  # lockstep: a plan waiting for its odometry
+        self.timer = self._command_timer()
+
+    def _command_timer(self) -> Any:
+        """The rate_hz timer; None with lockstep (each plan is answered instead)."""
+        if self.param("lockstep"):
+            return None
+        return self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
 
     # -- parameters ---------------------------------------------------------------------------------------
     def param(self, name: str) -> Any:
@@ -138,6 +158,7 @@ class ControllerNode(Node):
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:
             values = self._values(params)
+            check_choices(PARAMETERS, values)
             mpc_config_from_values(values)
             limits_from_values(values)
         except (ValueError, TypeError) as err:
@@ -148,9 +169,10 @@ class ControllerNode(Node):
         values = self._values()
         self.controller.configure(mpc_config_from_values(values))
         self.limits = limits_from_values(values)
-        if any(p.name == "rate_hz" for p in params):
-            self.destroy_timer(self.timer)  # not cancel(): a cancelled ready timer raises in the executor
-            self.timer = self.create_timer(1.0 / self.param("rate_hz"), self.on_timer)
+        if any(p.name in ("rate_hz", "lockstep") for p in params):
+            if self.timer is not None:
+                self.destroy_timer(self.timer)  # not cancel(): a cancelled ready timer raises in the executor
+            self.timer = self._command_timer()
 
     # -- inputs -------------------------------------------------------------------------------------------
     @guarded
@@ -160,6 +182,21 @@ class ControllerNode(Node):
         except ma.AdapterError as err:
             self.trajectory = None  # the planner's newest intent is unknown: stop rather than follow an old one
             self._warn(f"trajectory rejected, braking: {err}", "trajectory rejected")
+            if self.param("lockstep"):
+                self.publish_command(self.compute(self.get_clock().now().nanoseconds))
+            return
+        if self.param("lockstep"):
+            self._pending_plan_stamp_ns = self.trajectory.stamp_ns
+            self._answer_pending_plan()
+
+    def _answer_pending_plan(self) -> None:
+        """lockstep: the command for the pending plan, at the plan's stamp, once odometry has caught up
+        with it (plan and odometry arrive on different topics, in either order)."""
+        stamp = self._pending_plan_stamp_ns
+        if stamp is None or self.ego is None or self.ego.stamp_ns < stamp:
+            return
+        self._pending_plan_stamp_ns = None
+        self.publish_command(self.compute(stamp))
 
     @guarded
     def on_odometry(self, msg: Odometry) -> None:
@@ -167,6 +204,8 @@ class ControllerNode(Node):
             self.ego = ma.ego_from_odometry(msg, self.param("map_frame"), self.param("base_frame"))
         except ma.AdapterError as err:
             self._warn(f"odometry rejected: {err}", "odometry rejected")
+            return
+        self._answer_pending_plan()
 
     # -- output -------------------------------------------------------------------------------------------
     @guarded
