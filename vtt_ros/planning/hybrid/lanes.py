@@ -1,0 +1,144 @@
+"""Lane graph derived from a ``LaneMap`` by geometry: successors (end near start, heading continuous) and
+neighbours (parallel lanes about one lane width to the side, same direction). Map frame, metres."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vtt_ros.geometry import arc_lengths, dedupe, point_at, segment_projections, wrap_angle
+from vtt_ros.scene import Lane, LaneMap
+
+
+@dataclass(frozen=True)
+class LaneGraphConfig:
+    """Tolerances of the geometric lane graph."""
+
+    connect_m: float = 2.0  # a lane's start this close to another's end continues it
+    connect_heading_rad: float = 0.7  # ... with at most this heading jump
+    neighbour_heading_rad: float = 0.35  # a neighbour runs this parallel
+    neighbour_gap_tolerance: float = 0.35  # |lateral gap - mean width| <= this fraction of the mean width
+    locate_heading_rad: float = math.pi / 4  # an agent is in a lane only when heading within this of it
+
+
+@dataclass(frozen=True)
+class LanePosition:
+    """Where a pose sits on a lane: lane index, arc length ``s_m``, signed lateral offset (left +), m."""
+
+    index: int
+    s_m: float
+    lateral_m: float
+
+
+class LaneGraph:
+    """Lanes of a map with usable centerlines (>= 2 distinct points) and their geometric successors."""
+
+    def __init__(self, lane_map: LaneMap | None, cfg: LaneGraphConfig | None = None) -> None:
+        self.cfg = cfg or LaneGraphConfig()
+        lanes = [] if lane_map is None else lane_map.lanes
+        self.lanes: list[Lane] = []
+        self.lines: list[np.ndarray] = []
+        for lane in lanes:
+            line = dedupe(lane.centerline, 1e-3)
+            if len(line) >= 2:
+                self.lanes.append(lane)
+                self.lines.append(line)
+        self.arcs = [arc_lengths(line) for line in self.lines]
+        self.index_of = {lane.lane_id: k for k, lane in enumerate(self.lanes)}
+        self.successors = self._successors()
+
+    def __len__(self) -> int:
+        return len(self.lanes)
+
+    def _successors(self) -> list[list[int]]:
+        if not self.lines:
+            return []
+        starts = np.array([line[0] for line in self.lines])
+        start_heading = np.array([_heading(line[1] - line[0]) for line in self.lines])
+        out = []
+        for k, line in enumerate(self.lines):
+            gap = np.hypot(*(starts - line[-1]).T)
+            turn = np.abs(wrap_angle(start_heading - _heading(line[-1] - line[-2])))
+            ok = (gap <= self.cfg.connect_m) & (turn <= self.cfg.connect_heading_rad)
+            ok[k] = False
+            out.append([int(j) for j in np.flatnonzero(ok)])
+        return out
+
+    def locate(self, xy: np.ndarray, yaw_rad: float, max_lateral_m: float | None = None) -> LanePosition | None:
+        """The best-fitting lane of a pose (map): within half its width (or ``max_lateral_m``) of the centerline and
+        heading within ``locate_heading_rad``; the lowest lateral-plus-heading cost wins. None when no lane fits."""
+        best, best_cost = None, math.inf
+        for k, line in enumerate(self.lines):
+            s, dist = segment_projections(np.asarray(xy, dtype=np.float64).reshape(1, 2), line)
+            seg = int(np.argmin(dist[0]))
+            reach = max_lateral_m if max_lateral_m is not None else 0.5 * self.lanes[k].width_m
+            d = line[seg + 1] - line[seg]
+            dyaw = abs(float(wrap_angle(yaw_rad - _heading(d))))
+            if dist[0, seg] > reach or dyaw > self.cfg.locate_heading_rad:
+                continue
+            cost = dist[0, seg] / max(0.5 * self.lanes[k].width_m, 0.1) + dyaw
+            if cost < best_cost:
+                rel = np.asarray(xy).reshape(2) - line[seg]
+                side = math.copysign(1.0, d[0] * rel[1] - d[1] * rel[0])
+                best, best_cost = LanePosition(k, float(s[0, seg]), side * float(dist[0, seg])), cost
+        return best
+
+    def neighbours(self, index: int, s_m: float) -> dict[str, int]:
+        """Parallel same-direction lanes beside lane ``index`` at arc ``s_m``: {'left': k, 'right': k} (if any)."""
+        xy, heading = point_at(self.lines[index], np.array([s_m]))
+        out: dict[str, tuple[float, int]] = {}
+        for k, line in enumerate(self.lines):
+            if k == index:
+                continue
+            _, dist = segment_projections(xy, line)
+            seg = int(np.argmin(dist[0]))
+            d = line[seg + 1] - line[seg]
+            if abs(float(wrap_angle(_heading(d) - heading[0]))) > self.cfg.neighbour_heading_rad:
+                continue
+            width = 0.5 * (self.lanes[k].width_m + self.lanes[index].width_m)
+            gap = float(dist[0, seg])
+            if abs(gap - width) > self.cfg.neighbour_gap_tolerance * width:
+                continue
+            rel = line[seg] + d * 0.5 - xy[0]
+            side = "left" if math.cos(heading[0]) * rel[1] - math.sin(heading[0]) * rel[0] > 0 else "right"
+            if side not in out or abs(gap - width) < out[side][0]:
+                out[side] = (abs(gap - width), k)
+        return {side: k for side, (_, k) in sorted(out.items())}
+
+    def path(self, index: int, s_m: float, length_m: float, route: np.ndarray | None = None) -> np.ndarray:
+        """Centerline ``[M, 2]`` from arc ``s_m`` on lane ``index`` on through successors for ``length_m``.
+
+        At a fork the successor nearest the ``route`` polyline is taken (without a route the straightest); after
+        the last lane the path goes straight on (:func:`point_at` extends it).
+        """
+        arc = self.arcs[index]
+        pts = [point_at(self.lines[index], np.array([s_m]))[0], self.lines[index][arc > s_m]]
+        covered, k, seen = arc[-1] - s_m, index, {index}
+        while covered < length_m:
+            nxt = [j for j in self.successors[k] if j not in seen]
+            if not nxt:
+                break
+            k = self._pick(k, nxt, route)
+            seen.add(k)
+            pts.append(self.lines[k][1:])
+            covered += self.arcs[k][-1]
+        return dedupe(np.vstack(pts), 1e-3)
+
+    def _pick(self, k: int, options: list[int], route: np.ndarray | None) -> int:
+        if route is not None and len(route) >= 2:
+            cost = [float(np.mean(_distances(self.lines[j][: min(len(self.lines[j]), 6)], route))) for j in options]
+        else:
+            end = _heading(self.lines[k][-1] - self.lines[k][-2])
+            cost = [abs(float(wrap_angle(_heading(self.lines[j][1] - self.lines[j][0]) - end))) for j in options]
+        return options[int(np.argmin(cost))]
+
+
+def _distances(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance ``[P]`` (m) of each point to a polyline."""
+    return segment_projections(points, line)[1].min(axis=1)
+
+
+def _heading(d: np.ndarray) -> float:
+    return math.atan2(float(d[1]), float(d[0]))
