@@ -1,9 +1,15 @@
-"""One planning cycle, ROS-free: backend inference -> safety gate -> map-frame trajectory + cost grids."""
+"""One planning cycle, ROS-free: backend inference -> safety gate -> map-frame trajectory + cost grids.
+
+``mode="vtt"`` (default): the backend's trajectory, vetoed by the safety gate (a safe stop on a violation).
+``mode="hybrid"`` / ``"rules"``: :class:`~vtt_ros.planning.hybrid.HybridPlanner` scores lane proposals (plus, for
+``hybrid``, the backend's trajectory and its learned cost maps) and publishes the best admissible one; it needs the
+lane map, route and traffic lights passed to :meth:`PlanningPipeline.plan`.
+"""
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -12,9 +18,12 @@ from vtt_ros.bev.costmap import EgoGrid
 from vtt_ros.bev.geometry import ego_to_world
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.planning.backends import BackendOutput, PlannerBackend
+from vtt_ros.planning.hybrid import HybridConfig, HybridPlan, HybridPlanner
 from vtt_ros.planning.prediction import predict_boxes_ego
 from vtt_ros.planning.safety import GateResult, SafetyLimits, check_trajectory, safe_stop
-from vtt_ros.scene import EgoState, ObjectsFrame, Trajectory
+from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame, Trajectory
+
+MODES = ("vtt", "hybrid", "rules")
 
 
 @dataclass
@@ -30,23 +39,38 @@ class PlanResult:
     grid: EgoGrid | None  # geometry of the cost maps (None when the backend has none)
     svf_grid: EgoGrid | None  # geometry of the route SVF
     timings_ms: dict[str, float] = field(default_factory=dict)
+    hybrid: HybridPlan | None = None  # every candidate and its scores (modes "hybrid" / "rules")
 
 
 class PlanningPipeline:
-    """Runs a backend, gates its plan, falls back to a comfortable stop along the last valid path."""
+    """Runs a backend, gates its plan, falls back to a comfortable stop along the last valid path (``mode="vtt"``),
+    or lets the hybrid planner choose among proposals (``"hybrid"``, ``"rules"``; ``hybrid_cfg`` its parameters)."""
 
     def __init__(self, backend: PlannerBackend, bev_cfg: BevConfig, limits: SafetyLimits | None = None,
-                 dt_s: float = 0.5, safety_enabled: bool = True) -> None:
+                 dt_s: float = 0.5, safety_enabled: bool = True, mode: str = "vtt",
+                 hybrid_cfg: HybridConfig | None = None) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, not '{mode}'")
         self.backend = backend
         self.bev_cfg = bev_cfg
         self.limits = limits or SafetyLimits()
         self.dt_s = dt_s
         self.safety_enabled = safety_enabled
+        self.mode = mode
+        self.hybrid: HybridPlanner | None = None
+        if mode != "vtt":
+            cfg = hybrid_cfg or HybridConfig()
+            cfg = replace(cfg, mode=mode, proposals=replace(cfg.proposals, dt_s=dt_s), geometry=bev_cfg.vehicle)
+            self.hybrid = HybridPlanner(cfg, raster=bev_cfg)
         self._last_valid: tuple[np.ndarray, EgoPose] | None = None
 
     def plan(self, bev: np.ndarray, states: np.ndarray, pose: EgoPose, stamp_ns: int,
-             objects: ObjectsFrame | None = None) -> PlanResult:
-        """Plan for one raster; ``objects`` (newest perception, map frame) feeds the collision check."""
+             objects: ObjectsFrame | None = None, lane_map: LaneMap | None = None, route: Route | None = None,
+             lights: TrafficLightsFrame | None = None) -> PlanResult:
+        """Plan for one raster; ``objects`` (newest perception, map frame) feeds the collision check.
+
+        ``lane_map``, ``route`` and ``lights`` (map frame, newest) are used by the hybrid / rules modes only.
+        """
         if bev.shape[0] != self.bev_cfg.num_channels:
             raise ValueError(f"BEV has {bev.shape[0]} channels, the planner expects {self.bev_cfg.num_channels}")
         t0 = time.perf_counter()
@@ -56,15 +80,22 @@ class PlanningPipeline:
         v0 = float(states[0])
         times = self.dt_s * np.arange(1, len(plan) + 1)
         ego = EgoState(stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad, v0)
-        if self.safety_enabled:
+        hybrid = None
+        if self.hybrid is not None:
+            ego = EgoState(stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad, v0, float(states[1]))
+            hybrid = self.hybrid.plan(ego, lane_map, route, objects, lights, out if self.mode == "hybrid" else None)
+            plan = hybrid.trajectory_ego
+            times = self.dt_s * np.arange(1, len(plan) + 1)
+            gate = GateResult(not hybrid.fallback, [hybrid.stop_reason] if hybrid.stop_reason else [])
+        elif self.safety_enabled:
             boxes = predict_boxes_ego(objects, ego, times)
             gate = check_trajectory(plan, v0, self.dt_s, bev, self.bev_cfg, boxes, self.limits)
         else:
             gate = GateResult(True, ["safety gate disabled"])
         used_stop = not gate.ok
-        if used_stop:
+        if used_stop and hybrid is None:  # (the hybrid planner's fallback stop is already its plan)
             plan = safe_stop(self._last_valid_path_in(ego), v0, self.dt_s, len(plan), self.limits.safe_stop_decel_mps2)
-        else:
+        elif hybrid is None:
             self._last_valid = (out.trajectory_ego, pose)
         t2 = time.perf_counter()
         xy = ego_to_world(plan[:, :2], pose.x_m, pose.y_m, pose.yaw_rad)
@@ -72,7 +103,9 @@ class PlanningPipeline:
         grid = self._grid(out.cost_maps.shape[-2:], out.grid_stride_px, ego) if out.cost_maps is not None else None
         svf_grid = self._grid(out.route_svf.shape, out.svf_stride_px, ego) if out.route_svf is not None else None
         timings = {**out.timings_ms, "backend_ms": (t1 - t0) * 1e3, "safety_ms": (t2 - t1) * 1e3}
-        return PlanResult(stamp_ns, plan, traj, out, gate, used_stop, grid, svf_grid, timings)
+        if hybrid is not None:
+            timings.update({f"hybrid_{k}": v for k, v in hybrid.timings_ms.items()})
+        return PlanResult(stamp_ns, plan, traj, out, gate, used_stop, grid, svf_grid, timings, hybrid)
 
     def _grid(self, shape: tuple[int, int], stride: float, ego: EgoState) -> EgoGrid:
         """A coarse grid whose cells each cover ``stride x stride`` BEV pixels, aligned with the raster."""

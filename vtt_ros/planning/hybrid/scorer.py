@@ -198,15 +198,18 @@ def overlaps(ego_boxes: np.ndarray, obj_boxes: np.ndarray) -> np.ndarray:
 def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) -> np.ndarray:
     """0 when the proposal collides through its own fault, else 1. ``[P]``
 
-    Not the ego's fault: touching while standing, being hit from behind while slower than the object, and objects
-    that already overlap the ego now (nothing the plan can change)."""
+    Judged at each object's first contact. Not the ego's fault: touching while standing, being hit from behind
+    while slower than the object, and objects that already overlap the ego now (nothing the plan can change)."""
     fc = ctx.forecast
     hit = overlaps(kin.boxes, fc.boxes)  # [P, T, N]
     if not hit.any():
         return np.ones(len(kin.v))
     now = boxes_overlap(boxes_corners(np.broadcast_to(_ego_box_now(ctx), fc.current.shape)),
                         boxes_corners(fc.current)) if len(fc) else np.zeros(0, dtype=bool)
-    ip, it, io = np.nonzero(hit & ~now[None, None, :])
+    hit &= ~now[None, None, :]
+    # each object's first contact decides (afterwards the boxes pass through each other in the forecast)
+    ip, io = np.nonzero(hit.any(axis=1))
+    it = np.argmax(hit[ip, :, io], axis=1)
     ego = kin.boxes[ip, it]
     rel = fc.boxes[io, it, :2] - ego[:, :2]
     along = np.cos(ego[:, 2]) * rel[:, 0] + np.sin(ego[:, 2]) * rel[:, 1]  # object centre ahead of the ego's (+)
