@@ -7,7 +7,7 @@ from hybrid_scenes import LIMIT_MPS, STOP_X_M, car, ego, lights, objects, road, 
 
 from vtt_ros.planning.backends import BackendOutput
 from vtt_ros.planning.hybrid import HybridConfig, HybridPlanner
-from vtt_ros.scene import LightState, VehicleGeometry
+from vtt_ros.scene import EgoState, LightState, VehicleGeometry
 
 GEOM = VehicleGeometry()
 FRONT_M = GEOM.length_m - GEOM.rear_overhang_m
@@ -148,3 +148,10 @@ def test_same_input_twice_gives_identical_output():
         assert a.index == b.index and a.labels == b.labels and a.stop_reason == b.stop_reason
         for name in a.scores:
             np.testing.assert_array_equal(a.scores[name], b.scores[name])
+
+
+def test_an_ego_partly_off_the_lane_drives_back_instead_of_stopping():
+    # 1.2 m right of a 3.5 m lane's centre: the right corners are off the road now; returning is admissible
+    plan = HybridPlanner().plan(EgoState(0, 0.0, -1.2, 0.0, 10.0), road(lanes=1), route())
+    assert not plan.fallback and plan.stop_reason is None
+    assert plan.trajectory_ego[-1, 1] > 0.7 and plan.trajectory_ego[-1, 3] > 9.0

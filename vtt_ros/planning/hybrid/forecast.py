@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vtt_ros.geometry import point_at
-from vtt_ros.planning.hybrid.lanes import LaneGraph
+from vtt_ros.planning.hybrid.lanes import LaneGraph, LanePosition
 from vtt_ros.scene import ObjectsFrame
 
 LANE_CLASSES = frozenset({"car", "truck", "bus", "vehicle", "motorcycle", "trailer", "van"})
@@ -54,8 +54,13 @@ def forecast(frame: ObjectsFrame | None, graph: LaneGraph, stamp_ns: int, times_
     on_lane = np.zeros(n, dtype=bool)
     lag_s = 0.0 if frame is None else (stamp_ns - frame.stamp_ns) / 1e9
     t_all = np.concatenate([[0.0], times_s]) + lag_s  # from the observation
+    lanes = [obj.object_class.lower() in LANE_CLASSES and obj.speed_mps >= cfg.min_moving_mps for obj in objs]
+    positions: list[LanePosition | None] = [None] * n
+    if any(lanes) and len(graph):
+        positions = graph.locate_many(np.array([[o.x_m, o.y_m] for o in objs]), np.array([o.yaw_rad for o in objs]),
+                                      _reach(graph, cfg))
     for i, obj in enumerate(objs):
-        track, on_lane[i] = _one(obj, graph, t_all, cfg)
+        track, on_lane[i] = _one(obj, positions[i] if lanes[i] else None, graph, t_all, cfg)
         boxes[i, :, :3], current[i, :3] = track[1:], track[0]
         boxes[i, :, 3:], current[i, 3:] = (obj.length_m, obj.width_m), (obj.length_m, obj.width_m)
     speeds = np.array([max(0.0, o.speed_mps) for o in objs], dtype=np.float64)
@@ -63,15 +68,12 @@ def forecast(frame: ObjectsFrame | None, graph: LaneGraph, stamp_ns: int, times_
     return Forecast(boxes, speeds, ids, on_lane, current, times_s)
 
 
-def _one(obj: object, graph: LaneGraph, t_s: np.ndarray, cfg: ForecastConfig) -> tuple[np.ndarray, bool]:
+def _one(obj: object, pos: LanePosition | None, graph: LaneGraph, t_s: np.ndarray,
+         cfg: ForecastConfig) -> tuple[np.ndarray, bool]:
     """Poses ``[K, 3]`` of one object at ``t_s [K]`` after its observation, and whether it followed a lane."""
     v = max(0.0, float(obj.speed_mps))
     if v < cfg.min_moving_mps:
         return np.tile([obj.x_m, obj.y_m, obj.yaw_rad], (len(t_s), 1)), False
-    pos = None
-    if obj.object_class.lower() in LANE_CLASSES and len(graph):
-        pos = graph.locate(np.array([obj.x_m, obj.y_m]), obj.yaw_rad,
-                           max_lateral_m=None if cfg.lane_reach_m <= 0 else _reach(graph, obj, cfg))
     if pos is None:
         travel = v * t_s
         return np.column_stack([obj.x_m + travel * np.cos(obj.yaw_rad), obj.y_m + travel * np.sin(obj.yaw_rad),
@@ -83,6 +85,6 @@ def _one(obj: object, graph: LaneGraph, t_s: np.ndarray, cfg: ForecastConfig) ->
     return np.column_stack([xy, heading]), True
 
 
-def _reach(graph: LaneGraph, obj: object, cfg: ForecastConfig) -> float:
-    widths = [lane.width_m for lane in graph.lanes]
-    return 0.5 * float(np.median(widths)) + cfg.lane_reach_m
+def _reach(graph: LaneGraph, cfg: ForecastConfig) -> float:
+    """Lateral reach (m) to snap an object to a lane: half the median lane width plus ``lane_reach_m``."""
+    return 0.5 * float(np.median([lane.width_m for lane in graph.lanes])) + cfg.lane_reach_m

@@ -48,6 +48,7 @@ class LaneGraph:
         self.arcs = [arc_lengths(line) for line in self.lines]
         self.index_of = {lane.lane_id: k for k, lane in enumerate(self.lanes)}
         self.successors = self._successors()
+        self._segments()
 
     def __len__(self) -> int:
         return len(self.lanes)
@@ -66,45 +67,69 @@ class LaneGraph:
             out.append([int(j) for j in np.flatnonzero(ok)])
         return out
 
+    def _segments(self) -> None:
+        """All lane segments as flat arrays (vectorised queries over the whole map)."""
+        if not self.lines:
+            z = np.zeros((0, 2))
+            self.seg_start, self.seg_end, self.seg_lane = z, z, np.zeros(0, dtype=int)
+            self.seg_s0, self.seg_heading, self.seg_half_width = np.zeros(0), np.zeros(0), np.zeros(0)
+            return
+        self.seg_start = np.concatenate([line[:-1] for line in self.lines])
+        self.seg_end = np.concatenate([line[1:] for line in self.lines])
+        self.seg_lane = np.concatenate([np.full(len(line) - 1, k) for k, line in enumerate(self.lines)])
+        self.seg_s0 = np.concatenate([arc[:-1] for arc in self.arcs])
+        d = self.seg_end - self.seg_start
+        self.seg_heading = np.arctan2(d[:, 1], d[:, 0])
+        self.seg_half_width = 0.5 * np.array([self.lanes[k].width_m for k in self.seg_lane])
+
+    def _project(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Points ``[Q, 2]`` on every segment: (arc length on its lane, distance, signed lateral), each ``[Q, S]``."""
+        seg = self.seg_end - self.seg_start
+        length = np.maximum(np.hypot(seg[:, 0], seg[:, 1]), 1e-12)
+        rx = xy[:, 0:1] - self.seg_start[None, :, 0]
+        ry = xy[:, 1:2] - self.seg_start[None, :, 1]
+        along = (rx * seg[:, 0] + ry * seg[:, 1]) / length
+        lateral = (seg[:, 0] * ry - seg[:, 1] * rx) / length  # left of the segment +
+        frac = np.clip(along / length, 0.0, 1.0)
+        gx, gy = rx - frac * seg[:, 0], ry - frac * seg[:, 1]
+        return self.seg_s0 + frac * length, np.sqrt(gx * gx + gy * gy), lateral
+
+    def locate_many(self, xy: np.ndarray, yaw_rad: np.ndarray,
+                    max_lateral_m: float | None = None) -> list[LanePosition | None]:
+        """:meth:`locate` for points ``[Q, 2]`` with headings ``[Q]`` at once."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if not len(self) or not len(xy):
+            return [None] * len(xy)
+        s, dist, lateral = self._project(xy)
+        dyaw = np.abs(wrap_angle(np.asarray(yaw_rad, dtype=np.float64).reshape(-1, 1) - self.seg_heading[None]))
+        reach = self.seg_half_width[None] if max_lateral_m is None else max_lateral_m
+        cost = dist / np.maximum(self.seg_half_width[None], 0.1) + dyaw
+        cost = np.where((dist <= reach) & (dyaw <= self.cfg.locate_heading_rad), cost, np.inf)
+        best = np.argmin(cost, axis=1)
+        rows = np.arange(len(xy))
+        return [LanePosition(int(self.seg_lane[b]), float(s[q, b]), float(lateral[q, b]))
+                if np.isfinite(cost[q, b]) else None for q, b in zip(rows, best, strict=True)]
+
     def locate(self, xy: np.ndarray, yaw_rad: float, max_lateral_m: float | None = None) -> LanePosition | None:
         """The best-fitting lane of a pose (map): within half its width (or ``max_lateral_m``) of the centerline and
         heading within ``locate_heading_rad``; the lowest lateral-plus-heading cost wins. None when no lane fits."""
-        best, best_cost = None, math.inf
-        for k, line in enumerate(self.lines):
-            s, dist = segment_projections(np.asarray(xy, dtype=np.float64).reshape(1, 2), line)
-            seg = int(np.argmin(dist[0]))
-            reach = max_lateral_m if max_lateral_m is not None else 0.5 * self.lanes[k].width_m
-            d = line[seg + 1] - line[seg]
-            dyaw = abs(float(wrap_angle(yaw_rad - _heading(d))))
-            if dist[0, seg] > reach or dyaw > self.cfg.locate_heading_rad:
-                continue
-            cost = dist[0, seg] / max(0.5 * self.lanes[k].width_m, 0.1) + dyaw
-            if cost < best_cost:
-                rel = np.asarray(xy).reshape(2) - line[seg]
-                side = math.copysign(1.0, d[0] * rel[1] - d[1] * rel[0])
-                best, best_cost = LanePosition(k, float(s[0, seg]), side * float(dist[0, seg])), cost
-        return best
+        return self.locate_many(np.asarray(xy).reshape(1, 2), np.array([yaw_rad]), max_lateral_m)[0]
 
     def neighbours(self, index: int, s_m: float) -> dict[str, int]:
         """Parallel same-direction lanes beside lane ``index`` at arc ``s_m``: {'left': k, 'right': k} (if any)."""
         xy, heading = point_at(self.lines[index], np.array([s_m]))
+        _, dist, lateral = self._project(xy)
+        parallel = np.abs(wrap_angle(self.seg_heading - heading[0])) <= self.cfg.neighbour_heading_rad
+        width = 0.5 * (self.seg_half_width * 2 + self.lanes[index].width_m)
+        # distance to the segment (not its line) so that a lane ending before s_m is no neighbour
+        miss = np.where(parallel & (self.seg_lane != index), np.abs(dist[0] - width), np.inf)
+        ok = miss <= self.cfg.neighbour_gap_tolerance * width
         out: dict[str, tuple[float, int]] = {}
-        for k, line in enumerate(self.lines):
-            if k == index:
-                continue
-            _, dist = segment_projections(xy, line)
-            seg = int(np.argmin(dist[0]))
-            d = line[seg + 1] - line[seg]
-            if abs(float(wrap_angle(_heading(d) - heading[0]))) > self.cfg.neighbour_heading_rad:
-                continue
-            width = 0.5 * (self.lanes[k].width_m + self.lanes[index].width_m)
-            gap = float(dist[0, seg])
-            if abs(gap - width) > self.cfg.neighbour_gap_tolerance * width:
-                continue
-            rel = line[seg] + d * 0.5 - xy[0]
-            side = "left" if math.cos(heading[0]) * rel[1] - math.sin(heading[0]) * rel[0] > 0 else "right"
-            if side not in out or abs(gap - width) < out[side][0]:
-                out[side] = (abs(gap - width), k)
+        for j in np.flatnonzero(ok):
+            side = "left" if lateral[0, j] < 0 else "right"  # the query point is right of a left neighbour
+            k = int(self.seg_lane[j])
+            if side not in out or miss[j] < out[side][0]:
+                out[side] = (float(miss[j]), k)
         return {side: k for side, (_, k) in sorted(out.items())}
 
     def path(self, index: int, s_m: float, length_m: float, route: np.ndarray | None = None) -> np.ndarray:

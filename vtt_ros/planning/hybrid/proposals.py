@@ -25,6 +25,8 @@ from vtt_ros.planning.hybrid.forecast import Forecast
 from vtt_ros.planning.hybrid.lanes import LaneGraph
 from vtt_ros.scene import EgoState, LaneMap, LightState, TrafficLightsFrame, Trajectory, VehicleGeometry
 
+PATH_LENGTH_M = 150.0  # reference paths are sampled this far (6 s at 25 m/s)
+
 
 @dataclass
 class ProposalConfig:
@@ -77,6 +79,7 @@ class _Reference:
     label: str
     kind: str
     limiter: str = "free"
+    uniform: bool = False  # path_ego is already sampled every path_step_m from 0 to PATH_LENGTH_M
 
 
 def generate(ego: EgoState, graph: LaneGraph, lane_map: LaneMap | None, route_xy: np.ndarray | None,
@@ -163,9 +166,7 @@ def _lane_references(ego: EgoState, path: np.ndarray, graph: LaneGraph, index: i
     leaders, limiter = _leaders(ego, path, objects, lights, lane_map, graph, cfg, geometry)
     fractions = np.asarray(cfg.speed_fractions, dtype=np.float64)
     speeds = _idm(v0, fractions * target, leaders, t_sub, cfg, geometry)  # [F, n + 1]
-    s_grid = np.arange(0.0, _path_length(v0, graph.lanes[index], cfg) if index is not None else 120.0,
-                       cfg.path_step_m)
-    xy, heading = point_at(path, s_grid)
+    xy, heading = point_at(path, np.arange(0.0, PATH_LENGTH_M, cfg.path_step_m))  # already as rollout samples
     normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
     lane_id = graph.lanes[index].lane_id if index is not None else -1
     out = []
@@ -173,7 +174,7 @@ def _lane_references(ego: EgoState, path: np.ndarray, graph: LaneGraph, index: i
         local = world_to_ego(xy + offset * normal, ego)
         for frac, v_ref in zip(fractions, speeds, strict=True):
             label = f"lane {lane_id} {relation} {offset:+.1f}m {frac:.0%}"
-            out.append(_Reference(local, v_ref, label, "lane", limiter))
+            out.append(_Reference(local, v_ref, label, "lane", limiter, uniform=True))
     return out
 
 
@@ -307,7 +308,7 @@ def rollout(refs: list[_Reference], v0: float, cfg: ProposalConfig, wheelbase_m:
     Pure pursuit on each path resampled every ``path_step_m`` (curvature clipped), acceleration tracking the
     reference speed (clipped). Returns ``[P, T, 4]`` at ``dt_s * (k + 1)``.
     """
-    paths = np.stack([_resample(r.path_ego, cfg) for r in refs])  # [P, M, 2]
+    paths = np.stack([r.path_ego if r.uniform else _resample(r.path_ego, cfg) for r in refs])  # [P, M, 2]
     v_ref = np.stack([r.v_ref for r in refs])  # [P, n + 1]
     n_sub = v_ref.shape[1] - 1
     per_step = n_sub // cfg.steps
@@ -339,9 +340,9 @@ def rollout(refs: list[_Reference], v0: float, cfg: ProposalConfig, wheelbase_m:
 
 
 def _resample(path: np.ndarray, cfg: ProposalConfig) -> np.ndarray:
-    """``path`` at every ``path_step_m`` from its start to 150 m (straight on past its end)."""
+    """``path`` at every ``path_step_m`` from its start to ``PATH_LENGTH_M`` (straight on past its end)."""
     line = dedupe(path, 1e-3)
     if len(line) < 2:
         line = np.array([[0.0, 0.0], [1.0, 0.0]])
-    xy, _ = point_at(line, np.arange(0.0, 150.0, cfg.path_step_m))
+    xy, _ = point_at(line, np.arange(0.0, PATH_LENGTH_M, cfg.path_step_m))
     return xy

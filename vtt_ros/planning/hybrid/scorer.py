@@ -19,7 +19,6 @@ import numpy as np
 from vtt_ros.geometry import (
     LaneSurface,
     boxes_corners,
-    boxes_overlap,
     ego_to_pixel,
     ego_to_world,
     on_road,
@@ -27,6 +26,7 @@ from vtt_ros.geometry import (
     segments_cross,
     wrap_angle,
 )
+from vtt_ros.geometry.rectangles import rectangles_overlap
 from vtt_ros.planning.backends import BackendOutput
 from vtt_ros.planning.hybrid.forecast import Forecast
 from vtt_ros.scene import EgoState, VehicleGeometry
@@ -180,19 +180,35 @@ def _ego_box_now(ctx: ScoringContext) -> np.ndarray:
 def overlaps(ego_boxes: np.ndarray, obj_boxes: np.ndarray) -> np.ndarray:
     """bool ``[P, T, N]``: ego boxes ``[P, T, 5]`` overlap object boxes ``[N, T, 5]`` at the same step.
 
-    A bounding-circle test first; the separating-axis test only on the pairs that pass it."""
+    A two-circle test first (each box is covered by two circles over its front and rear halves; boxes that
+    overlap have overlapping circles), the separating-axis test (:func:`rectangles_overlap`) on the pairs that
+    pass it."""
     p, t = ego_boxes.shape[:2]
     n = obj_boxes.shape[0]
     out = np.zeros((p, t, n), dtype=bool)
     if n == 0 or p == 0:
         return out
     obj = obj_boxes.transpose(1, 0, 2)  # [T, N, 5]
-    reach = 0.5 * (np.hypot(ego_boxes[..., 3], ego_boxes[..., 4])[..., None] + np.hypot(obj[..., 3], obj[..., 4]))
-    dist = np.hypot(ego_boxes[..., None, 0] - obj[None, ..., 0], ego_boxes[..., None, 1] - obj[None, ..., 1])
-    ip, it, io = np.nonzero(dist <= reach)
+    ce, re = _cover_circles(ego_boxes)  # [P, T, 2, 2], [P, T]
+    co, ro = _cover_circles(obj)  # [T, N, 2, 2], [T, N]
+    dist2 = np.full((p, t, n), np.inf)
+    for i in range(2):  # explicit pairs: numpy reductions over tiny axes are slow
+        for j in range(2):
+            dx = ce[:, :, None, i, 0] - co[None, :, :, j, 0]
+            dy = ce[:, :, None, i, 1] - co[None, :, :, j, 1]
+            dist2 = np.minimum(dist2, dx * dx + dy * dy)
+    ip, it, io = np.nonzero(dist2 <= (re[..., None] + ro[None]) ** 2)
     if len(ip):
-        out[ip, it, io] = boxes_overlap(boxes_corners(ego_boxes[ip, it]), boxes_corners(obj[it, io]))
+        out[ip, it, io] = rectangles_overlap(ego_boxes[ip, it], obj[it, io])
     return out
+
+
+def _cover_circles(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres ``[..., 2, 2]`` and the common radius ``[...]`` of two circles covering boxes ``[..., 5]``."""
+    quarter = 0.25 * boxes[..., 3]
+    d = quarter[..., None] * np.stack([np.cos(boxes[..., 2]), np.sin(boxes[..., 2])], axis=-1)
+    centres = np.stack([boxes[..., :2] + d, boxes[..., :2] - d], axis=-2)
+    return centres, np.hypot(quarter, 0.5 * boxes[..., 4])
 
 
 def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) -> np.ndarray:
@@ -204,8 +220,7 @@ def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreW
     hit = overlaps(kin.boxes, fc.boxes)  # [P, T, N]
     if not hit.any():
         return np.ones(len(kin.v))
-    now = boxes_overlap(boxes_corners(np.broadcast_to(_ego_box_now(ctx), fc.current.shape)),
-                        boxes_corners(fc.current)) if len(fc) else np.zeros(0, dtype=bool)
+    now = rectangles_overlap(_ego_box_now(ctx), fc.current)
     hit &= ~now[None, None, :]
     # each object's first contact decides (afterwards the boxes pass through each other in the forecast)
     ip, io = np.nonzero(hit.any(axis=1))
