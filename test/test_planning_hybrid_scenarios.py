@@ -155,3 +155,31 @@ def test_an_ego_partly_off_the_lane_drives_back_instead_of_stopping():
     plan = HybridPlanner().plan(EgoState(0, 0.0, -1.2, 0.0, 10.0), road(lanes=1), route())
     assert not plan.fallback and plan.stop_reason is None
     assert plan.trajectory_ego[-1, 1] > 0.7 and plan.trajectory_ego[-1, 3] > 9.0
+
+
+def _step(state: EgoState, traj_ego: np.ndarray, dt_ns: int) -> EgoState:
+    """Ideal tracking: the ego lands on the plan's first waypoint (0.5 s later)."""
+    x, y, yaw, v = traj_ego[0]
+    c, s = np.cos(state.yaw_rad), np.sin(state.yaw_rad)
+    return EgoState(state.stamp_ns + dt_ns, state.x_m + c * x - s * y, state.y_m + s * x + c * y,
+                    state.yaw_rad + yaw, v)
+
+
+def test_closed_loop_red_then_green_with_a_slow_leader_in_the_next_lane():
+    planner, state = HybridPlanner(), ego(10.0)
+    lane_map, dt_ns = road(stop_lines=True), 500_000_000
+    stopped_at_red, speeds = False, []
+    for k in range(40):
+        t_s = k * 0.5
+        light = lights(LightState.RED if t_s < 8.0 else LightState.GREEN, stamp_ns=state.stamp_ns)
+        slow = objects(car(9, 20.0 + 5.0 * t_s, 3.5, speed_mps=5.0), stamp_ns=state.stamp_ns)
+        plan = planner.plan(state, lane_map, route(), slow, light)
+        assert not plan.fallback
+        if t_s < 8.0:
+            assert state.x_m + FRONT_M < STOP_X_M  # never over the red line
+        stopped_at_red |= t_s < 8.0 and state.speed_mps < 0.5
+        state = _step(state, plan.trajectory_ego, dt_ns)
+        speeds.append(state.speed_mps)
+    assert stopped_at_red
+    assert state.x_m > STOP_X_M + 40.0 and max(speeds[-6:]) >= 0.9 * LIMIT_MPS  # drove on after green
+    assert abs(state.y_m) < 0.3  # back in / still in its lane

@@ -94,10 +94,11 @@ class HybridPlanner:
         self._graph = LaneGraph(None, self.cfg.graph)
         self._surface: LaneSurface | None = None
         self._previous: Trajectory | None = None
+        self._previous_limiter = "free"
 
     def reset(self) -> None:
         """Forget the previous plan (a new episode)."""
-        self._previous = None
+        self._previous, self._previous_limiter = None, "free"
 
     def plan(self, ego: EgoState, lane_map: LaneMap | None = None, route: Route | None = None,
              objects: ObjectsFrame | None = None, lights: TrafficLightsFrame | None = None,
@@ -113,7 +114,7 @@ class HybridPlanner:
         route_xy = _route_line(route)
         vtt = backend_output.trajectory_ego if learned else None
         props = generate(ego, self._graph, lane_map, route_xy, fc, lights, vtt, self._previous, cfg.proposals,
-                         cfg.geometry)
+                         cfg.geometry, self._previous_limiter)
         t2 = time.perf_counter()
         ctx = ScoringContext(ego, cfg.geometry, fc,
                              LocalLanes.around(self._graph.lines, self._graph.lanes, np.array([ego.x_m, ego.y_m]),
@@ -125,6 +126,7 @@ class HybridPlanner:
         t3 = time.perf_counter()
         chosen = props.trajectories[choice.index]
         self._previous = _to_map(chosen, ego, times)
+        self._previous_limiter = props.limiters[choice.index]
         timings = {"forecast_ms": (t1 - t0) * 1e3, "proposals_ms": (t2 - t1) * 1e3, "scoring_ms": (t3 - t2) * 1e3}
         return HybridPlan(chosen.copy(), choice.index, props.labels[choice.index], props.trajectories, props.labels,
                           props.kinds, scores.terms, scores.total, scores.admissible, choice.reason, choice.fallback,

@@ -84,8 +84,10 @@ class _Reference:
 
 def generate(ego: EgoState, graph: LaneGraph, lane_map: LaneMap | None, route_xy: np.ndarray | None,
              objects: Forecast, lights: TrafficLightsFrame | None, vtt_ego: np.ndarray | None,
-             previous: Trajectory | None, cfg: ProposalConfig, geometry: VehicleGeometry) -> ProposalSet:
-    """All proposals of one frame (see the module doc), rolled out from ``ego``."""
+             previous: Trajectory | None, cfg: ProposalConfig, geometry: VehicleGeometry,
+             previous_limiter: str = "free") -> ProposalSet:
+    """All proposals of one frame (see the module doc), rolled out from ``ego``; ``previous_limiter`` is what
+    bounded the previous plan's speed (its limiter carries over with it)."""
     t_sub = _substep_times(cfg)
     v0 = max(0.0, float(ego.speed_mps))
     refs: list[_Reference] = []
@@ -104,7 +106,7 @@ def generate(ego: EgoState, graph: LaneGraph, lane_map: LaneMap | None, route_xy
         refs.extend(_lane_references(ego, ahead, graph, None, "straight", lane_map, objects, lights, t_sub, cfg,
                                      geometry))
     if previous is not None:
-        refs.append(_from_previous(previous, ego, t_sub))
+        refs.append(_from_previous(previous, ego, t_sub, previous_limiter))
     stop_path = world_to_ego(ego_path, ego) if ego_path is not None else np.array([[0.0, 0.0], [1.0, 0.0]])
     for name, decel in (("stop", cfg.stop_decel_mps2), ("stop_hard", cfg.hard_stop_decel_mps2)):
         refs.append(_Reference(stop_path, np.maximum(0.0, v0 - decel * t_sub), name, "stop", "stop"))
@@ -284,7 +286,7 @@ def _from_waypoints(traj_ego: np.ndarray, v0: float, t_sub: np.ndarray, cfg: Pro
     return _Reference(_with_heading_tail(path, traj_ego[-1, 2]), v_ref, label, kind)
 
 
-def _from_previous(previous: Trajectory, ego: EgoState, t_sub: np.ndarray) -> _Reference:
+def _from_previous(previous: Trajectory, ego: EgoState, t_sub: np.ndarray, limiter: str) -> _Reference:
     """The previous plan (map) shifted to ``ego.stamp_ns``: its remaining path, its speeds at the new times."""
     elapsed_s = (ego.stamp_ns - previous.stamp_ns) / 1e9
     path = world_to_ego(previous.xy_m, ego)
@@ -293,7 +295,7 @@ def _from_previous(previous: Trajectory, ego: EgoState, t_sub: np.ndarray) -> _R
     tail_yaw = float(previous.yaw_rad[-1] - ego.yaw_rad)
     v_ref = np.interp(t_sub + elapsed_s, previous.t_s, np.maximum(previous.speed_mps, 0.0))
     v_ref[0] = max(0.0, float(ego.speed_mps))
-    return _Reference(_with_heading_tail(path, tail_yaw), v_ref, "previous", "previous")
+    return _Reference(_with_heading_tail(path, tail_yaw), v_ref, "previous", "previous", limiter)
 
 
 def _with_heading_tail(path: np.ndarray, yaw_rad: float) -> np.ndarray:
