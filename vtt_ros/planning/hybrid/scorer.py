@@ -241,34 +241,61 @@ def drivable_area(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) 
     now, else 1 (an ego already partly off the road can still drive back). ``[P]``"""
     if ctx.surface is None:
         return np.ones(len(kin.v))
-    corners = boxes_corners(kin.boxes.reshape(-1, 5))  # [P*T, 4, 2]
-    off = ~on_road(ctx.surface, corners.reshape(-1, 2), weights.road_tolerance_m)
+    corners = boxes_corners(kin.boxes.reshape(-1, 5)).reshape(-1, 2)  # [P*T*4, 2]
+    off = np.zeros(len(corners), dtype=bool)
+    for idx in _spatial_chunks(corners, 256):  # compact chunks: on_road tests only the segments near each
+        off[idx] = ~on_road(ctx.surface, corners[idx], weights.road_tolerance_m)
     off_now = ~on_road(ctx.surface, boxes_corners(_ego_box_now(ctx)[None])[0], weights.road_tolerance_m)
     count = off.reshape(kin.v.shape + (4,)).sum(axis=-1)  # [P, T]
     return (count.max(axis=1) <= off_now.sum()).astype(np.float64)
 
 
-def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, ...]:
+def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray, chunk: int = 256) -> tuple[np.ndarray, ...]:
     """Per point ``[Q]``: distance to the nearest lane segment heading within 90 deg of ``yaw`` (inf if none within
     a lane width), that segment's speed limit (inf if none), wrong-way (on some lane but on none in its direction),
-    that segment's half width."""
+    that segment's half width.
+
+    Points are taken in spatially compact chunks, each against only the segments near its bounding box."""
     q = len(xy)
-    if len(lanes.start) == 0:
-        return np.full(q, np.inf), np.full(q, np.inf), np.zeros(q, dtype=bool), np.ones(q)
-    seg = lanes.end - lanes.start
-    rel = xy[:, None] - lanes.start[None]  # [Q, S, 2]
-    frac = np.clip(np.einsum("qsc,sc->qs", rel, seg) / np.maximum((seg ** 2).sum(1), 1e-12), 0.0, 1.0)
-    gap = rel - frac[..., None] * seg[None]
-    dist = np.sqrt((gap ** 2).sum(axis=2))  # [Q, S]
-    aligned = np.cos(lanes.heading_rad[None] - yaw[:, None]) > 0.0
-    on = dist <= lanes.half_width_m[None]
-    wrong = on.any(axis=1) & ~(on & aligned).any(axis=1)
-    near = np.where(aligned & (dist <= 2.0 * lanes.half_width_m[None]), dist, np.inf)
-    best = np.argmin(near, axis=1)
-    rows = np.arange(q)
-    found = np.isfinite(near[rows, best])
-    return (near[rows, best], np.where(found, lanes.speed_limit_mps[best], np.inf), wrong,
-            np.where(found, lanes.half_width_m[best], 1.0))
+    dist_out, limit_out = np.full(q, np.inf), np.full(q, np.inf)
+    wrong_out, half_out = np.zeros(q, dtype=bool), np.ones(q)
+    if len(lanes.start) == 0 or q == 0:
+        return dist_out, limit_out, wrong_out, half_out
+    reach = 2.0 * lanes.half_width_m
+    lo = np.minimum(lanes.start, lanes.end) - reach[:, None]
+    hi = np.maximum(lanes.start, lanes.end) + reach[:, None]
+    for idx in _spatial_chunks(xy, chunk):
+        pts, ang = xy[idx], yaw[idx]
+        box_lo, box_hi = pts.min(axis=0), pts.max(axis=0)
+        near = np.flatnonzero((hi[:, 0] >= box_lo[0]) & (lo[:, 0] <= box_hi[0]) & (hi[:, 1] >= box_lo[1])
+                              & (lo[:, 1] <= box_hi[1]))
+        if len(near) == 0:
+            continue
+        start, seg = lanes.start[near], lanes.end[near] - lanes.start[near]
+        rx, ry = pts[:, 0:1] - start[None, :, 0], pts[:, 1:2] - start[None, :, 1]  # [C, S]
+        frac = np.clip((rx * seg[:, 0] + ry * seg[:, 1]) / np.maximum(seg[:, 0] ** 2 + seg[:, 1] ** 2, 1e-12),
+                       0.0, 1.0)
+        gx, gy = rx - frac * seg[:, 0], ry - frac * seg[:, 1]
+        dist = np.sqrt(gx * gx + gy * gy)
+        half = lanes.half_width_m[near][None]
+        aligned = np.cos(lanes.heading_rad[near][None] - ang[:, None]) > 0.0
+        on = dist <= half
+        wrong_out[idx] = on.any(axis=1) & ~(on & aligned).any(axis=1)
+        masked = np.where(aligned & (dist <= 2.0 * half), dist, np.inf)
+        best = np.argmin(masked, axis=1)
+        rows = np.arange(len(idx))
+        found = np.isfinite(masked[rows, best])
+        dist_out[idx] = masked[rows, best]
+        limit_out[idx] = np.where(found, lanes.speed_limit_mps[near][best], np.inf)
+        half_out[idx] = np.where(found, lanes.half_width_m[near][best], 1.0)
+    return dist_out, limit_out, wrong_out, half_out
+
+
+def _spatial_chunks(xy: np.ndarray, chunk: int, cell_m: float = 10.0) -> list[np.ndarray]:
+    """Indices of ``xy [Q, 2]`` in chunks of at most ``chunk`` points, ordered by 10 m cells (compact chunks)."""
+    cells = np.floor(xy / cell_m)
+    order = np.lexsort((cells[:, 1], cells[:, 0]))
+    return [order[k:k + chunk] for k in range(0, len(order), chunk)]
 
 
 def driving_direction(kin: _Kinematics, ctx: ScoringContext, wrong_way: np.ndarray,
