@@ -183,3 +183,15 @@ def test_closed_loop_red_then_green_with_a_slow_leader_in_the_next_lane():
     assert stopped_at_red
     assert state.x_m > STOP_X_M + 40.0 and max(speeds[-6:]) >= 0.9 * LIMIT_MPS  # drove on after green
     assert abs(state.y_m) < 0.3  # back in / still in its lane
+
+
+def test_without_a_map_it_drives_straight_and_still_stops_for_a_car():
+    from vtt_ros.scene import LaneMap
+
+    free = HybridPlanner().plan(ego(8.0), None, None, None, None)
+    assert free.stop_reason is None and np.abs(free.trajectory_ego[:, 1]).max() < 1e-6
+    assert free.trajectory_ego[-1, 3] > 8.0
+    nan_vtt = BackendOutput(np.full((12, 4), np.nan))
+    blocked = HybridPlanner().plan(ego(8.0), LaneMap(), None, objects(car(1, 20.0, 0.0)), None, nan_vtt)
+    assert "vtt" not in blocked.labels  # a non-finite learned plan is no proposal
+    assert not blocked.fallback and _front_x(blocked.trajectory_ego).max() < 20.0 - 2.25
