@@ -141,3 +141,10 @@ def test_pipeline_default_mode_is_the_gate_and_rejects_unknown_modes():
     assert PlanningPipeline(ConstantVelocityBackend(), CFG).plan(BEV, STATES, POSE, 0).hybrid is None
     with pytest.raises(ValueError, match="mode"):
         PlanningPipeline(ConstantVelocityBackend(), CFG, mode="fancy")
+
+
+def test_creeping_into_a_standing_car_is_at_fault_standing_still_is_not():
+    ctx = _context(ego(0.4), objects(car(2, 7.5, 0.0)))  # its rear 1.45 m ahead of the ego's front bumper
+    creep = _straight(0.4)
+    stand = _straight(0.0)
+    assert no_at_fault_collision(_to_map(np.stack([creep, stand]), ctx), ctx, ScoreWeights()).tolist() == [0.0, 1.0]

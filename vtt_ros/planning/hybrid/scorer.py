@@ -48,7 +48,8 @@ class ScoreWeights:
     svf_prior: float = 0.3  # share of the learned term given to the route SVF (0: cost maps only)
     outside_cost: float = 0.5  # cost of footprint samples outside the cost maps
     progress_min_m: float = 5.0  # when no admissible proposal gets this far, progress scores 1 for all
-    stopped_mps: float = 0.5  # an ego slower than this is standing (collisions are not its fault)
+    stopped_mps: float = 0.5  # an ego slower than this ends standing (selection) and has no time to collision
+    standing_mps: float = 0.05  # an ego slower than this at first contact did not cause it (creeping does)
     ttc_horizons_s: tuple[float, ...] = (0.5, 1.0)
     wrong_way_ok_m: float = 2.0  # driving-direction: 1 below this distance against the lane ...
     wrong_way_max_m: float = 6.0  # ... 0.5 below this, else 0
@@ -228,7 +229,7 @@ def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreW
     ego = kin.boxes[ip, it]
     rel = fc.boxes[io, it, :2] - ego[:, :2]
     along = np.cos(ego[:, 2]) * rel[:, 0] + np.sin(ego[:, 2]) * rel[:, 1]  # object centre ahead of the ego's (+)
-    standing = kin.v[ip, it] < weights.stopped_mps
+    standing = kin.v[ip, it] < weights.standing_mps
     rear_ended = (along < 0.0) & (kin.v[ip, it] <= fc.speed_mps[io])
     fault = ~(standing | rear_ended)
     out = np.ones(len(kin.v))
