@@ -90,7 +90,7 @@ def main() -> None:
     trajs = np.resize(first.candidates, (PROPOSALS,) + first.candidates.shape[1:])
     graph = LaneGraph(lane_map)
     fc = forecast(objs, graph, ego.stamp_ns, 0.5 * np.arange(1, 13))
-    lanes = LocalLanes.around(graph.lines, graph.lanes, np.array([ego.x_m, ego.y_m]), 150.0)
+    lanes = LocalLanes.around(graph, np.array([ego.x_m, ego.y_m]), 150.0)
     ctx = ScoringContext(ego, VehicleGeometry(), fc, lanes, LaneSurface.from_lane_map(lane_map),
                          planner_route(route), planner._red_lines(ego, lane_map, lights), out, bev_cfg)
     rules_ctx = ScoringContext(**{**ctx.__dict__, "backend": None, "use_learned_cost": False})

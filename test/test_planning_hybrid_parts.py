@@ -40,7 +40,7 @@ def _context(ego_state: EgoState, frame=None, lane_map=None, backend=None, raste
     lane_map = lane_map or road()
     graph = LaneGraph(lane_map)
     fc = forecast(frame, graph, ego_state.stamp_ns, T)
-    return ScoringContext(ego_state, GEOM, fc, LocalLanes.around(graph.lines, graph.lanes,
+    return ScoringContext(ego_state, GEOM, fc, LocalLanes.around(graph,
                                                                  np.array([ego_state.x_m, ego_state.y_m]), 150.0),
                           LaneSurface.from_lane_map(lane_map), route().points, [], backend, raster)
 

@@ -73,6 +73,7 @@ class LaneGraph:
             z = np.zeros((0, 2))
             self.seg_start, self.seg_end, self.seg_lane = z, z, np.zeros(0, dtype=int)
             self.seg_s0, self.seg_heading, self.seg_half_width = np.zeros(0), np.zeros(0), np.zeros(0)
+            self.seg_speed_limit = np.zeros(0)
             return
         self.seg_start = np.concatenate([line[:-1] for line in self.lines])
         self.seg_end = np.concatenate([line[1:] for line in self.lines])
@@ -81,6 +82,7 @@ class LaneGraph:
         d = self.seg_end - self.seg_start
         self.seg_heading = np.arctan2(d[:, 1], d[:, 0])
         self.seg_half_width = 0.5 * np.array([self.lanes[k].width_m for k in self.seg_lane])
+        self.seg_speed_limit = np.array([self.lanes[k].speed_limit_mps for k in self.seg_lane], dtype=np.float64)
 
     def _project(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points ``[Q, 2]`` on every segment: (arc length on its lane, distance, signed lateral), each ``[Q, S]``."""

@@ -117,8 +117,7 @@ class HybridPlanner:
                          cfg.geometry, self._previous_limiter)
         t2 = time.perf_counter()
         ctx = ScoringContext(ego, cfg.geometry, fc,
-                             LocalLanes.around(self._graph.lines, self._graph.lanes, np.array([ego.x_m, ego.y_m]),
-                                               cfg.local_radius_m),
+                             LocalLanes.around(self._graph, np.array([ego.x_m, ego.y_m]), cfg.local_radius_m),
                              self._surface, route_xy, self._red_lines(ego, lane_map, lights),
                              backend_output if learned else None, self.raster, cfg.proposals.dt_s, learned)
         scores = score(props.trajectories, ctx, cfg.weights)

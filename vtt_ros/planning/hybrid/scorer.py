@@ -29,6 +29,7 @@ from vtt_ros.geometry import (
 from vtt_ros.geometry.rectangles import rectangles_overlap
 from vtt_ros.planning.backends import BackendOutput
 from vtt_ros.planning.hybrid.forecast import Forecast
+from vtt_ros.planning.hybrid.lanes import LaneGraph
 from vtt_ros.scene import EgoState, VehicleGeometry
 
 MULTIPLICATIVE = ("no_at_fault_collision", "drivable_area", "driving_direction", "red_light")
@@ -81,21 +82,14 @@ class LocalLanes:
     speed_limit_mps: np.ndarray
 
     @classmethod
-    def around(cls, lines: list[np.ndarray], lanes: list[object], xy: np.ndarray, radius_m: float) -> LocalLanes:
-        """Segments of ``lines`` (with their ``lanes``' width and limit) with an end within ``radius_m`` of ``xy``."""
-        if not lines:
-            z = np.zeros((0, 2))
-            return cls(z, z, np.zeros(0), np.zeros(0), np.zeros(0))
-        start = np.concatenate([ln[:-1] for ln in lines])
-        end = np.concatenate([ln[1:] for ln in lines])
-        half = np.concatenate([np.full(len(ln) - 1, 0.5 * lane.width_m) for ln, lane in zip(lines, lanes,
-                                                                                          strict=True)])
-        limit = np.concatenate([np.full(len(ln) - 1, lane.speed_limit_mps) for ln, lane in zip(lines, lanes,
-                                                                                             strict=True)])
-        seg = end - start
-        length = np.hypot(*seg.T)
-        near = np.minimum(np.hypot(*(start - xy).T), np.hypot(*(end - xy).T)) <= radius_m + length
-        return cls(start[near], end[near], half[near], np.arctan2(seg[near, 1], seg[near, 0]), limit[near])
+    def around(cls, graph: LaneGraph, xy: np.ndarray, radius_m: float) -> LocalLanes:
+        """The segments of ``graph`` with a point within ``radius_m`` of ``xy [2]`` (m)."""
+        start, end = graph.seg_start, graph.seg_end
+        length = np.hypot(end[:, 0] - start[:, 0], end[:, 1] - start[:, 1])
+        near = np.minimum(np.hypot(start[:, 0] - xy[0], start[:, 1] - xy[1]),
+                          np.hypot(end[:, 0] - xy[0], end[:, 1] - xy[1])) <= radius_m + length
+        return cls(start[near], end[near], graph.seg_half_width[near], graph.seg_heading[near],
+                   graph.seg_speed_limit[near])
 
 
 @dataclass
@@ -243,9 +237,9 @@ def drivable_area(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) 
     if ctx.surface is None:
         return np.ones(len(kin.v))
     corners = boxes_corners(kin.boxes.reshape(-1, 5)).reshape(-1, 2)  # [P*T*4, 2]
+    order = _spatial_order(corners)  # on_road's chunks are then compact: each tests only the segments near it
     off = np.zeros(len(corners), dtype=bool)
-    for idx in _spatial_chunks(corners, 256):  # compact chunks: on_road tests only the segments near each
-        off[idx] = ~on_road(ctx.surface, corners[idx], weights.road_tolerance_m)
+    off[order] = ~on_road(ctx.surface, corners[order], weights.road_tolerance_m, chunk=600)
     off_now = ~on_road(ctx.surface, boxes_corners(_ego_box_now(ctx)[None])[0], weights.road_tolerance_m)
     count = off.reshape(kin.v.shape + (4,)).sum(axis=-1)  # [P, T]
     return (count.max(axis=1) <= off_now.sum()).astype(np.float64)
@@ -292,10 +286,15 @@ def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray, chunk: int =
     return dist_out, limit_out, wrong_out, half_out
 
 
-def _spatial_chunks(xy: np.ndarray, chunk: int, cell_m: float = 10.0) -> list[np.ndarray]:
-    """Indices of ``xy [Q, 2]`` in chunks of at most ``chunk`` points, ordered by 10 m cells (compact chunks)."""
+def _spatial_order(xy: np.ndarray, cell_m: float = 10.0) -> np.ndarray:
+    """Indices ordering ``xy [Q, 2]`` by ``cell_m`` cells, so that consecutive points lie close together."""
     cells = np.floor(xy / cell_m)
-    order = np.lexsort((cells[:, 1], cells[:, 0]))
+    return np.lexsort((cells[:, 1], cells[:, 0]))
+
+
+def _spatial_chunks(xy: np.ndarray, chunk: int) -> list[np.ndarray]:
+    """Indices of ``xy [Q, 2]`` in spatially compact chunks of at most ``chunk`` points."""
+    order = _spatial_order(xy)
     return [order[k:k + chunk] for k in range(0, len(order), chunk)]
 
 
