@@ -175,35 +175,21 @@ def _ego_box_now(ctx: ScoringContext) -> np.ndarray:
 def overlaps(ego_boxes: np.ndarray, obj_boxes: np.ndarray) -> np.ndarray:
     """bool ``[P, T, N]``: ego boxes ``[P, T, 5]`` overlap object boxes ``[N, T, 5]`` at the same step.
 
-    A two-circle test first (each box is covered by two circles over its front and rear halves; boxes that
-    overlap have overlapping circles), the separating-axis test (:func:`rectangles_overlap`) on the pairs that
-    pass it."""
+    A bounding-circle test first, the separating-axis test (:func:`rectangles_overlap`, elementwise) only on the
+    pairs that pass it."""
     p, t = ego_boxes.shape[:2]
     n = obj_boxes.shape[0]
     out = np.zeros((p, t, n), dtype=bool)
     if n == 0 or p == 0:
         return out
     obj = obj_boxes.transpose(1, 0, 2)  # [T, N, 5]
-    ce, re = _cover_circles(ego_boxes)  # [P, T, 2, 2], [P, T]
-    co, ro = _cover_circles(obj)  # [T, N, 2, 2], [T, N]
-    dist2 = np.full((p, t, n), np.inf)
-    for i in range(2):  # explicit pairs: numpy reductions over tiny axes are slow
-        for j in range(2):
-            dx = ce[:, :, None, i, 0] - co[None, :, :, j, 0]
-            dy = ce[:, :, None, i, 1] - co[None, :, :, j, 1]
-            dist2 = np.minimum(dist2, dx * dx + dy * dy)
-    ip, it, io = np.nonzero(dist2 <= (re[..., None] + ro[None]) ** 2)
+    reach = 0.5 * (np.hypot(ego_boxes[..., 3], ego_boxes[..., 4])[..., None] + np.hypot(obj[..., 3], obj[..., 4]))
+    dx = ego_boxes[..., None, 0] - obj[None, ..., 0]
+    dy = ego_boxes[..., None, 1] - obj[None, ..., 1]
+    ip, it, io = np.nonzero(dx * dx + dy * dy <= reach * reach)
     if len(ip):
         out[ip, it, io] = rectangles_overlap(ego_boxes[ip, it], obj[it, io])
     return out
-
-
-def _cover_circles(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centres ``[..., 2, 2]`` and the common radius ``[...]`` of two circles covering boxes ``[..., 5]``."""
-    quarter = 0.25 * boxes[..., 3]
-    d = quarter[..., None] * np.stack([np.cos(boxes[..., 2]), np.sin(boxes[..., 2])], axis=-1)
-    centres = np.stack([boxes[..., :2] + d, boxes[..., :2] - d], axis=-2)
-    return centres, np.hypot(quarter, 0.5 * boxes[..., 4])
 
 
 def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) -> np.ndarray:
@@ -236,13 +222,13 @@ def drivable_area(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) 
     now, else 1 (an ego already partly off the road can still drive back). ``[P]``"""
     if ctx.surface is None:
         return np.ones(len(kin.v))
-    corners = boxes_corners(kin.boxes.reshape(-1, 5)).reshape(-1, 2)  # [P*T*4, 2]
+    now = boxes_corners(_ego_box_now(ctx)[None])[0]  # [4, 2]
+    corners = np.concatenate([boxes_corners(kin.boxes.reshape(-1, 5)).reshape(-1, 2), now])  # [P*T*4 + 4, 2]
     order = _spatial_order(corners)  # on_road's chunks are then compact: each tests only the segments near it
     off = np.zeros(len(corners), dtype=bool)
     off[order] = ~on_road(ctx.surface, corners[order], weights.road_tolerance_m, chunk=600)
-    off_now = ~on_road(ctx.surface, boxes_corners(_ego_box_now(ctx)[None])[0], weights.road_tolerance_m)
-    count = off.reshape(kin.v.shape + (4,)).sum(axis=-1)  # [P, T]
-    return (count.max(axis=1) <= off_now.sum()).astype(np.float64)
+    count = off[:-4].reshape(kin.v.shape + (4,)).sum(axis=-1)  # [P, T]
+    return (count.max(axis=1) <= off[-4:].sum()).astype(np.float64)
 
 
 def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray, chunk: int = 256) -> tuple[np.ndarray, ...]:
