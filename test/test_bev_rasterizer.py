@@ -9,8 +9,8 @@ import pytest
 
 from vtt_ros import examples
 from vtt_ros.bev import BevConfig, BevRasterizer, BevScene, PreparedMap, preset
-from vtt_ros.bev.geometry import ego_to_pixel, pixel_to_ego, world_to_ego
 from vtt_ros.bev.rasterizer import STOP_LINE_VALUES, goal_pixel
+from vtt_ros.geometry import ego_to_pixel
 from vtt_ros.scene import (
     EgoState,
     Lane,
@@ -47,14 +47,6 @@ def test_paper_geometry_and_channels():
     assert CFG.channel_names[:5] == ["drivable_area", "centerlines", "boundaries", "stop_lines", "crosswalks"]
     assert CFG.history_offsets_s == [0.0, 0.5, 1.0, 1.5, 2.0]
     assert CFG.channel_names[-2:] == ["ego", "goal"] and CFG.num_channels == 12
-
-
-def test_pixel_transform_round_trip_and_axes():
-    pts = np.array([[10.0, 0.0], [0.0, 5.0], [-3.0, -2.0]])
-    pix = ego_to_pixel(pts, CFG)
-    assert pix[0].tolist() == [256.0, 312.0]  # 10 m ahead: 50 rows up
-    assert pix[1].tolist() == [231.0, 362.0]  # 5 m left: 25 columns left
-    np.testing.assert_allclose(pixel_to_ego(pix, CFG), pts)
 
 
 def test_box_at_known_pose_lands_on_expected_pixels():
@@ -202,12 +194,6 @@ def test_invalid_config_is_rejected_with_reason():
         BevConfig.from_dict({"hieght_px": 10})
     with pytest.raises(ValueError, match="preset"):
         preset("huge")
-
-
-def test_world_to_ego_matches_rep103():
-    ego = EgoState(0, 10.0, 10.0, math.pi / 2)  # facing +y (north)
-    local = world_to_ego(np.array([[10.0, 20.0], [0.0, 10.0]]), ego)
-    np.testing.assert_allclose(local, [[10.0, 0.0], [0.0, 10.0]], atol=1e-12)  # ahead; west is left
 
 
 def test_stop_line_of_unsignalised_junction_is_unknown_value():

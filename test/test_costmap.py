@@ -10,7 +10,7 @@ import pytest
 import msg_adapters as ma
 from vtt_ros.bev import preset
 from vtt_ros.bev.costmap import EgoGrid, to_occupancy_values
-from vtt_ros.bev.geometry import pixel_to_ego
+from vtt_ros.geometry import pixel_to_ego
 from vtt_ros.scene import EgoState
 
 CFG = preset("fast")

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vtt_ros.bev.geometry import ego_to_world
 from vtt_ros.dagger.relabel import ExpertPath, RelabelConfig, relabel_state
+from vtt_ros.geometry import ego_to_world
 from vtt_ros.logs.reader import read_log
 from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import measure_motion

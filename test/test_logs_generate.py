@@ -8,10 +8,10 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from msg_adapters import jazzy_typestore
+from vtt_ros.geometry import on_road
 from vtt_ros.logs.cli import main
 from vtt_ros.logs.reader import LogError, read_log
 from vtt_ros.logs.writer import TOPIC_MAP, TOPIC_TYPES
-from vtt_ros.sim.drivable import on_road_mask
 from vtt_ros.sim.net import file_sha256, lane_map_from_net, read_net
 from vtt_ros.sim.routes import SCENARIO_TYPES
 from vtt_ros.sim.world import SumoWorld, WorldSpec
@@ -110,7 +110,7 @@ def test_expert_motion_is_drivable_in_generated_logs(dataset):
         log = read_log(out / entry["log"])
         assert_drivable(log)
         center = np.array([(e.x_m + 1.4 * np.cos(e.yaw_rad), e.y_m + 1.4 * np.sin(e.yaw_rad)) for e in log.ego])
-        assert on_road_mask(log.lane_map, center).all()  # the expert's box centre stays on the road
+        assert on_road(log.lane_map, center).all()  # the expert's box centre stays on the road
         for ego, frame, c in zip(log.ego, log.objects, center, strict=True):
             box = _corners(c[0], c[1], ego.yaw_rad, 4.8, 1.9)
             assert not any(_overlap(box, _corners(o.x_m, o.y_m, o.yaw_rad, o.length_m, o.width_m))

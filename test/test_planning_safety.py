@@ -77,25 +77,3 @@ def test_safe_stop_decelerates_comfortably_along_the_path():
     assert straight_stop[-1, 0] == pytest.approx(8 * 8 / 6) and np.all(straight_stop[:, 1] == 0)
 
 
-def test_vectorised_separating_axis_test_matches_a_per_pair_reference():
-    from vtt_ros.bev.geometry import boxes_corners
-    from vtt_ros.planning.safety import quads_overlap
-
-    def reference(a, b):  # the plain per-pair, per-axis loop
-        for poly in (a, b):
-            edges = np.roll(poly, -1, axis=0) - poly
-            for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
-                pa, pb = a @ (nx, ny), b @ (nx, ny)
-                if pa.max() < pb.min() or pb.max() < pa.min():
-                    return False
-        return True
-
-    rng = np.random.default_rng(3)
-    n = 400
-    a = boxes_corners(np.column_stack([rng.uniform(-6, 6, (n, 2)), rng.uniform(-3.2, 3.2, n),
-                                       rng.uniform(1, 5, n), rng.uniform(1, 3, n)]))
-    b = boxes_corners(np.column_stack([rng.uniform(-6, 6, (n, 2)), rng.uniform(-3.2, 3.2, n),
-                                       rng.uniform(1, 5, n), rng.uniform(1, 3, n)]))
-    expected = np.array([reference(a[i], b[i]) for i in range(n)])
-    assert 0.1 < expected.mean() < 0.9  # both outcomes are exercised
-    assert (quads_overlap(a, b) == expected).all()

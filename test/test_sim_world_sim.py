@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from vtt_ros.geometry import box_corners, boxes_overlap
 from vtt_ros.logs.reader import read_log
-from vtt_ros.sim.drivable import box_corners, boxes_overlap
 from vtt_ros.sim.world_sim import WorldSim
 
 LOG_DIR = Path(__file__).resolve().parents[1] / "bags" / "lane_change"
@@ -79,7 +79,8 @@ def test_stopped_ego_makes_the_follower_react(log):
             objects, _ = sim.step(parked)
             car = next(o for o in objects.objects if o.track_id == follower_id)
             speeds_mps.append(car.speed_mps)
-            assert not boxes_overlap(ego_box, box_corners(car.x_m, car.y_m, car.yaw_rad, car.length_m, car.width_m))
+            car_box = box_corners(car.x_m, car.y_m, car.yaw_rad, car.length_m, car.width_m)
+            assert not boxes_overlap(ego_box[None], car_box[None])[0]
             if abs(car.x_m - parked.x_m) < 1.0:  # still in the ego's lane: stays behind its rear bumper
                 assert car.y_m - car.length_m / 2 > parked.y_m + sim.sumo_world.geometry.rear_overhang_m
     logged = {i: o for i in range(1, 41) for o in log.objects[i].objects if o.track_id == follower_id}

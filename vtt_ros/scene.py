@@ -196,6 +196,17 @@ class TrafficLightsFrame:
         return LightState.UNKNOWN
 
 
+def light_states(frames: list[TrafficLightsFrame], stamps_ns: np.ndarray, stop_line_ids: list[int]) -> np.ndarray:
+    """``int [T, L]`` LightState of each stop line at each stamp: the latest frame at or before it (else UNKNOWN)."""
+    frames = sorted(frames, key=lambda f: f.stamp_ns)
+    table = np.array([[f.state_of(i) for i in stop_line_ids] for f in frames], dtype=np.int64)
+    table = table.reshape(-1, len(stop_line_ids))
+    pick = np.searchsorted(np.array([f.stamp_ns for f in frames], dtype=np.int64), stamps_ns, side="right") - 1
+    out = np.full((len(stamps_ns), len(stop_line_ids)), int(LightState.UNKNOWN), dtype=np.int64)
+    out[pick >= 0] = table[pick[pick >= 0]]
+    return out
+
+
 @dataclass
 class VehicleGeometry:
     """Ego box relative to ``base_link`` (rear axle)."""

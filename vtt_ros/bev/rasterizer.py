@@ -25,6 +25,7 @@ import numpy as np
 
 from vtt_ros.bev import geometry as geo
 from vtt_ros.bev.config import BevConfig
+from vtt_ros.geometry import box_corners, boxes_corners, ego_to_pixel
 from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame
 
 STOP_LINE_VALUES = {LightState.RED: 255, LightState.YELLOW: 170, LightState.GREEN: 85, LightState.UNKNOWN: 40}
@@ -178,15 +179,15 @@ class BevRasterizer:
         boxes = boxes[np.hypot(boxes[:, 0] - ego.x_m, boxes[:, 1] - ego.y_m) <= reach]
         if len(boxes) == 0:
             return
-        corners = geo.boxes_corners(boxes)  # [N, 4, 2]
+        corners = boxes_corners(boxes)  # [N, 4, 2]
         pts = geo.to_fixed_point(geo.world_to_pixel(corners.reshape(-1, 2), ego, self.cfg)).reshape(-1, 4, 2)
         for poly in pts:
             cv2.fillConvexPoly(channel, poly, 255, lineType=cv2.LINE_8, shift=_SHIFT)
 
     def _draw_ego(self, channel: np.ndarray) -> None:
         v = self.cfg.vehicle
-        corners = geo.box_corners(v.center_offset_m, 0.0, 0.0, v.length_m, v.width_m)
-        pts = geo.to_fixed_point(geo.ego_to_pixel(corners, self.cfg))
+        corners = box_corners(v.center_offset_m, 0.0, 0.0, v.length_m, v.width_m)
+        pts = geo.to_fixed_point(ego_to_pixel(corners, self.cfg))
         cv2.fillConvexPoly(channel, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
 
     def _draw_goal(self, channel: np.ndarray, route: Route, ego: EgoState) -> None:

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vtt_ros.bev import geometry as geo
 from vtt_ros.bev.config import BevConfig
+from vtt_ros.geometry import world_to_ego
 from vtt_ros.scene import EgoState, LaneMap, LightState, TrafficLightsFrame
 
 STATE_NAMES = ("ego_speed_mps", "ego_yaw_rate_radps", "light_unknown", "light_green", "light_yellow",
@@ -35,7 +35,7 @@ def relevant_light(ego: EgoState, lane_map: LaneMap, lights: TrafficLightsFrame 
     for stop in lane_map.stop_lines:
         if not stop.signalised:
             continue
-        local = geo.world_to_ego(stop.points, ego)
+        local = world_to_ego(stop.points, ego)
         ahead_m = float(local[:, 0].mean())
         lo, hi = float(local[:, 1].min()), float(local[:, 1].max())
         crosses = lo - STOP_LINE_LATERAL_TOLERANCE_M <= 0.0 <= hi + STOP_LINE_LATERAL_TOLERANCE_M

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from vtt_ros.replay.closed_loop import SCENARIO_TYPES
-from vtt_ros.replay.report import markdown_table
+from vtt_ros.metrics.closed_loop import SCENARIO_TYPES
+from vtt_ros.metrics.report import markdown_table
 
 
 def held_out_logs(manifest_path: Path, split: str = "test") -> list[Path]:

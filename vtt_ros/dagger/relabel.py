@@ -28,8 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import osqp
 
-from vtt_ros.bev.geometry import world_to_ego
-from vtt_ros.replay.polyline import segment_projections
+from vtt_ros.geometry import segment_projections, world_to_ego
 from vtt_ros.scene import EgoState
 from vtt_ros.train.augment import Augmentation, recovery_trajectory
 from vtt_ros.train.samples import SampleSpec

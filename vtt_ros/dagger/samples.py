@@ -32,7 +32,7 @@ from vtt_ros.dagger.relabel import ExpertPath, RelabelConfig, relabel_state
 from vtt_ros.dagger.rollout import Rollout
 from vtt_ros.logs.reader import LogData, read_log
 from vtt_ros.logs.writer import WORLD_FILE, write_log
-from vtt_ros.replay.open_loop import collision_steps
+from vtt_ros.metrics.open_loop import collision_steps
 from vtt_ros.train.dataset import unpack_occupancy
 from vtt_ros.train.samples import SAMPLE_KEYS, _empty, future_occupancy, replay_rasters
 

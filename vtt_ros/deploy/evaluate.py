@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from vtt_ros.bev import BevConfig
+from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.targets import build_targets
 from vtt_ros.planning.backends import PlannerBackend
-from vtt_ros.replay.open_loop import open_loop_metrics
 from vtt_ros.train.dataset import unpack_occupancy
 
 

@@ -46,3 +46,23 @@ def boxes_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     pa, pb = proj[..., :4], proj[..., 4:]
     separated = (pa.max(-1) < pb.min(-1)) | (pb.max(-1) < pa.min(-1))
     return ~separated.any(axis=1)
+
+
+def footprint_points(xy_m: np.ndarray, yaw_rad: np.ndarray, length_m: float, width_m: float,
+                     center_offset_m: float, samples: int) -> np.ndarray:
+    """A ``samples x samples`` grid of points over the vehicle box at each rear-axle pose, metres.
+
+    Args:
+        xy_m: ``[..., 2]`` rear-axle positions; yaw_rad: ``[...]`` headings (same frame).
+        center_offset_m: box centre ahead of the rear axle (``VehicleGeometry.center_offset_m``).
+    Returns:
+        ``[..., samples**2, 2]``: the cell centres of the grid, outer index along the heading (rear to front),
+        inner index across it (right to left).
+    """
+    u = (np.arange(samples) + 0.5) / samples - 0.5
+    along = (center_offset_m + u[:, None] * length_m + 0 * u[None, :]).ravel()  # [S]
+    across = (0 * u[:, None] + u[None, :] * width_m).ravel()
+    yaw_rad = np.asarray(yaw_rad, dtype=np.float64)
+    c, s = np.cos(yaw_rad)[..., None], np.sin(yaw_rad)[..., None]
+    x, y = xy_m[..., 0:1], xy_m[..., 1:2]
+    return np.stack([x + c * along - s * across, y + s * along + c * across], axis=-1)

@@ -24,6 +24,26 @@ def dedupe(line: np.ndarray, min_step_m: float = 1e-6) -> np.ndarray:
     return line[keep]
 
 
+def point_segment_offsets(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The one point-to-segment projection of vtt_ros: every point ``[P, 2]`` on every segment ``start-end``
+    ``[S, 2]``.
+
+    Returns:
+        (frac ``[P, S]`` position of the nearest point along each segment, 0..1; offset ``[P, S, 2]`` from that
+        nearest point to the point, m). Zero-length segments project everything on their start.
+    """
+    seg = end - start
+    rel = points[:, None, :] - start[None]  # [P, S, 2]
+    frac = np.clip(np.einsum("psc,sc->ps", rel, seg) / np.maximum((seg ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
+    return frac, rel - frac[..., None] * seg[None]
+
+
+def point_segment_distance(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Distance ``[P, S]`` (m) of every point ``[P, 2]`` to every segment ``start-end`` ``[S, 2]``."""
+    _, offset = point_segment_offsets(points, start, end)
+    return np.hypot(offset[..., 0], offset[..., 1])
+
+
 def segment_projections(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Project every point on every segment of ``line``.
 
@@ -32,23 +52,10 @@ def segment_projections(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarra
     Returns:
         (s ``[P, N-1]`` arc length of the nearest point on each segment, dist ``[P, N-1]`` distance to it), m.
     """
-    start, seg = line[:-1], np.diff(line, axis=0)  # [S, 2]
-    seg_len2 = np.maximum(np.sum(seg * seg, axis=1), 1e-12)  # [S]
-    rel = points[:, None, :] - start[None]  # [P, S, 2]
-    frac = np.clip(np.sum(rel * seg[None], axis=2) / seg_len2, 0.0, 1.0)  # [P, S]
-    nearest = start[None] + frac[..., None] * seg[None]
-    dist = np.hypot(*(points[:, None, :] - nearest).transpose(2, 0, 1))
-    s = arc_lengths(line)[:-1][None] + frac * np.sqrt(seg_len2)[None]
-    return s, dist
-
-
-def point_segment_distance(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Distance ``[P, S]`` (m) of every point ``[P, 2]`` to every segment ``start-end`` ``[S, 2]``."""
-    seg = end - start
-    rel = points[:, None, :] - start[None]  # [P, S, 2]
-    frac = np.clip(np.einsum("psc,sc->ps", rel, seg) / np.maximum((seg ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
-    gap = rel - frac[..., None] * seg[None]
-    return np.sqrt((gap ** 2).sum(axis=2))
+    frac, offset = point_segment_offsets(points, line[:-1], line[1:])
+    seg_len_m = np.sqrt(np.maximum((np.diff(line, axis=0) ** 2).sum(axis=1), 1e-12))  # [S]
+    s = arc_lengths(line)[:-1][None] + frac * seg_len_m[None]
+    return s, np.hypot(offset[..., 0], offset[..., 1])
 
 
 def project(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

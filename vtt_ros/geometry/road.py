@@ -1,4 +1,5 @@
-"""Road queries: point-in-polygon and the on-road test (lane centerlines swept by their width + drivable polygons)."""
+"""Road queries: point-in-polygon, the on-road test (lane centerlines swept by their width + drivable polygons),
+lane speed limits and stop-line directions."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from vtt_ros.geometry.polylines import point_segment_distance, point_segment_offsets, segment_projections
 
 
 @dataclass(frozen=True)
@@ -75,12 +78,9 @@ def _near_segments(points: np.ndarray, start: np.ndarray, end: np.ndarray, reach
     """bool ``[P]``: within ``reach [S]`` (m) of any segment ``start-end [S, 2]``."""
     if len(start) == 0:
         return np.zeros(len(points), dtype=bool)
-    seg = end - start
-    rel = points[:, None] - start[None]  # [P, S, 2]
-    frac = np.clip(np.einsum("psc,sc->ps", rel, seg) / np.maximum((seg ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
-    gap = rel - frac[..., None] * seg[None]
+    _, offset = point_segment_offsets(points, start, end)  # [P, S, 2]
     # squared distances: no sqrt needed for a threshold test
-    return np.any((gap ** 2).sum(axis=2) <= reach[None] ** 2, axis=1)
+    return np.any((offset ** 2).sum(axis=2) <= reach[None] ** 2, axis=1)
 
 
 def _bbox(points: np.ndarray) -> np.ndarray:
@@ -90,3 +90,52 @@ def _bbox(points: np.ndarray) -> np.ndarray:
 
 def _bboxes_touch(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3])
+
+
+def lane_speed_limits(lane_map: object, xy: np.ndarray, yaw: np.ndarray, search_m: float,
+                      chunk: int = 256) -> np.ndarray:
+    """Speed limit ``[T]`` (m/s) of the nearest lane segment heading within 90 deg of ``yaw [T]`` at ``xy [T, 2]``;
+    inf when none is within ``search_m`` (then the nearest of any heading is not used either).
+
+    ``lane_map``: duck-typed ``lanes[].centerline``, ``lanes[].speed_limit_mps`` (a ``LaneMap``).
+    """
+    lanes = [lane for lane in lane_map.lanes if len(lane.centerline) >= 2]
+    if not lanes:
+        return np.full(len(xy), np.inf)
+    start = np.concatenate([lane.centerline[:-1] for lane in lanes])
+    end = np.concatenate([lane.centerline[1:] for lane in lanes])
+    limit = np.concatenate([np.full(len(lane.centerline) - 1, lane.speed_limit_mps) for lane in lanes])
+    heading = np.arctan2(*(end - start).T[::-1])
+    out = np.full(len(xy), np.inf)
+    for k in range(0, len(xy), chunk):
+        pts, ang = xy[k:k + chunk], yaw[k:k + chunk]
+        lo, hi = pts.min(axis=0) - search_m, pts.max(axis=0) + search_m
+        near = np.flatnonzero(np.all((np.maximum(start, end) >= lo) & (np.minimum(start, end) <= hi), axis=1))
+        if len(near) == 0:
+            continue
+        dist = point_segment_distance(pts, start[near], end[near])  # [P, S]
+        aligned = np.cos(heading[near][None] - ang[:, None]) > 0
+        dist = np.where(aligned & (dist <= search_m), dist, np.inf)
+        best = np.argmin(dist, axis=1)
+        found = np.isfinite(dist[np.arange(len(pts)), best])
+        out[k:k + chunk] = np.where(found, limit[near][best], np.inf)
+    return out
+
+
+def stop_line_directions(lane_map: object, stops: Sequence[object]) -> np.ndarray:
+    """Driving direction ``[L, 2]`` (unit) of each stop line's lane near the line; NaN when its lane is unknown.
+
+    ``lane_map``: duck-typed ``lanes[].lane_id``, ``lanes[].centerline``; ``stops``: ``.lane_id``, ``.center``
+    (``StopLine``).
+    """
+    lanes = {lane.lane_id: lane.centerline for lane in lane_map.lanes if len(lane.centerline) >= 2}
+    out = np.full((len(stops), 2), np.nan)
+    for k, stop in enumerate(stops):
+        line = lanes.get(stop.lane_id)
+        if line is None:
+            continue
+        _, dist = segment_projections(stop.center[None], line)
+        seg = int(np.argmin(dist[0]))
+        delta = line[seg + 1] - line[seg]
+        out[k] = delta / max(np.hypot(*delta), 1e-12)
+    return out

@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vtt_ros.bev import preset
-from vtt_ros.bev.geometry import world_to_ego
+from vtt_ros.geometry import arc_lengths, point_at, project, world_to_ego, wrap_angle
 from vtt_ros.harness.runner import (
     Harness,
     ReplayLossError,
@@ -38,14 +38,13 @@ from vtt_ros.harness.runner import (
     run_world_sim,
 )
 from vtt_ros.logs.reader import LogData, LogError, read_log
+from vtt_ros.metrics.closed_loop import ClosedLoopEpisode, evaluate_episode
+from vtt_ros.metrics.figures import episode_figure, frame_figure, scenario_bars
+from vtt_ros.metrics.open_loop import open_loop_metrics
+from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, csv_table, markdown_table, summary_markdown, write_report
+from vtt_ros.metrics.score import score
 from vtt_ros.model.grid import GridGeometry
 from vtt_ros.model.targets import footprint_targets
-from vtt_ros.replay.closed_loop import ClosedLoopEpisode, evaluate_episode
-from vtt_ros.replay.figures import episode_figure, frame_figure, scenario_bars
-from vtt_ros.replay.open_loop import open_loop_metrics
-from vtt_ros.replay.polyline import arc_lengths, point_at, project
-from vtt_ros.replay.report import OPEN_LOOP_COLUMNS, csv_table, markdown_table, summary_markdown, write_report
-from vtt_ros.replay.score import score
 from vtt_ros.scene import EgoState, Route, Trajectory
 from vtt_ros.train.dataset import unpack_occupancy
 from vtt_ros.train.samples import SampleSpec, build_samples
@@ -86,7 +85,7 @@ def plan_in_ego_frame(plan: Trajectory, pose: np.ndarray) -> np.ndarray:
     """A map-frame plan -> ``[T, 4]`` in the ego frame of ``pose`` (x, y, yaw)."""
     ego = EgoState(0, float(pose[0]), float(pose[1]), float(pose[2]))
     xy = world_to_ego(plan.xy_m, ego)
-    yaw = np.angle(np.exp(1j * (plan.yaw_rad - pose[2])))
+    yaw = wrap_angle(plan.yaw_rad - pose[2])
     return np.column_stack([xy, yaw, plan.speed_mps])
 
 

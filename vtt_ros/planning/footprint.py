@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vtt_ros.bev.config import BevConfig
-from vtt_ros.bev.geometry import ego_to_pixel
+from vtt_ros.geometry import ego_to_pixel, footprint_points
 
 
 def footprint_pixels(traj_ego: np.ndarray, cfg: BevConfig, samples: int = 5) -> tuple[np.ndarray, np.ndarray]:
@@ -17,16 +17,9 @@ def footprint_pixels(traj_ego: np.ndarray, cfg: BevConfig, samples: int = 5) -> 
         (pixels int ``[..., T, samples**2, 2]``, inside bool ``[..., T, samples**2]``).
     """
     v = cfg.vehicle
-    u = (np.arange(samples) + 0.5) / samples - 0.5
-    along = (v.center_offset_m + u[:, None] * v.length_m) * np.ones((1, samples))
-    across = (u[None, :] * v.width_m) * np.ones((samples, 1))
-    along, across = along.ravel(), across.ravel()  # [S]
-    x, y, yaw = traj_ego[..., 0:1], traj_ego[..., 1:2], traj_ego[..., 2:3]
-    c, s = np.cos(yaw), np.sin(yaw)
-    px = x + c * along - s * across
-    py = y + s * along + c * across
-    flat = np.stack([px.ravel(), py.ravel()], axis=1)
-    pix = np.rint(ego_to_pixel(flat, cfg)).astype(np.int64).reshape(*px.shape, 2)
+    points = footprint_points(traj_ego[..., :2], traj_ego[..., 2], v.length_m, v.width_m, v.center_offset_m, samples)
+    flat = points.reshape(-1, 2)
+    pix = np.rint(ego_to_pixel(flat, cfg)).astype(np.int64).reshape(*points.shape)
     inside = (pix[..., 0] >= 0) & (pix[..., 0] < cfg.width_px) & (pix[..., 1] >= 0) & (pix[..., 1] < cfg.height_px)
     return pix, inside
 

@@ -9,8 +9,8 @@ import numpy as np
 
 from vtt_ros.bev.config import BevConfig
 from vtt_ros.bev.costmap import EgoGrid
-from vtt_ros.bev.geometry import ego_to_world
 from vtt_ros.bev.states import EgoPose
+from vtt_ros.geometry import ego_to_world, world_to_ego
 from vtt_ros.planning.backends import BackendOutput, PlannerBackend
 from vtt_ros.planning.prediction import predict_boxes_ego
 from vtt_ros.planning.safety import GateResult, SafetyLimits, check_trajectory, safe_stop
@@ -86,9 +86,7 @@ class PlanningPipeline:
             return None
         path, pose = self._last_valid
         world = ego_to_world(path[:, :2], pose.x_m, pose.y_m, pose.yaw_rad)
-        c, s = np.cos(ego.yaw_rad), np.sin(ego.yaw_rad)
-        d = world - [ego.x_m, ego.y_m]
-        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+        local = world_to_ego(world, ego)
         ahead = local[:, 0] > 0.0
         if not ahead.any():
             return None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vtt_ros.bev.geometry import boxes_corners, world_to_ego
+from vtt_ros.geometry import boxes_corners, world_to_ego
 from vtt_ros.scene import EgoState, ObjectsFrame
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vtt_ros.bev.config import BevConfig
-from vtt_ros.bev.geometry import boxes_corners
+from vtt_ros.geometry import boxes_corners, boxes_overlap, footprint_boxes, wrap_angle
 from vtt_ros.planning.footprint import footprint_pixels, lookup
 
 
@@ -83,7 +83,7 @@ def _kinematic_violations(traj: np.ndarray, v0_mps: float, dt_s: float, limits: 
     xy = np.vstack([[0.0, 0.0], traj[:, :2]])
     yaw = np.concatenate([[0.0], traj[:, 2]])
     step_m = np.hypot(*np.diff(xy, axis=0).T)
-    dyaw = np.abs(np.angle(np.exp(1j * np.diff(yaw))))
+    dyaw = np.abs(wrap_angle(np.diff(yaw)))
     moving = step_m > 0.2  # curvature is meaningless while standing
     if moving.any():
         kappa = (dyaw[moving] / step_m[moving]).max()
@@ -95,9 +95,8 @@ def _kinematic_violations(traj: np.ndarray, v0_mps: float, dt_s: float, limits: 
 def _footprint(waypoint: np.ndarray, cfg: BevConfig) -> np.ndarray:
     """Ego box corners ``[4, 2]`` at a waypoint (rear-axle pose) in the ego frame."""
     v = cfg.vehicle
-    x, y, yaw = waypoint[:3]
-    cx, cy = x + v.center_offset_m * np.cos(yaw), y + v.center_offset_m * np.sin(yaw)
-    return boxes_corners(np.array([[cx, cy, yaw, v.length_m, v.width_m]]))[0]
+    box = footprint_boxes(waypoint[None, :2], waypoint[None, 2], v.length_m, v.width_m, v.center_offset_m)
+    return boxes_corners(box)[0]
 
 
 def _offroad_fractions(traj: np.ndarray, raster: np.ndarray, cfg: BevConfig, samples: int = 5) -> np.ndarray:
@@ -114,19 +113,7 @@ def _overlaps_any(box: np.ndarray, others: np.ndarray) -> bool:
     """Separating-axis test of one convex quad ``[4, 2]`` against ``[N, 4, 2]``, all N at once."""
     if len(others) == 0:
         return False
-    return bool(quads_overlap(np.broadcast_to(box, others.shape), others).any())
-
-
-def quads_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Separating-axis test of convex quads, pairwise: ``a``, ``b`` ``[N, 4, 2]`` -> ``[N]`` bool (touching counts
-    as overlapping). The axes are the edge normals of both quads; a pair is apart if any axis separates it."""
-    quads = np.concatenate([a, b], axis=1)  # [N, 8, 2]: edges of a (0..3) and of b (4..7)
-    edges = np.concatenate([np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b], axis=1)
-    normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)  # [N, 8, 2]
-    proj = np.einsum("nkd,nad->nka", normals, quads)  # [N, 8 axes, 8 corners]
-    pa, pb = proj[..., :4], proj[..., 4:]
-    separated = (pa.max(-1) < pb.min(-1)) | (pb.max(-1) < pa.min(-1))
-    return ~separated.any(axis=1)
+    return bool(boxes_overlap(np.broadcast_to(box, others.shape), others).any())
 
 
 def safe_stop(path_ego: np.ndarray | None, v0_mps: float, dt_s: float, steps: int, decel_mps2: float) -> np.ndarray:

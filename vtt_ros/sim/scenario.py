@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vtt_ros.geometry import box_corners, boxes_corners, boxes_overlap, on_road
 from vtt_ros.scene import LaneMap, VehicleGeometry
 from vtt_ros.sim.demand import generate_pedestrians, generate_trips, write_vehicle_types
-from vtt_ros.sim.drivable import box_corners, boxes_overlap, on_road_mask
 from vtt_ros.sim.episode import (
     Episode,
     LogFrames,
@@ -192,7 +192,7 @@ def offroad_frames(lane_map: LaneMap, trajectory: Trajectory, geometry: VehicleG
     geometry = geometry or VehicleGeometry()
     offset = geometry.center_offset_m
     center = trajectory.xy + offset * np.stack([np.cos(trajectory.yaw_rad), np.sin(trajectory.yaw_rad)], axis=1)
-    return int(np.sum(~on_road_mask(lane_map, center)))
+    return int(np.sum(~on_road(lane_map, center)))
 
 
 def overlap_frames(episode: Episode, trajectory: Trajectory, geometry: VehicleGeometry | None = None,
@@ -206,7 +206,8 @@ def overlap_frames(episode: Episode, trajectory: Trajectory, geometry: VehicleGe
         cy = float(trajectory.y_m[i]) + geometry.center_offset_m * math.sin(yaw)
         box = box_corners(cx, cy, yaw, geometry.length_m, geometry.width_m)
         near = record.others[np.hypot(record.others[:, 0] - cx, record.others[:, 1] - cy) < near_m]
-        if any(boxes_overlap(box, box_corners(*row[:5])) for row in near):
+        others = boxes_corners(near[:, :5].reshape(-1, 5))
+        if boxes_overlap(np.broadcast_to(box, others.shape), others).any():
             count += 1
     return count
 

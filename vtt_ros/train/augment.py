@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vtt_ros.bev.geometry import world_to_ego
 from vtt_ros.bev.rasterizer import BevRasterizer, BevScene
+from vtt_ros.geometry import world_to_ego
 from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import FeasibilityLimits, feasible_trajectory, measure_motion
 

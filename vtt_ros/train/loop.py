@@ -22,10 +22,10 @@ from tqdm import tqdm
 
 from vtt_ros.bev import BevConfig, preset
 from vtt_ros.bev.render import render_rgb
+from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model, count_parameters
 from vtt_ros.model.losses import compute_losses
-from vtt_ros.replay.open_loop import open_loop_metrics
 from vtt_ros.train.checkpoint import read_checkpoint, save_checkpoint
 from vtt_ros.train.config import TrainConfig
 from vtt_ros.train.dataset import SampleDataset

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from vtt_ros.replay.open_loop import open_loop_metrics
-from vtt_ros.replay.report import OPEN_LOOP_COLUMNS, markdown_table
+from vtt_ros.metrics.open_loop import open_loop_metrics
+from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, markdown_table
 from vtt_ros.train.cache import load_split, read_index
 from vtt_ros.train.checkpoint import load_model
 from vtt_ros.train.dataset import SampleDataset, unpack_occupancy

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, BevScene, InputLimits, state_vector
-from vtt_ros.bev.geometry import world_to_ego
+from vtt_ros.geometry import world_to_ego
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
 from vtt_ros.train.augment import Augmentation, perturb_sample
 

@@ -9,18 +9,15 @@ import numpy as np
 import pytest
 
 from vtt_ros import examples as ex
-from vtt_ros.replay.baselines import LaneFollowPlanner, follow_plan
-from vtt_ros.replay.closed_loop import (
+from vtt_ros.metrics.closed_loop import (
     ClosedLoopEpisode,
     EpisodeMetrics,
-    boxes_overlap,
     collision_class,
     evaluate_episode,
-    on_road,
 )
-from vtt_ros.replay.score import ScoreConfig, score
+from vtt_ros.metrics.score import ScoreConfig, score
+from vtt_ros.planning.lane_follow import LaneFollowPlanner, follow_plan
 from vtt_ros.scene import EgoState, Lane, LaneMap, LightState, ObjectsFrame, ObjectState, Route, VehicleGeometry
-from vtt_ros.sim.drivable import on_road_mask
 
 DT_S = 0.1
 NS = 1_000_000_000
@@ -75,13 +72,6 @@ def test_collision_classes():
         "pedestrian", "vehicle", "vehicle", "vehicle", "vehicle", "vehicle", "static"]
 
 
-def test_boxes_overlap_by_separating_axes():
-    unit = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
-    diamond = np.array([[0, 1.5], [-1.5, 0], [0, -1.5], [1.5, 0]]) + [2.6, 0]  # tip at x = 1.1: touches? no
-    assert boxes_overlap(np.stack([unit, unit]), np.stack([unit + [1.9, 1.9], diamond])).tolist() == [True, False]
-    assert boxes_overlap(unit[None], (diamond - [0.2, 0])[None]).tolist() == [True]
-
-
 def test_crossing_pedestrian_is_one_pedestrian_collision():
     t = times(10.0)
     ego = egos(5.0 * t)  # box from x - 1 to x + 3.8 (default geometry), |y| <= 0.95
@@ -125,13 +115,6 @@ def test_off_road_for_longer_than_the_tolerance_ends_the_route():
     assert m.end_time_s == pytest.approx(5.6)  # off-road from 5.0 s, ends after more than 0.5 s
     assert m.offroad_time_s == pytest.approx(0.7)
     assert m.route_completion == pytest.approx(28.0 / 100.0)  # progress stops counting at the end
-
-
-def test_culled_on_road_test_agrees_with_the_simulator_one():
-    rng = np.random.default_rng(0)
-    points = rng.uniform(-20.0, 20.0, (5000, 2))
-    lane_map = ex.intersection_map()
-    assert np.array_equal(on_road(lane_map, points, chunk=333), on_road_mask(lane_map, points))
 
 
 def test_brief_off_road_excursion_is_counted_but_does_not_end_the_route():

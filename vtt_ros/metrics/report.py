@@ -1,7 +1,7 @@
 """Summary tables of scored planners side by side: Markdown and CSV, and ``metrics.json`` (ROS-free).
 
-Input: ``{planner name: score(...) dict}`` (:func:`vtt_ros.replay.score.score`), optionally with the open-loop
-Table-I metrics of each planner (:func:`vtt_ros.replay.open_loop.open_loop_metrics`) under ``"open_loop"`` or in
+Input: ``{planner name: score(...) dict}`` (:func:`vtt_ros.metrics.score.score`), optionally with the open-loop
+Table-I metrics of each planner (:func:`vtt_ros.metrics.open_loop.open_loop_metrics`) under ``"open_loop"`` or in
 the separate ``open_loop`` argument.
 """
 
@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from vtt_ros.replay.closed_loop import SCENARIO_TYPES
+from vtt_ros.metrics.closed_loop import SCENARIO_TYPES
 
 # (key in the summary, column header, number format)
 CLOSED_LOOP_COLUMNS = (

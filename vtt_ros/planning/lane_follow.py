@@ -1,4 +1,4 @@
-"""Rule baselines for the closed-loop table (ROS-free): a lane-follow planner with IDM speed control.
+"""Rule baseline planner for the closed-loop table (ROS-free): a lane-follow planner with IDM speed control.
 
 :class:`LaneFollowPlanner` follows the route polyline. Its speed follows the Intelligent Driver Model towards
 ``min(lane speed limit, curve speed)`` (the curve speed keeps ``|a_lat| <= max_lat_accel_mps2``, previewed with
@@ -16,10 +16,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vtt_ros.bev.geometry import world_to_ego
-from vtt_ros.replay.closed_loop import lane_speed_limits, light_states, stop_line_directions
-from vtt_ros.replay.polyline import arc_lengths, crossing_arc, dedupe, point_at, project, segment_projections
-from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame, VehicleGeometry
+from vtt_ros.geometry import (
+    arc_lengths,
+    crossing_arc,
+    dedupe,
+    lane_speed_limits,
+    point_at,
+    project,
+    segment_projections,
+    stop_line_directions,
+    world_to_ego,
+)
+from vtt_ros.scene import (
+    EgoState,
+    LaneMap,
+    LightState,
+    ObjectsFrame,
+    Route,
+    TrafficLightsFrame,
+    VehicleGeometry,
+    light_states,
+)
 
 
 @dataclass

@@ -18,11 +18,11 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from vtt_ros.bev.config import BevConfig  # noqa: E402
-from vtt_ros.bev.geometry import ego_to_pixel  # noqa: E402
 from vtt_ros.bev.render import render_rgb  # noqa: E402
+from vtt_ros.geometry import ego_to_pixel  # noqa: E402
+from vtt_ros.metrics.closed_loop import ClosedLoopEpisode, EpisodeMetrics  # noqa: E402
+from vtt_ros.metrics.report import scenario_rows  # noqa: E402
 from vtt_ros.planning.backends import BackendOutput  # noqa: E402
-from vtt_ros.replay.closed_loop import ClosedLoopEpisode, EpisodeMetrics  # noqa: E402
-from vtt_ros.replay.report import scenario_rows  # noqa: E402
 
 PLAN_STYLE = {"color": "cyan", "marker": "o", "markersize": 3, "linewidth": 1.5, "label": "plan"}
 EXPERT_STYLE = {"color": "orange", "marker": "x", "markersize": 3, "linewidth": 1.5, "label": "expert future"}

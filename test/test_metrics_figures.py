@@ -12,11 +12,11 @@ import pytest
 
 from vtt_ros import examples as ex
 from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.metrics.closed_loop import ClosedLoopEpisode, evaluate_episode
+from vtt_ros.metrics.figures import episode_figure, frame_figure, scenario_bars
+from vtt_ros.metrics.report import csv_table, scenario_rows, summary_markdown, summary_rows, write_report
+from vtt_ros.metrics.score import score
 from vtt_ros.planning.backends import BackendOutput
-from vtt_ros.replay.closed_loop import ClosedLoopEpisode, evaluate_episode
-from vtt_ros.replay.figures import episode_figure, frame_figure, scenario_bars
-from vtt_ros.replay.report import csv_table, scenario_rows, summary_markdown, summary_rows, write_report
-from vtt_ros.replay.score import score
 from vtt_ros.scene import EgoState, LightState
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

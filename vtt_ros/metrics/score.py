@@ -1,7 +1,7 @@
 """Driving score of closed-loop episodes, CARLA-leaderboard style (ROS-free).
 
 Per episode ``i``: ``DS_i = RC_i * prod_j penalty_j ** count_ij`` with RC in 0..1 (progress before the route ended;
-off-road, a blocked ego and route deviation end it, see :mod:`vtt_ros.replay.closed_loop`). The table reports
+off-road, a blocked ego and route deviation end it, see :mod:`vtt_ros.metrics.closed_loop`). The table reports
 ``DS = mean_i DS_i`` and ``RC = mean_i RC_i`` in percent, overall and per scenario type (an episode labelled with
 several types counts in each).
 """
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from vtt_ros.replay.closed_loop import (
+from vtt_ros.metrics.closed_loop import (
     COLLISION_CLASSES,
     SCENARIO_TYPES,
     ClosedLoopConfig,

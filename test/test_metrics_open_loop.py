@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
-from vtt_ros.replay.open_loop import displacement_errors, open_loop_metrics, svf_diff_percent
+from vtt_ros.metrics.open_loop import displacement_errors, open_loop_metrics, svf_diff_percent
 from vtt_ros.scene import EgoState, Lane, LaneMap
 
 CFG = preset("fast")
