@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vtt_ros.geometry import ego_to_world, pixel_to_ego, world_to_ego
 from vtt_ros.scene import EgoState
 
 UNKNOWN = -1
@@ -36,18 +37,16 @@ class EgoGrid:
     def origin_pose(self) -> tuple[float, float, float]:
         """Map-frame (x, y, yaw) of the corner of grid cell (0, 0) = the BEV raster's rear-right corner."""
         # centre of BEV pixel (H-1, W-1) in the ego frame, then half a cell further back and right
-        x_local = (self.ego_row - (self.height_px - 1)) * self.resolution_m - 0.5 * self.resolution_m
-        y_local = (self.ego_col - (self.width_px - 1)) * self.resolution_m - 0.5 * self.resolution_m
-        c, s = math.cos(self.ego.yaw_rad), math.sin(self.ego.yaw_rad)
-        return (self.ego.x_m + c * x_local - s * y_local, self.ego.y_m + s * x_local + c * y_local, self.ego.yaw_rad)
+        corner = pixel_to_ego(np.array([[self.width_px - 1, self.height_px - 1]], dtype=np.float64), self)
+        corner -= 0.5 * self.resolution_m
+        x_m, y_m = ego_to_world(corner, self.ego.x_m, self.ego.y_m, self.ego.yaw_rad)[0]
+        return float(x_m), float(y_m), self.ego.yaw_rad
 
     def world_to_map(self, x_m: float, y_m: float) -> tuple[int, int] | None:
         """Map-frame point -> grid (i, j) = (column, row), or None when outside (never raises)."""
-        ox, oy, yaw = self.origin_pose()
-        dx, dy = x_m - ox, y_m - oy
-        c, s = math.cos(yaw), math.sin(yaw)
-        i = math.floor((c * dx + s * dy) / self.resolution_m)
-        j = math.floor((-s * dx + c * dy) / self.resolution_m)
+        origin = EgoState(0, *self.origin_pose())
+        gx, gy = world_to_ego(np.array([[x_m, y_m]], dtype=np.float64), origin)[0]
+        i, j = math.floor(gx / self.resolution_m), math.floor(gy / self.resolution_m)
         if 0 <= i < self.height_px and 0 <= j < self.width_px:
             return i, j
         return None
@@ -55,9 +54,9 @@ class EgoGrid:
     def map_to_world(self, i: int, j: int) -> tuple[float, float]:
         """Grid (column i, row j) -> map-frame centre of that cell."""
         ox, oy, yaw = self.origin_pose()
-        gx, gy = (i + 0.5) * self.resolution_m, (j + 0.5) * self.resolution_m
-        c, s = math.cos(yaw), math.sin(yaw)
-        return ox + c * gx - s * gy, oy + s * gx + c * gy
+        centre = np.array([[(i + 0.5) * self.resolution_m, (j + 0.5) * self.resolution_m]])
+        x_m, y_m = ego_to_world(centre, ox, oy, yaw)[0]
+        return float(x_m), float(y_m)
 
 
 def bev_to_grid(values: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 
 from vtt_ros.bev import geometry as geo
 from vtt_ros.bev.config import BevConfig
-from vtt_ros.geometry import box_corners, boxes_corners, ego_to_pixel
+from vtt_ros.geometry import box_corners, boxes_corners, ego_to_pixel, wrap_angle
 from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame
 
 STOP_LINE_VALUES = {LightState.RED: 255, LightState.YELLOW: 170, LightState.GREEN: 85, LightState.UNKNOWN: 40}
@@ -232,7 +232,7 @@ def _nearest_on_route(pts: np.ndarray, ego: EgoState, cfg: BevConfig) -> tuple[i
     t = np.clip(((np.array([ego.x_m, ego.y_m]) - a) * ab).sum(axis=1) / length_sq, 0.0, 1.0)
     proj = a + t[:, None] * ab
     dist = np.hypot(proj[:, 0] - ego.x_m, proj[:, 1] - ego.y_m)
-    heading_gap = np.abs(np.angle(np.exp(1j * (np.arctan2(ab[:, 1], ab[:, 0]) - ego.yaw_rad))))
+    heading_gap = np.abs(wrap_angle(np.arctan2(ab[:, 1], ab[:, 0]) - ego.yaw_rad))
     cost = dist + np.where(heading_gap > np.pi / 2, 10.0, 0.0)  # a lane going the other way costs 10 m
     i = int(np.argmin(cost))
     return i, geo.world_to_pixel(proj[i:i + 1], ego, cfg)[0]

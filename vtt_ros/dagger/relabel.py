@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import osqp
 
-from vtt_ros.geometry import segment_projections, world_to_ego
+from vtt_ros.geometry import segment_projections, world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState
 from vtt_ros.train.augment import Augmentation, recovery_trajectory
 from vtt_ros.train.samples import SampleSpec
@@ -105,7 +105,7 @@ class ExpertPath:
         dist = np.where(moving | ~moving.any(), dist, np.inf)
         best = int(np.argmin(dist))
         heading = np.arctan2(*(self.xy[best + 1] - self.xy[best])[::-1]) if moving[best] else self.yaw_rad[best]
-        error = float(np.angle(np.exp(1j * (ego.yaw_rad - heading))))
+        error = float(wrap_angle(ego.yaw_rad - heading))
         return float(s[best]), float(dist[best]), error
 
     def anchor(self, station_m: float, stamp_ns: int, tolerance_m: float = 0.3) -> int:
@@ -200,5 +200,5 @@ def heading_pinned_recovery(start: EgoState, expert_xy_m: np.ndarray, expert_spe
             peaks["curvature_per_m"] > limits.max_curvature_per_m * 1.05:
         return None
     local = world_to_ego(np.stack([x[1:], y[1:]], axis=1), start)
-    rel_yaw = np.angle(np.exp(1j * (yaw[1:] - start.yaw_rad)))
+    rel_yaw = wrap_angle(yaw[1:] - start.yaw_rad)
     return np.column_stack([local, rel_yaw, np.gradient(s, dt_s)[1:]]).astype(np.float32)

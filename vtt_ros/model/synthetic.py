@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from vtt_ros.geometry import pixel_to_ego
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.targets import build_targets
 
@@ -29,8 +30,8 @@ def _arc(speed0_mps: float, accel_mps2: float, curvature_1pm: float, dt_s: float
 
 def _pixel_centres_m(cfg: ModelConfig) -> tuple[np.ndarray, np.ndarray]:
     rows, cols = np.arange(cfg.bev_height_px), np.arange(cfg.bev_width_px)
-    x = (cfg.ego_row - rows) * cfg.resolution_m
-    y = (cfg.ego_col - cols) * cfg.resolution_m
+    x = pixel_to_ego(np.column_stack([np.zeros(rows.size), rows]), cfg)[:, 0]  # x depends on the row only
+    y = pixel_to_ego(np.column_stack([cols, np.zeros(cols.size)]), cfg)[:, 1]  # y on the column only
     return np.broadcast_to(x[:, None], (rows.size, cols.size)), np.broadcast_to(y[None, :], (rows.size, cols.size))
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vtt_ros.geometry import wrap_angle
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.grid import STAY_ACTION, GridGeometry, action_of
 
@@ -109,7 +110,7 @@ def expert_controls(expert_waypoints: np.ndarray, speed0_mps: float, dt_s: float
     speeds = np.concatenate([[float(speed0_mps)], expert_waypoints[:, 3]])
     yaws = np.concatenate([[0.0], expert_waypoints[:, 2]])
     accel = np.diff(speeds) / dt_s
-    dyaw = np.angle(np.exp(1j * np.diff(yaws)))
+    dyaw = wrap_angle(np.diff(yaws))
     v_prev = speeds[:-1]
     curvature = np.where(v_prev >= min_speed_mps, dyaw / (np.maximum(v_prev, min_speed_mps) * dt_s), 0.0)
     return np.stack([np.clip(accel, -accel_max_mps2, accel_max_mps2),

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vtt_ros.bev.rasterizer import BevRasterizer, BevScene
-from vtt_ros.geometry import world_to_ego
+from vtt_ros.geometry import world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import FeasibilityLimits, feasible_trajectory, measure_motion
 
@@ -72,7 +72,7 @@ def recovery_trajectory(start: EgoState, expert_xy_m: np.ndarray, expert_speed_m
             peaks["curvature_per_m"] > aug.limits.max_curvature_per_m * 1.05:
         return None
     local = world_to_ego(traj.xy[1:], start)
-    rel_yaw = np.angle(np.exp(1j * (traj.yaw_rad[1:] - start.yaw_rad)))
+    rel_yaw = wrap_angle(traj.yaw_rad[1:] - start.yaw_rad)
     return np.column_stack([local, rel_yaw, traj.speed_mps[1:]]).astype(np.float32)
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vtt_ros.bev import BevConfig, BevInputs, BevRasterizer, BevScene, InputLimits, state_vector
-from vtt_ros.geometry import world_to_ego
+from vtt_ros.geometry import world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
 from vtt_ros.train.augment import Augmentation, perturb_sample
 
@@ -91,7 +91,7 @@ def expert_future(ego: list[EgoState], stamp_ns: int, spec: SampleSpec) -> np.nd
     v = np.interp(tq, t, [e.speed_mps for e in ego])
     now = ego[int(np.searchsorted(stamps, stamp_ns))]
     local = world_to_ego(np.stack([x, y], axis=1), now)
-    rel_yaw = np.angle(np.exp(1j * (yaw - now.yaw_rad)))
+    rel_yaw = wrap_angle(yaw - now.yaw_rad)
     return np.column_stack([local, rel_yaw, v]).astype(np.float32)
 
 
