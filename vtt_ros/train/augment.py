@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vtt_ros.bev.rasterizer import BevRasterizer, BevScene
-from vtt_ros.geometry import world_to_ego, wrap_angle
+from vtt_ros.geometry import ego_to_world, world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState
 from vtt_ros.traj.feasible import FeasibilityLimits, feasible_trajectory, measure_motion
 
@@ -40,9 +40,8 @@ def perturb_pose(ego: EgoState, aug: Augmentation) -> EgoState:
     dx = aug.rng.uniform(-aug.max_longitudinal_m, aug.max_longitudinal_m)
     dy = aug.rng.uniform(-aug.max_lateral_m, aug.max_lateral_m)
     dyaw = aug.rng.uniform(-aug.max_yaw_rad, aug.max_yaw_rad)
-    c, s = np.cos(ego.yaw_rad), np.sin(ego.yaw_rad)
-    return dataclasses.replace(ego, x_m=ego.x_m + c * dx - s * dy, y_m=ego.y_m + s * dx + c * dy,
-                               yaw_rad=ego.yaw_rad + dyaw)
+    x_m, y_m = ego_to_world(np.array([[dx, dy]]), ego.x_m, ego.y_m, ego.yaw_rad)[0]
+    return dataclasses.replace(ego, x_m=x_m, y_m=y_m, yaw_rad=ego.yaw_rad + dyaw)
 
 
 def recovery_trajectory(start: EgoState, expert_xy_m: np.ndarray, expert_speed_mps: np.ndarray, dt_s: float,
