@@ -18,6 +18,11 @@ agents (replayed from the log in log-sim, reacting in world-sim), the traffic li
   route ends it too (CARLA's route deviation).
 
 Everything after the end of the route (termination, or completion) is ignored.
+
+Where: :mod:`.episode` (thresholds, the recorded episode, the metrics record, the run as arrays),
+:mod:`.progress` (route progress, blocked, the end), :mod:`.infractions` (off-road, collisions, red lights,
+speeding), :mod:`.comfort`; the geometry they use is :mod:`vtt_ros.geometry`. This module assembles them and is the
+public entry point (its names are re-exported here).
 """
 
 from __future__ import annotations
