@@ -63,5 +63,5 @@ def pixel_to_ego(cols_rows: np.ndarray, raster: RasterGeometry) -> np.ndarray:
 
 
 def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped to (-pi, pi], rad (same shape)."""
+    """Angles wrapped to [-pi, pi], rad (same shape; pi and -pi both occur, from the sign of a rounded sine)."""
     return np.angle(np.exp(1j * np.asarray(angle_rad)))

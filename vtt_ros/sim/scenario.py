@@ -6,7 +6,6 @@ ROS-free: produces :class:`vtt_ros.sim.episode.LogFrames`; :mod:`vtt_ros.logs.ge
 from __future__ import annotations
 
 import json
-import math
 import shutil
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -14,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vtt_ros.geometry import box_corners, boxes_corners, boxes_overlap, on_road
+from vtt_ros.geometry import boxes_corners, boxes_overlap, footprint_boxes, on_road
 from vtt_ros.scene import LaneMap, VehicleGeometry
 from vtt_ros.sim.demand import generate_pedestrians, generate_trips, write_vehicle_types
 from vtt_ros.sim.episode import (
@@ -190,24 +189,24 @@ def _next_plan(net: object, rng: np.random.Generator, balancer: ScenarioBalancer
 def offroad_frames(lane_map: LaneMap, trajectory: Trajectory, geometry: VehicleGeometry | None = None) -> int:
     """Number of samples whose ego box centre is off the road (lanes and junction areas)."""
     geometry = geometry or VehicleGeometry()
-    offset = geometry.center_offset_m
-    center = trajectory.xy + offset * np.stack([np.cos(trajectory.yaw_rad), np.sin(trajectory.yaw_rad)], axis=1)
-    return int(np.sum(~on_road(lane_map, center)))
+    boxes = footprint_boxes(trajectory.xy, trajectory.yaw_rad, geometry.length_m, geometry.width_m,
+                            geometry.center_offset_m)
+    return int(np.sum(~on_road(lane_map, boxes[:, :2])))
 
 
 def overlap_frames(episode: Episode, trajectory: Trajectory, geometry: VehicleGeometry | None = None,
                    near_m: float = 15.0) -> int:
     """Number of samples in which the expert's box overlaps the true (noise-free) box of another vehicle."""
     geometry = geometry or VehicleGeometry()
+    boxes = footprint_boxes(trajectory.xy, trajectory.yaw_rad, geometry.length_m, geometry.width_m,
+                            geometry.center_offset_m)  # [T, 5]
     count = 0
     for i, record in enumerate(episode.records):
-        yaw = float(trajectory.yaw_rad[i])
-        cx = float(trajectory.x_m[i]) + geometry.center_offset_m * math.cos(yaw)
-        cy = float(trajectory.y_m[i]) + geometry.center_offset_m * math.sin(yaw)
-        box = box_corners(cx, cy, yaw, geometry.length_m, geometry.width_m)
-        near = record.others[np.hypot(record.others[:, 0] - cx, record.others[:, 1] - cy) < near_m]
+        centre = boxes[i, :2]
+        near = record.others[np.hypot(record.others[:, 0] - centre[0], record.others[:, 1] - centre[1]) < near_m]
         others = boxes_corners(near[:, :5].reshape(-1, 5))
-        if boxes_overlap(np.broadcast_to(box, others.shape), others).any():
+        ego = np.broadcast_to(boxes_corners(boxes[i:i + 1]), others.shape)
+        if boxes_overlap(ego, others).any():
             count += 1
     return count
 
