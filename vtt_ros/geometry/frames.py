@@ -25,10 +25,7 @@ class RasterGeometry(Protocol):
 
 def world_to_ego(xy_m: np.ndarray, pose: Pose) -> np.ndarray:
     """Map points ``[N, 2]`` -> the frame of ``pose`` (x forward, y left), metres ``[N, 2]``."""
-    c, s = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
-    dx = xy_m[:, 0] - pose.x_m
-    dy = xy_m[:, 1] - pose.y_m
-    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1)
+    return poses_to_frames(xy_m, np.array([pose.x_m, pose.y_m]), pose.yaw_rad)
 
 
 def ego_to_world(xy_ego_m: np.ndarray, x_m: float, y_m: float, yaw_rad: float) -> np.ndarray:
