@@ -22,8 +22,8 @@ import torch
 
 from vtt_ros.bev import bev_preset
 from vtt_ros.dagger.evaluate import markdown as dagger_markdown
-from vtt_ros.replay.open_loop import open_loop_metrics
-from vtt_ros.replay.report import OPEN_LOOP_COLUMNS, markdown_table
+from vtt_ros.metrics.open_loop import open_loop_metrics
+from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, markdown_table
 from vtt_ros.train.cache import load_split, read_index
 from vtt_ros.train.checkpoint import load_model
 from vtt_ros.train.dataset import SampleDataset, unpack_occupancy

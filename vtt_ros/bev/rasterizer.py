@@ -25,6 +25,7 @@ import numpy as np
 
 from vtt_ros.bev import geometry as geo
 from vtt_ros.bev.config import BevConfig
+from vtt_ros.geometry import box_corners, boxes_corners, ego_to_pixel, wrap_angle
 from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame
 
 STOP_LINE_VALUES = {LightState.RED: 255, LightState.YELLOW: 170, LightState.GREEN: 85, LightState.UNKNOWN: 40}
@@ -178,15 +179,15 @@ class BevRasterizer:
         boxes = boxes[np.hypot(boxes[:, 0] - ego.x_m, boxes[:, 1] - ego.y_m) <= reach]
         if len(boxes) == 0:
             return
-        corners = geo.boxes_corners(boxes)  # [N, 4, 2]
+        corners = boxes_corners(boxes)  # [N, 4, 2]
         pts = geo.to_fixed_point(geo.world_to_pixel(corners.reshape(-1, 2), ego, self.cfg)).reshape(-1, 4, 2)
         for poly in pts:
             cv2.fillConvexPoly(channel, poly, 255, lineType=cv2.LINE_8, shift=_SHIFT)
 
     def _draw_ego(self, channel: np.ndarray) -> None:
         v = self.cfg.vehicle
-        corners = geo.box_corners(v.center_offset_m, 0.0, 0.0, v.length_m, v.width_m)
-        pts = geo.to_fixed_point(geo.ego_to_pixel(corners, self.cfg))
+        corners = box_corners(v.center_offset_m, 0.0, 0.0, v.length_m, v.width_m)
+        pts = geo.to_fixed_point(ego_to_pixel(corners, self.cfg))
         cv2.fillConvexPoly(channel, pts, 255, lineType=cv2.LINE_8, shift=_SHIFT)
 
     def _draw_goal(self, channel: np.ndarray, route: Route, ego: EgoState) -> None:
@@ -231,7 +232,7 @@ def _nearest_on_route(pts: np.ndarray, ego: EgoState, cfg: BevConfig) -> tuple[i
     t = np.clip(((np.array([ego.x_m, ego.y_m]) - a) * ab).sum(axis=1) / length_sq, 0.0, 1.0)
     proj = a + t[:, None] * ab
     dist = np.hypot(proj[:, 0] - ego.x_m, proj[:, 1] - ego.y_m)
-    heading_gap = np.abs(np.angle(np.exp(1j * (np.arctan2(ab[:, 1], ab[:, 0]) - ego.yaw_rad))))
+    heading_gap = np.abs(wrap_angle(np.arctan2(ab[:, 1], ab[:, 0]) - ego.yaw_rad))
     cost = dist + np.where(heading_gap > np.pi / 2, 10.0, 0.0)  # a lane going the other way costs 10 m
     i = int(np.argmin(cost))
     return i, geo.world_to_pixel(proj[i:i + 1], ego, cfg)[0]

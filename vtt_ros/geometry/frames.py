@@ -25,10 +25,7 @@ class RasterGeometry(Protocol):
 
 def world_to_ego(xy_m: np.ndarray, pose: Pose) -> np.ndarray:
     """Map points ``[N, 2]`` -> the frame of ``pose`` (x forward, y left), metres ``[N, 2]``."""
-    c, s = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
-    dx = xy_m[:, 0] - pose.x_m
-    dy = xy_m[:, 1] - pose.y_m
-    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1)
+    return poses_to_frames(xy_m, np.array([pose.x_m, pose.y_m]), pose.yaw_rad)
 
 
 def ego_to_world(xy_ego_m: np.ndarray, x_m: float, y_m: float, yaw_rad: float) -> np.ndarray:
@@ -63,5 +60,5 @@ def pixel_to_ego(cols_rows: np.ndarray, raster: RasterGeometry) -> np.ndarray:
 
 
 def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped to (-pi, pi], rad (same shape)."""
+    """Angles wrapped to [-pi, pi], rad (same shape; pi and -pi both occur, from the sign of a rounded sine)."""
     return np.angle(np.exp(1j * np.asarray(angle_rad)))

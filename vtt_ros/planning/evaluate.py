@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from vtt_ros.bev import BevConfig
+from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.targets import build_targets
 from vtt_ros.planning.backends import PlannerBackend
 from vtt_ros.planning.onnx_backend import OnnxBackend
 from vtt_ros.planning.vtt_backend import TorchBackend
-from vtt_ros.replay.open_loop import open_loop_metrics
 from vtt_ros.train.cache import load_samples, read_index
 from vtt_ros.train.dataset import unpack_occupancy
 

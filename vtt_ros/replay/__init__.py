@@ -1,1 +1,0 @@
-"""Evaluation core (ROS-free): open-loop and closed-loop metrics, driving score."""
