@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.geometry import LaneSurface
 from vtt_ros.planning.backends import BackendOutput
 from vtt_ros.planning.hybrid import HybridConfig, HybridPlanner
@@ -59,7 +59,7 @@ def scene() -> tuple:
         objs.append(ObjectState(i, "car", float(rng.uniform(-40.0, 90.0)), 3.5 * lane + float(rng.normal(0, 0.2)),
                                 yaw, 4.5, 1.9, 1.5, float(rng.choice([0.0, 6.0, 10.0]))))
     lights = TrafficLightsFrame(0, [TrafficLight(10 + k, LightState.RED) for k in range(3)])
-    bev_cfg = preset("fast")
+    bev_cfg = bev_preset("fast")
     t = 0.5 * np.arange(1, 13)
     vtt = np.stack([10 * t, 0 * t, 0 * t, 10 + 0 * t], axis=1)
     cost = rng.uniform(0.0, 1.0, (12, bev_cfg.height_px // 4, bev_cfg.width_px // 4))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vtt_ros import examples as ex
-from vtt_ros.bev import preset
+from vtt_ros.bev import bev_preset
 from vtt_ros.bev.geometry import world_to_pixel
 from vtt_ros.geometry import (
     LaneSurface,
@@ -38,7 +38,7 @@ from vtt_ros.geometry import (
 )
 from vtt_ros.scene import EgoState, Lane, LaneMap, Polygon, StopLine
 
-PAPER = preset("paper")  # 0.2 m / px, ego at row 362, col 256
+PAPER = bev_preset("paper")  # 0.2 m / px, ego at row 362, col 256
 
 
 # --- frames ---------------------------------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hybrid_scenes import car, ego, objects, road, route
 
-from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, preset
+from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.geometry import LaneSurface
 from vtt_ros.planning.backends import BackendOutput, ConstantVelocityBackend
@@ -100,7 +100,7 @@ def test_comfort_penalises_harsh_braking():
 
 
 def test_learned_cost_prefers_the_proposal_through_low_cost():
-    cfg = preset("fast")
+    cfg = bev_preset("fast")
     stride = 4
     maps = np.zeros((12, cfg.height_px // stride, cfg.width_px // stride))
     cols = np.arange(maps.shape[2])
@@ -117,7 +117,7 @@ def test_learned_cost_prefers_the_proposal_through_low_cost():
     assert prior[1] > prior[0]
 
 
-CFG = preset("fast")
+CFG = bev_preset("fast")
 POSE = EgoPose(0.0, 0.0, 0.0)
 BEV = BevRasterizer(CFG).rasterize(BevScene(ego=EgoState(0, 0.0, 0.0, 0.0), lane_map=PreparedMap(road())))
 STATES = np.array([10.0, 0, 1, 0, 0, 0, 60.0], dtype=np.float32)

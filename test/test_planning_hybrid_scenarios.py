@@ -117,9 +117,9 @@ def _cost_maps_with_a_wall_on_the_centre(bev_cfg):
 
 
 def test_hybrid_follows_the_low_learned_cost_and_rules_ignores_it():
-    from vtt_ros.bev import preset
+    from vtt_ros.bev import bev_preset
 
-    bev_cfg = preset("fast")
+    bev_cfg = bev_preset("fast")
     maps, stride = _cost_maps_with_a_wall_on_the_centre(bev_cfg)
     t = 0.5 * np.arange(1, 13)
     vtt = np.stack([10 * t, 0 * t, 0 * t, 10 + 0 * t], axis=1)
