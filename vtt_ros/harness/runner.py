@@ -343,13 +343,14 @@ def _collect_plan(harness: Harness, stack: StackProcess, result: ReplayResult, t
         result.cost_maps[t_ns] = maps
 
 
-def check_no_loss(harness: Harness, result: ReplayResult, frames: int) -> None:
-    """Every frame must have produced a recorded plan and BEV states; raise ReplayLossError otherwise."""
-    harness.spin_until(lambda: all(harness.recorder.counts[t] >= frames for t in (topics.TRAJECTORY.name,
-                                                                                  topics.BEV_STATES.name)), 5.0)
+def check_no_loss(harness: Harness, result: ReplayResult, frames: int,
+                  per_frame: tuple[str, ...] = (topics.TRAJECTORY.name, topics.BEV_STATES.name)) -> None:
+    """Every frame must have produced a recorded message on each ``per_frame`` topic (plan and BEV states; the
+    command too in closed loop); raise ReplayLossError otherwise. The recorder's subscriptions are spun until
+    they have caught up with what the harness's own subscriptions already saw."""
+    harness.spin_until(lambda: all(harness.recorder.counts[t] >= frames for t in per_frame), 5.0)
     result.recorded = dict(harness.recorder.counts)
-    missing = {t: frames - result.recorded[t] for t in (topics.TRAJECTORY.name, topics.BEV_STATES.name)
-               if result.recorded[t] < frames}
+    missing = {t: frames - result.recorded[t] for t in per_frame if result.recorded[t] < frames}
     if missing:
         raise ReplayLossError(f"{frames} frames published but recorded fewer outputs: {missing}")
 
@@ -438,5 +439,6 @@ def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_
         ego = bicycle.step(ego, command.accel_mps2, command.steering_rad, SIM_STEP_NS / NS_PER_S)
     result.wall_s = time.monotonic() - start
     result.sim_s = (stamps[-1] - t0) / NS_PER_S
-    check_no_loss(harness, result, len(stamps))
+    check_no_loss(harness, result, len(stamps), (topics.TRAJECTORY.name, topics.BEV_STATES.name,
+                                                 topics.ACTUATION.name))
     return result
