@@ -6,6 +6,7 @@ which flavour is built (:class:`RclpyFactory` for nodes, :class:`RosbagsFactory`
 """
 
 from msg_adapters.bev import bev_from_image, bev_to_image, rgb_to_image, states_from_msg, states_to_msg
+from msg_adapters.candidates import candidates_from_markers, candidates_to_markers
 from msg_adapters.clock import clock_from_msg, clock_to_msg
 from msg_adapters.common import AdapterError, stamp_to_ns
 from msg_adapters.factory import (
@@ -26,7 +27,7 @@ from msg_adapters.trajectory import trajectory_from_path, trajectory_to_path
 
 __all__ = [
     "AdapterError", "deserialize_cdr", "MessageFactory", "RclpyFactory", "RosbagsFactory", "jazzy_typestore",
-    "rosbags_factory",
+    "rosbags_factory", "candidates_from_markers", "candidates_to_markers",
     "stamp_to_ns", "bev_from_image", "bev_to_image", "rgb_to_image", "states_from_msg", "states_to_msg",
     "clock_from_msg",
     "clock_to_msg", "lights_from_markers", "lights_to_markers", "lane_map_from_markers", "lane_map_to_markers",

@@ -12,7 +12,7 @@ def test_names_are_the_documented_interface():
 
 def test_every_topic_named_once_with_a_known_role():
     every = [v for v in vars(topics).values() if isinstance(v, topics.Topic)] + list(topics.COST_MAPS)
-    assert len({t.name for t in every}) == len(every) == 6 + 3 + 1 + 12 + 2 + 1 + 3
+    assert len({t.name for t in every}) == len(every) == 6 + 3 + 1 + 12 + 2 + 2 + 3
     assert {t.qos for t in every} == {topics.LATCHED, topics.STREAM, topics.DIAGNOSTICS}
     assert all(t.msg_type.count("/msg/") == 1 for t in every)
 

@@ -48,6 +48,7 @@ NUM_COST_MAPS = 12  # one grid per 0.5 s plan step, t = 0.5 .. 6.0 s
 COST_MAPS = tuple(Topic(f"/planning/cost_map_{k:02d}", OCCUPANCY_GRID, LATCHED) for k in range(NUM_COST_MAPS))
 COST_MAP_AGGREGATED = Topic("/planning/cost_map_aggregated", OCCUPANCY_GRID, LATCHED)
 ROUTE_SVF = Topic("/planning/route_svf", OCCUPANCY_GRID, LATCHED)
+CANDIDATES = Topic("/planning/candidates", MARKER_ARRAY, STREAM)  # hybrid / rules: every proposal and its scores
 DIAGNOSTICS_TOPIC = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DIAGNOSTICS)
 # -- controller_node ----------------------------------------------------------------------------------
 CMD_TWIST = Topic("/control/cmd_twist", "geometry_msgs/msg/TwistStamped", STREAM)

@@ -1,7 +1,17 @@
 """planner_node: run VTT on each BEV frame and publish the trajectory and the interpretable cost maps.
 
 Subscribes ``/planning/bev`` (sensor_msgs/Image) + ``/planning/bev_states`` (sensor_msgs/JointState), paired by
-their identical stamp, and ``/perception/objects`` (for the safety gate's collision check). Publishes:
+their identical stamp, ``/perception/objects`` and, for the hybrid / rules backends, ``/map/lanes``,
+``/planning/route`` and ``/perception/traffic_lights``. Backends (parameter ``backend``):
+
+- ``hybrid`` (default): every frame a set of proposals (the VTT trajectory, lane-following proposals at several
+  speeds and offsets, the previous plan, a comfortable stop), scored PDM-style with VTT's learned cost maps as one
+  term; the best admissible proposal wins, a stop only when none is (vtt_ros.planning.hybrid);
+- ``vtt``: the network's trajectory, vetoed by the rule-based safety gate (a comfortable stop on a violation);
+- ``rules``: the hybrid scoring without the learned cost (a PDM-Closed-like baseline, no network);
+- ``constant_velocity``: keep speed and heading (baseline).
+
+Publishes:
 
 - ``/planning/trajectory`` nav_msgs/Path in ``map``: 12 poses stamped at plan time + k * 0.5 s (speed is
   recoverable), header stamp = the BEV stamp;
@@ -9,7 +19,10 @@ their identical stamp, and ``/perception/objects`` (for the safety gate's collis
   t = 0.5 .. 6.0 s (0..100 = the model's occupancy probability in percent), ``/planning/cost_map_aggregated``
   (max over time) and ``/planning/route_svf`` (state-visitation frequency over the VI horizon, clipped to 100);
   ego-aligned grids whose ``info.origin`` is the raster's rear-right corner in ``map`` (they overlay in RViz);
-- ``/diagnostics`` diagnostic_msgs/DiagnosticArray: per-stage milliseconds, safety verdict and reasons.
+- ``/planning/candidates`` visualization_msgs/MarkerArray (hybrid / rules, while subscribed): every proposal a
+  LINE_STRIP coloured by score, the winner wider, per-term scores in ``text``;
+- ``/diagnostics`` diagnostic_msgs/DiagnosticArray: per-stage milliseconds, the plan's stamp, whether a stop
+  replaced the plan and why, the winner's per-term scores (hybrid / rules).
 
 QoS: trajectory and cost maps are reliable + transient-local, depth 1 (like nav2's map / costmap topics), so a
 visualiser that joins late gets the newest plan at once. A grid topic without subscribers is not built or
@@ -22,6 +35,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.msg import SetParametersResult
@@ -35,6 +49,7 @@ import msg_adapters as ma
 from msg_adapters.diagnostics import ERROR, OK, WARN, Health, health_to_diagnostics
 from vtt_ros import topics
 from vtt_ros.bev.costmap import to_occupancy_values
+from vtt_ros.geometry import ego_to_world
 from vtt_ros.nodes.common import (
     STREAM_QOS,
     WarningThrottle,
@@ -56,21 +71,27 @@ from vtt_ros.nodes.params import (
     table_values,
 )
 from vtt_ros.planning.backends import ConstantVelocityBackend, PlannerBackend
+from vtt_ros.planning.hybrid import HybridConfig, ScoreWeights
 from vtt_ros.planning.pipeline import PlanningPipeline, PlanResult
 from vtt_ros.planning.safety import SafetyLimits
 
-BACKENDS = ("vtt", "constant_velocity")
+BACKENDS = ("hybrid", "vtt", "rules", "constant_velocity")
+MODEL_BACKENDS = frozenset({"hybrid", "vtt"})  # the ones that run the network
+PIPELINE_MODE = {"hybrid": "hybrid", "vtt": "vtt", "rules": "rules", "constant_velocity": "vtt"}
 RUNTIMES = ("torch", "onnx", "int8")
 PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
 OBJECTS_BUFFER = 20  # perception frames kept so a frame is checked against the objects of its own stamp
 
 _LIMITS = SafetyLimits()
+_WEIGHTS = ScoreWeights()
+_TERM = "hybrid / rules: weight of the proposal score term "
 _GATE = "safety gate: a plan that "
 PARAMETERS: ParameterTable = {
     **BEV_GEOMETRY,
-    "backend": Param("vtt", "'vtt': the checkpoint's network; 'constant_velocity': the baseline (keeps speed and "
-                     "heading); a change loads the new backend first and is rejected if it fails",
-                     choices=BACKENDS),
+    "backend": Param("hybrid", "'hybrid': proposals scored with the network's cost maps, the best admissible wins; "
+                     "'vtt': the network's trajectory + safety gate; 'rules': the hybrid scoring without the "
+                     "network; 'constant_velocity': keep speed and heading; a change loads the new backend first "
+                     "and is rejected if it fails", choices=BACKENDS),
     "checkpoint": Param("", "vtt_ros checkpoint file; empty = the shipped default; a change loads it (rejected "
                         "with the reason if it fails or does not match the BEV geometry)"),
     "num_threads": Param(1, "torch / onnxruntime intra-op threads (1: on 2 cores the three nodes and the sensors "
@@ -85,7 +106,25 @@ PARAMETERS: ParameterTable = {
     "input_queue_depth": Param(1, "BEV images queued: 1 = always plan on the newest (a planner slower than its "
                                "input skips frames instead of falling ever further behind); a replay that "
                                "publishes frames ahead sets more; a change resubscribes", (1, 100)),
-    "safety.enabled": Param(True, "rule-based gate: replace unsafe plans by a comfortable stop"),
+    **bound(ScoreWeights, {
+        "hybrid.weights.progress": Param(_WEIGHTS.progress, _TERM + "'progress along the route'", (0.0, 100.0),
+                                         field="progress"),
+        "hybrid.weights.ttc": Param(_WEIGHTS.ttc, _TERM + "'time to collision'", (0.0, 100.0), field="ttc"),
+        "hybrid.weights.comfort": Param(_WEIGHTS.comfort, _TERM + "'comfort' (accel, jerk, yaw rate bounds)",
+                                        (0.0, 100.0), field="comfort"),
+        "hybrid.weights.lane_keeping": Param(_WEIGHTS.lane_keeping, _TERM + "'lane-centre keeping'", (0.0, 100.0),
+                                             field="lane_keeping"),
+        "hybrid.weights.speed_limit": Param(_WEIGHTS.speed_limit, _TERM + "'speed-limit compliance'", (0.0, 100.0),
+                                            field="speed_limit"),
+        "hybrid.weights.learned_cost": Param(_WEIGHTS.learned_cost, _TERM + "'learned cost' (occupancy cost of "
+                                             "the footprint under VTT's 12 temporal cost maps; hybrid only)",
+                                             (0.0, 100.0), field="learned_cost"),
+        "hybrid.weights.svf_prior": Param(_WEIGHTS.svf_prior, "hybrid: share of the learned term given to the route "
+                                          "SVF (0: the cost maps alone, 1: the SVF alone)", (0.0, 1.0),
+                                          field="svf_prior"),
+    }),
+    "safety.enabled": Param(True, "backend vtt: rule-based gate that replaces unsafe plans by a comfortable stop "
+                            "(hybrid / rules judge every proposal themselves)"),
     **bound(SafetyLimits, {
         "safety.max_accel_mps2": Param(_LIMITS.max_accel_mps2, _GATE + "accelerates harder than this, m/s^2, is "
                                        "replaced", (0.0, 100.0), field="max_accel_mps2"),
@@ -114,7 +153,7 @@ PARAMETERS: ParameterTable = {
 def make_backend(values: dict[str, Any]) -> PlannerBackend:
     """Build the backend a parameter set asks for (raises ValueError / CheckpointError with a reason)."""
     check_choices(PARAMETERS, values, ("backend",))
-    if values["backend"] == "constant_velocity":
+    if values["backend"] not in MODEL_BACKENDS:  # rules: the pipeline only needs the backend's frame timing
         return ConstantVelocityBackend()
     check_choices(PARAMETERS, values, ("runtime",))
     if values["runtime"] == "torch":
@@ -148,6 +187,9 @@ class PlannerNode(Node):
         self.images: dict[int, Image] = {}
         self.states: dict[int, JointState] = {}
         self.objects: dict[int, Any] = {}  # stamp -> ObjectsFrame
+        self.lights: dict[int, Any] = {}  # stamp -> TrafficLightsFrame (hybrid / rules)
+        self.lane_map: Any = None  # the newest LaneMap: one object per map message (the planner caches by it)
+        self.route: Any = None
         self.plans_published = 0
         self.safe_stops = 0
         self.path_pub = create_output_publisher(self, Path, topics.TRAJECTORY.name, qos_of(topics.TRAJECTORY))
@@ -159,7 +201,12 @@ class PlannerNode(Node):
         self.diag_pub = create_output_publisher(self, DiagnosticArray, topics.DIAGNOSTICS_TOPIC.name,
                                                 qos_of(topics.DIAGNOSTICS_TOPIC))
         self._bev_subscriptions = self._subscribe_bev()
+        self.candidates_pub = create_output_publisher(self, MarkerArray, topics.CANDIDATES.name,
+                                                      qos_of(topics.CANDIDATES))
         self.create_subscription(MarkerArray, topics.OBJECTS.name, self.on_objects, qos_of(topics.OBJECTS))
+        self.create_subscription(MarkerArray, topics.MAP.name, self.on_map, qos_of(topics.MAP))
+        self.create_subscription(Path, topics.ROUTE.name, self.on_route, qos_of(topics.ROUTE))
+        self.create_subscription(MarkerArray, topics.LIGHTS.name, self.on_lights, qos_of(topics.LIGHTS))
 
     def _subscribe_bev(self) -> list[Any]:
         # Only the image queue is shortened: with both at depth 1 the two topics skip to different stamps and
@@ -222,8 +269,10 @@ class PlannerNode(Node):
             except ValueError as err:  # only at start-up: at run time the on-set callback rejected it already
                 self.get_logger().error(f"vi_temperature {values['vi_temperature']} not applied: {err}")
         limits = read_config(SafetyLimits, PARAMETERS, values)
+        hybrid = HybridConfig(weights=read_config(ScoreWeights, PARAMETERS, values))
         self.pipeline = PlanningPipeline(backend, bev_config_from_values(values), limits,
-                                         safety_enabled=values["safety.enabled"])
+                                         safety_enabled=values["safety.enabled"],
+                                         mode=PIPELINE_MODE[values["backend"]], hybrid_cfg=hybrid)
 
     # -- inputs -------------------------------------------------------------------------------------------
     @guarded
@@ -244,6 +293,33 @@ class PlannerNode(Node):
         except ma.AdapterError as err:
             self._warn(f"objects ignored by the safety gate: {err}")
 
+    @guarded
+    def on_map(self, msg: MarkerArray) -> None:
+        try:
+            lane_map, warnings = ma.lane_map_from_markers(msg, self.param("map_frame"))
+        except ma.AdapterError as err:
+            return self._warn(f"map ignored by the planner (the previous one stays): {err}")
+        for warning in warnings:
+            self._warn(f"map: {warning}", kind="map")
+        self.lane_map = lane_map
+
+    @guarded
+    def on_route(self, msg: Path) -> None:
+        try:
+            self.route = ma.route_from_path(msg, self.param("map_frame"))
+        except ma.AdapterError as err:
+            self._warn(f"route ignored by the planner (the previous one stays): {err}")
+
+    @guarded
+    def on_lights(self, msg: MarkerArray) -> None:
+        try:
+            frame = ma.lights_from_markers(msg, self.param("map_frame"))
+        except ma.AdapterError as err:
+            return self._warn(f"traffic lights ignored by the planner: {err}")
+        self.lights[frame.stamp_ns] = frame
+        while len(self.lights) > OBJECTS_BUFFER:
+            self.lights.pop(min(self.lights))
+
     def _store(self, buffer: dict[int, Any], stamp_ns: int, msg: Any) -> None:
         buffer[stamp_ns] = msg
         while len(buffer) > PAIR_BUFFER:
@@ -258,8 +334,11 @@ class PlannerNode(Node):
     def objects_at(self, stamp_ns: int) -> Any:
         """The newest perception frame not newer than ``stamp_ns`` (None if none): the gate never looks at
         objects the BEV of this frame could not have seen (frames may queue while the model runs)."""
-        usable = [s for s in self.objects if s <= stamp_ns]
-        return self.objects[max(usable)] if usable else None
+        return _newest_not_after(self.objects, stamp_ns)
+
+    def lights_at(self, stamp_ns: int) -> Any:
+        """The newest traffic-light frame not newer than ``stamp_ns`` (None if none)."""
+        return _newest_not_after(self.lights, stamp_ns)
 
     # -- planning -----------------------------------------------------------------------------------------
     def plan(self, image: Image, states_msg: JointState) -> None:
@@ -267,7 +346,8 @@ class PlannerNode(Node):
         try:
             stamp, raster = ma.bev_from_image(image)
             _stamp, states, pose = ma.states_from_msg(states_msg)
-            result = self.pipeline.plan(raster, states, pose, stamp, self.objects_at(stamp))
+            result = self.pipeline.plan(raster, states, pose, stamp, self.objects_at(stamp), self.lane_map,
+                                        self.route, self.lights_at(stamp))
         except (ma.AdapterError, ValueError) as err:
             self._warn(f"frame skipped: {err}")
             return self._publish_health(ERROR, f"frame skipped: {err}", {})
@@ -275,16 +355,26 @@ class PlannerNode(Node):
         self.path_pub.publish(ma.trajectory_to_path(result.trajectory, self.factory, self.param("map_frame")))
         if self.param("publish_cost_maps"):
             self._publish_grids(result)
+        if result.hybrid is not None and self.candidates_pub.get_subscription_count():
+            self._publish_candidates(result, pose)
         t2 = time.perf_counter()
         self.plans_published += 1
         if result.safe_stop_used:
             self.safe_stops += 1
-            self._warn("safety gate: " + "; ".join(result.gate.reasons), kind="safety")
+            self._warn("safe stop: " + "; ".join(result.gate.reasons), kind="safety")
         timings = {**result.timings_ms, "publish_ms": (t2 - t1) * 1e3, "total_ms": (t2 - t0) * 1e3}
         level = WARN if result.safe_stop_used or self.backend_error else OK
         message = ("safe stop: " + "; ".join(result.gate.reasons)) if result.safe_stop_used else \
             (f"backend fallback: {self.backend_error}" if self.backend_error else "ok")
-        self._publish_health(level, message, timings, result.backend_output.details)
+        self._publish_health(level, message, timings, {**result.backend_output.details, **_frame_details(result)})
+
+    def _publish_candidates(self, result: PlanResult, pose: Any) -> None:
+        hybrid = result.hybrid
+        paths = np.stack([ego_to_world(c[:, :2], pose.x_m, pose.y_m, pose.yaw_rad) for c in hybrid.candidates])
+        scores = [hybrid.term_scores(k) for k in range(len(hybrid.labels))]
+        self.candidates_pub.publish(ma.candidates_to_markers(paths, hybrid.labels, scores, hybrid.admissible,
+                                                             hybrid.index, result.stamp_ns, self.factory,
+                                                             self.param("map_frame")))
 
     def _publish_grids(self, result: PlanResult) -> None:
         # A grid nobody subscribes to is not built: 14 grids per frame are a large share of a frame's budget.
@@ -311,6 +401,26 @@ class PlannerNode(Node):
                       safe_stops=str(self.safe_stops))
         report = Health("vtt_ros/planner_node", level, message, values)
         self.diag_pub.publish(health_to_diagnostics([report], self.get_clock().now().nanoseconds, self.factory))
+
+
+def _newest_not_after(frames: dict[int, Any], stamp_ns: int) -> Any:
+    usable = [s for s in frames if s <= stamp_ns]
+    return frames[max(usable)] if usable else None
+
+
+def _frame_details(result: PlanResult) -> dict[str, str]:
+    """Per-frame /diagnostics values: the plan's stamp, whether a stop replaced it and why, the winner's scores."""
+    details = {"plan_stamp_ns": str(result.stamp_ns), "safe_stop": "true" if result.safe_stop_used else "false"}
+    if result.safe_stop_used:
+        details["safe_stop_reason"] = "; ".join(result.gate.reasons)
+    hybrid = result.hybrid
+    if hybrid is not None:
+        details.update({f"winner.{k}": f"{v:.3f}" for k, v in hybrid.term_scores().items()})
+        details.update({"winner": hybrid.label, "candidates": str(len(hybrid.labels)),
+                        "admissible": str(int(np.sum(hybrid.admissible)))})
+        if hybrid.stop_reason:
+            details["stop_reason"] = hybrid.stop_reason
+    return details
 
 
 def main(args: list[str] | None = None) -> None:
