@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -51,8 +53,8 @@ from vtt_ros.train.dataset import unpack_occupancy
 from vtt_ros.train.samples import SampleSpec, build_samples
 
 MODES = ("open-loop", "log-sim", "world-sim")
-PLANNERS = ("vtt", "constant_velocity", "expert")
-PLANNERS_WITHOUT_COST_MAPS = frozenset({"constant_velocity"})
+PLANNERS = ("hybrid", "vtt", "rules", "constant_velocity", "expert")
+PLANNERS_WITHOUT_COST_MAPS = frozenset({"rules", "constant_velocity"})
 
 
 def find_logs(path: Path, split: str | None) -> list[Path]:
@@ -101,6 +103,8 @@ class Evaluation:
         self.open_loop_arrays: dict[str, dict[str, list]] = {}
         self.episodes: dict[str, list] = {}
         self.timing: dict[str, dict[str, float]] = {}
+        # planner -> (log, plan stamp) -> why a stop replaced the plan, or None
+        self.safe_stops: dict[str, dict[tuple[str, int], str | None]] = {}
 
     def stack_options(self, planner: str) -> StackOptions:
         params = [str(p) for p in self.args.params] if self.args.params else []
@@ -137,6 +141,8 @@ class Evaluation:
                     result = run_world_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m,
                                            self.args.sensor_range_m, self.args.max_seconds)
                     self._add_episode(planner, log, result.ego, result.objects, result.lights)
+                self.safe_stops.setdefault(planner, {}).update(
+                    {(log_path.name, stamp): reason for stamp, reason in result.safe_stops.items()})
                 timing = self.timing.setdefault(planner, {"wall_s": 0.0, "sim_s": 0.0})
                 timing["wall_s"] += result.wall_s
                 timing["sim_s"] += result.sim_s
@@ -197,16 +203,29 @@ class Evaluation:
                     *(np.asarray(arrays[k]) for k in ("pred", "expert", "bev", "occ")), self.bev_cfg,
                     cost_maps=np.asarray(arrays["cost"]) if with_costs else None,
                     cost_targets=np.asarray(arrays["target"]) if with_costs else None)
+                table[planner].update(safe_stop_summary(self.safe_stops.get(planner, {})))
         return table
 
     def scored(self) -> dict[str, dict[str, Any]]:
         out = {}
         for planner, pairs in self.episodes.items():
             out[planner] = score([m for _e, m in pairs])
+            if planner in self.safe_stops:
+                out[planner]["overall"].update(safe_stop_summary(self.safe_stops[planner]))
             if planner in self.timing:
                 t = self.timing[planner]
                 out[planner]["replay"] = {**t, "x_real_time": t["sim_s"] / max(t["wall_s"], 1e-9)}
         return out
+
+
+def safe_stop_summary(frames: dict[tuple[str, int], str | None]) -> dict[str, Any]:
+    """``safe_stop_frames_pct`` (frames where a stop replaced the plan) and ``safe_stop_reasons`` (reason with its
+    numbers masked -> frames), from the planner's per-frame reports."""
+    reasons = Counter(re.sub(r"-?\d+(\.\d+)?", "#", r) for r in frames.values() if r is not None)
+    stopped = sum(reasons.values())
+    return {"safe_stop_frames_pct": 100.0 * stopped / len(frames) if frames else None,
+            "safe_stop_frames": stopped, "reported_frames": len(frames),
+            "safe_stop_reasons": dict(reasons.most_common())}
 
 
 def write_figures(evaluation: Evaluation, scored: dict[str, Any], logs: list[Path]) -> list[Path]:

@@ -37,6 +37,7 @@ from rclpy.serialization import serialize_message
 
 import msg_adapters as ma
 from msg_adapters.control import command_from_msgs
+from msg_adapters.diagnostics import diagnostics_to_health
 from msg_adapters.factory import rclpy_class
 from vtt_ros import topics
 from vtt_ros.bev.costmap import grid_to_bev
@@ -51,6 +52,9 @@ from vtt_ros.units import NS_PER_S
 
 SIM_STEP_NS = NS_PER_S // 10
 # controller_node in replays: one command per plan at the plan's stamp, no wall-time limit on a solve
+PLANNER_STATUS = "vtt_ros/planner_node"  # planner_node's DiagnosticStatus name
+REPORT_QOS = QoSProfile(depth=100)  # volatile like /diagnostics itself, deep enough for pipelined frames
+REPORT_WAIT_S = 5.0  # the planner's per-frame report follows its plan at once; this only bounds a lost one
 REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0"}
 RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COST_TOPICS = [t.name for t in topics.GRIDS]
@@ -107,6 +111,9 @@ class ReplayResult:
     ego: list[EgoState] = field(default_factory=list)
     objects: list[ObjectsFrame] = field(default_factory=list)  # what the ego saw (closed loop)
     lights: list[TrafficLightsFrame] = field(default_factory=list)
+    # plan stamp -> why a stop replaced the plan (None: the plan was the planner's own), from planner_node's
+    # /diagnostics; frames of a planner that does not report are absent
+    safe_stops: dict[int, str | None] = field(default_factory=dict)
     published: dict[str, int] = field(default_factory=dict)
     recorded: dict[str, int] = field(default_factory=dict)
     wall_s: float = 0.0
@@ -169,6 +176,9 @@ class Harness:
         self.plan_received_ns: dict[int, int] = {}  # plan stamp -> wall time it arrived (latency benchmarks)
         self.commands: dict[int, Any] = {}
         self.cost_maps: dict[int, dict[int, Any]] = {}  # stamp -> step index -> OccupancyGrid
+        self.plan_reports: dict[int, str | None] = {}  # plan stamp -> safe-stop reason or None (planner diagnostics)
+        self.node.create_subscription(rclpy_class(topics.DIAGNOSTICS_TOPIC.msg_type), topics.DIAGNOSTICS_TOPIC.name,
+                                      self._on_diagnostics, REPORT_QOS)
         # a deep queue: with frames in flight several plans can arrive between two spins (depth 1 would drop them)
         self.node.create_subscription(rclpy_class(topics.TRAJECTORY.msg_type), topics.TRAJECTORY.name, self._on_plan,
                                       RECORD_QOS)
@@ -189,6 +199,21 @@ class Harness:
         stamp_ns = ma.stamp_to_ns(msg.header.stamp)
         self.plans[stamp_ns] = msg
         self.plan_received_ns.setdefault(stamp_ns, time.time_ns())
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in diagnostics_to_health(msg):
+            stamp = status.values.get("plan_stamp_ns")
+            if status.name == PLANNER_STATUS and stamp is not None:
+                stopped = status.values.get("safe_stop") == "true"
+                self.plan_reports[int(stamp)] = status.values.get("safe_stop_reason", "unknown") if stopped else None
+
+    def plan_report(self, stamp_ns: int, stack: StackProcess) -> tuple[bool, str | None]:
+        """(reported, safe-stop reason or None) for the plan of ``stamp_ns``; planner_node sends its diagnostics
+        right after the plan, so a short wait suffices (a planner without per-frame reports: not reported)."""
+        self.spin_until(lambda: stamp_ns in self.plan_reports or not stack.alive(), REPORT_WAIT_S)
+        if stamp_ns not in self.plan_reports:
+            return False, None
+        return True, self.plan_reports.pop(stamp_ns)
 
     def _on_cost_map(self, step: int, msg: Any) -> None:
         self.cost_maps.setdefault(ma.stamp_to_ns(msg.header.stamp), {})[step] = msg
@@ -333,6 +358,7 @@ def odometry_last_in_each_stamp(messages: list[tuple[str, str, int, bytes]]) -> 
 def _collect_plan(harness: Harness, stack: StackProcess, result: ReplayResult, t_ns: int,
                   expect_cost_maps: bool | None) -> None:
     result.plans[t_ns] = ma.trajectory_from_path(harness.wait_plan(t_ns, stack))
+    _collect_report(harness, stack, result, t_ns)
     if expect_cost_maps:  # published right after the plan: wait for all 12, however loaded the machine is
         harness.spin_until(lambda: len(harness.cost_maps.get(t_ns, {})) == 12 or not stack.alive(),
                            harness.answer_timeout_s)
@@ -341,6 +367,12 @@ def _collect_plan(harness: Harness, stack: StackProcess, result: ReplayResult, t
     maps = harness.cost_maps_at(t_ns)
     if maps is not None:
         result.cost_maps[t_ns] = maps
+
+
+def _collect_report(harness: Harness, stack: StackProcess, result: ReplayResult, t_ns: int) -> None:
+    reported, reason = harness.plan_report(t_ns, stack)
+    if reported:
+        result.safe_stops[t_ns] = reason
 
 
 def check_no_loss(harness: Harness, result: ReplayResult, frames: int,
@@ -435,6 +467,7 @@ def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_
             harness.publish_msg(topics.LIGHTS.name, t, ma.lights_to_markers(lights, factory))
         harness.publish_msg(topics.ODOMETRY.name, t, ma.ego_to_odometry(ego, factory))
         result.plans[t] = ma.trajectory_from_path(harness.wait_plan(t, stack))
+        _collect_report(harness, stack, result, t)
         command = command_from_msgs(harness.wait_command_for(t, stack))  # lockstep: the command for plan t
         ego = bicycle.step(ego, command.accel_mps2, command.steering_rad, SIM_STEP_NS / NS_PER_S)
     result.wall_s = time.monotonic() - start

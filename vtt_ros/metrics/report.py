@@ -36,6 +36,7 @@ CLOSED_LOOP_COLUMNS = (
     ("mean_max_abs_lon_jerk_mps3", "max jerk m/s3", "{:.2f}"),
     ("mean_max_abs_lat_accel_mps2", "max a_lat m/s2", "{:.2f}"),
     ("comfortable_pct", "comfortable %", "{:.0f}"),
+    ("safe_stop_frames_pct", "safe-stop frames %", "{:.1f}"),
 )
 OPEN_LOOP_COLUMNS = (
     ("svf_diff_pct", "SVF diff %", "{:.2f}"),
@@ -47,6 +48,7 @@ OPEN_LOOP_COLUMNS = (
     ("crash_rate_6s_pct", "crash 6s %", "{:.2f}"),
     ("offroad_rate_3s_pct", "off-road 3s %", "{:.2f}"),
     ("offroad_rate_6s_pct", "off-road 6s %", "{:.2f}"),
+    ("safe_stop_frames_pct", "safe-stop frames %", "{:.1f}"),
 )
 
 
