@@ -65,6 +65,18 @@ def test_route_completion_counts_from_the_start_and_is_monotone():
     assert back.progress_m == pytest.approx(50.0)
 
 
+def test_progress_at_the_experts_time_is_reported_beside_route_completion():
+    slow = episode(egos(2.5 * times(20.0)))  # 0 -> 50 m in 20 s; the expert took 10 s for the 100 m
+    metrics = evaluate_episode(dataclasses.replace(slow, expert_duration_s=10.0))
+    assert metrics.progress_at_expert_time == pytest.approx(0.25)  # 25 m at t = 10 s
+    assert metrics.route_completion == pytest.approx(0.5)  # the timeout allowed 20 s
+    fast = evaluate_episode(dataclasses.replace(episode(egos(20.0 * times(6.0))), expert_duration_s=10.0))
+    assert fast.status == "completed" and fast.progress_at_expert_time == 1.0
+    assert evaluate_episode(slow).progress_at_expert_time is None
+    table = score([metrics, fast])["overall"]
+    assert table["progress_pct"] == pytest.approx(62.5) and table["route_completion_pct"] == pytest.approx(75.0)
+
+
 # --- collisions ---------------------------------------------------------------------------------------------------
 
 def test_collision_classes():

@@ -15,9 +15,10 @@ from msg_adapters import jazzy_typestore
 from vtt_ros import topics
 from vtt_ros.bev import bev_preset
 from vtt_ros.harness.cli import main
-from vtt_ros.harness.runner import ReplayLossError, ReplayResult, check_no_loss
+from vtt_ros.harness.runner import ReplayLossError, ReplayResult, _route_done, check_no_loss
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
+from vtt_ros.scene import EgoState, Route
 from vtt_ros.train.checkpoint import save_checkpoint
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
@@ -117,9 +118,22 @@ def test_bad_inputs_are_clear_errors(tmp_path, capsys):
 def test_world_sim_runs_the_stack_in_the_logs_sumo_world(setup):
     out = setup / "world_sim"
     assert main([str(setup / "logs"), "--mode", "world-sim", "--out", str(out), "--checkpoint",
-                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "--no-figures", "--max-seconds", "8"]) == 0
-    episode = json.loads((out / "metrics.json").read_text())["constant_velocity"]["episodes"][0]
+                 str(setup / "tiny.pt"), "--planners", "constant_velocity", "--no-figures", "--max-seconds", "8",
+                 "--timeout-factor", "1.5"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())["constant_velocity"]
+    episode = metrics["episodes"][0]
     assert episode["name"] == "lane_change" and 0.0 <= episode["route_completion"] <= 1.0
+    assert 0.0 <= episode["progress_at_expert_time"] <= episode["route_completion"]
+    assert metrics["overall"]["progress_pct"] is not None
     with AnyReader([out / "bags" / "constant_velocity" / "lane_change"], default_typestore=jazzy_typestore()) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
     assert counts[topics.OBJECTS.name] == counts[topics.ODOMETRY.name] > 50  # SUMO agents every step
+    # the episode may outlast the expert's 8 s (81 steps) by the timeout, unless the route was done first
+    assert counts[topics.ODOMETRY.name] == 122 or episode["status"] == "completed"
+
+
+def test_a_world_sim_episode_ends_when_the_route_is_done():
+    done = _route_done(Route(0, np.array([[0.0, 0.0], [100.0, 0.0]])))
+    assert not done(EgoState(0, 50.0, 0.0, 0.0)) and not done(EgoState(0, 96.0, 0.0, 0.0))
+    assert done(EgoState(0, 97.5, 1.0, 0.0)) and done(EgoState(0, 104.0, 0.0, 0.0))
+    assert not done(EgoState(0, 99.0, 8.0, 0.0))  # beside the end, not on the route

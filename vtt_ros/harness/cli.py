@@ -31,6 +31,7 @@ from tqdm import tqdm
 from vtt_ros.bev import bev_preset
 from vtt_ros.geometry import arc_lengths, point_at, project, world_to_ego, wrap_angle
 from vtt_ros.harness.runner import (
+    WORLD_SIM_TIMEOUT_FACTOR,
     Harness,
     ReplayLossError,
     StackOptions,
@@ -138,8 +139,10 @@ class Evaluation:
                 else:
                     if not log.world:
                         raise LogError(f"{log_path} has no world.json: world-sim needs the log's SUMO world")
+                    route = expert_route(log, self._expert_ego(log)) if log.route is not None else None
                     result = run_world_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m,
-                                           self.args.sensor_range_m, self.args.max_seconds)
+                                           self.args.sensor_range_m, self.args.max_seconds, route,
+                                           self.args.timeout_factor)
                     self._add_episode(planner, log, result.ego, result.objects, result.lights)
                 self.safe_stops.setdefault(planner, {}).update(
                     {(log_path.name, stamp): reason for stamp, reason in result.safe_stops.items()})
@@ -179,11 +182,13 @@ class Evaluation:
                      lights: list | None = None) -> None:
         if log.route is None:
             raise LogError(f"{log.path} has no /planning/route: closed-loop scoring needs one")
-        episode = ClosedLoopEpisode(name=log.path.name, ego=ego, route=expert_route(log, self._expert_ego(log)),
+        expert = self._expert_ego(log)
+        episode = ClosedLoopEpisode(name=log.path.name, ego=ego, route=expert_route(log, expert),
                                     lane_map=log.lane_map,
                                     objects=log.objects if objects is None else objects,
                                     lights=log.lights if lights is None else lights,
-                                    scenario_types=tuple(log.scenario_types))
+                                    scenario_types=tuple(log.scenario_types),
+                                    expert_duration_s=(expert[-1].stamp_ns - expert[0].stamp_ns) / 1e9)
         metrics = evaluate_episode(episode)
         self.episodes.setdefault(planner, []).append((episode, metrics))
 
@@ -289,6 +294,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--frames-in-flight", type=int, default=2,
                         help="open-loop: frames published ahead of their plan (1 = strict lock-step; the plans "
                              "are the same, more overlaps BEV drawing with inference)")
+    parser.add_argument("--timeout-factor", type=float, default=WORLD_SIM_TIMEOUT_FACTOR,
+                        help="world-sim: an episode ends when the route is done or after this x the expert's time "
+                             "(CARLA / nuPlan timeout; the SUMO world runs past the log's end)")
     parser.add_argument("--sensor-range-m", type=float, default=50.0,
                         help="world-sim: perception range (the sample bags were recorded with 50 m)")
     parser.add_argument("--no-figures", action="store_true")
@@ -309,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 1 <= args.frames_in_flight <= 8:
         parser.error(f"--frames-in-flight must be 1..8 (the stack's queues hold 8 frames), not {args.frames_in_flight}")
+    if not args.timeout_factor >= 1.0:
+        parser.error(f"--timeout-factor must be >= 1 (the expert's own time), not {args.timeout_factor}")
     started = time.monotonic()
     try:
         logs = find_logs(Path(args.logs), args.split)[:args.limit]

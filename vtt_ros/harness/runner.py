@@ -43,16 +43,20 @@ from vtt_ros import topics
 from vtt_ros.bev.costmap import grid_to_bev
 from vtt_ros.control.bicycle import KinematicBicycle
 from vtt_ros.dds import confine_this_process, confined_env, reserve_private_domain
+from vtt_ros.geometry import arc_lengths, project
 from vtt_ros.harness.player import BagPlayer, read_raw
 from vtt_ros.harness.recorder import BagRecorder
 from vtt_ros.logs.reader import LogData
 from vtt_ros.nodes.common import QOS_BY_ROLE, STREAM_QOS, freeze_startup_objects
-from vtt_ros.scene import EgoState, ObjectsFrame, TrafficLightsFrame, Trajectory, VehicleGeometry
+from vtt_ros.scene import EgoState, ObjectsFrame, Route, TrafficLightsFrame, Trajectory, VehicleGeometry
 from vtt_ros.units import NS_PER_S
 
 SIM_STEP_NS = NS_PER_S // 10
 # controller_node in replays: one command per plan at the plan's stamp, no wall-time limit on a solve
 PLANNER_STATUS = "vtt_ros/planner_node"  # planner_node's DiagnosticStatus name
+WORLD_SIM_TIMEOUT_FACTOR = 1.5  # world-sim episodes may take this x the expert's time (CARLA / nuPlan timeout)
+ROUTE_DONE_M = 3.0  # = ClosedLoopConfig.route_end_tolerance_m: the route is done this close to its end
+ROUTE_DONE_LATERAL_M = 6.0  # ... with the rear axle this close to the route (= route_lateral_m)
 REPORT_QOS = QoSProfile(depth=100)  # volatile like /diagnostics itself, deep enough for pipelined frames
 REPORT_WAIT_S = 5.0  # the planner's per-frame report follows its plan at once; this only bounds a lost one
 REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0"}
@@ -402,16 +406,24 @@ def _limit(stamps: list[int], max_s: float | None) -> list[int]:
 
 
 def run_world_sim(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float,
-                  sensor_range_m: float = 60.0, max_s: float | None = None) -> ReplayResult:
+                  sensor_range_m: float = 60.0, max_s: float | None = None, route: Route | None = None,
+                  timeout_factor: float = 1.0) -> ReplayResult:
     """Closed loop in the log's SUMO world: the ego is moved each step from the controller output, other agents
-    react to it (IDM, lane changes); their frames are published and kept in ``result.objects`` / ``lights``."""
+    react to it (IDM, lane changes); their frames are published and kept in ``result.objects`` / ``lights``.
+
+    The episode ends when the ego has completed ``route`` (the expert's stretch; within ``ROUTE_DONE_M`` of its
+    end) or at a timeout of ``timeout_factor`` x the expert's time (CARLA / nuPlan style: a slower planner may
+    run past the log's end, since the SUMO world goes on). ``max_s`` caps the expert's time first."""
     from vtt_ros.sim.world_sim import WorldSim  # libsumo: one simulation per process
 
     sim = WorldSim(log.path, log.world, sensor_range_m=sensor_range_m)
     try:
         t0, ego0 = sim.reset(track_reference=log.objects[0] if log.objects else None)
-        stamps = _limit([t0 + k * SIM_STEP_NS for k in range(len(log.ego))], max_s)
-        return _closed_loop(harness, stack, log, wheelbase_m, ego0, stamps, _SumoWorld(sim))
+        expert_steps = len(_limit([t0 + k * SIM_STEP_NS for k in range(len(log.ego))], max_s))
+        steps = max(expert_steps, int(np.ceil(expert_steps * timeout_factor)))
+        stamps = [t0 + k * SIM_STEP_NS for k in range(steps)]
+        return _closed_loop(harness, stack, log, wheelbase_m, ego0, stamps, _SumoWorld(sim),
+                            _route_done(route) if route is not None else None)
     finally:
         sim.close()
 
@@ -440,8 +452,19 @@ class _SumoWorld:
         return self.sim.step(ego)
 
 
+def _route_done(route: Route) -> Any:
+    """A predicate on the ego: has it reached the end of ``route`` (rear axle within ROUTE_DONE_M of the end)?"""
+    length_m = float(arc_lengths(route.points)[-1])
+
+    def done(ego: EgoState) -> bool:
+        s_m, offset_m = project(np.array([[ego.x_m, ego.y_m]]), route.points)
+        return bool(s_m[0] >= length_m - ROUTE_DONE_M and offset_m[0] <= ROUTE_DONE_LATERAL_M)
+
+    return done
+
+
 def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_m: float, ego: EgoState,
-                 stamps: list[int], world: Any) -> ReplayResult:
+                 stamps: list[int], world: Any, done: Any = None) -> ReplayResult:
     factory = ma.RclpyFactory()
     bicycle = KinematicBicycle(VehicleGeometry(wheelbase_m=wheelbase_m))
     start = time.monotonic()
@@ -470,8 +493,10 @@ def _closed_loop(harness: Harness, stack: StackProcess, log: LogData, wheelbase_
         _collect_report(harness, stack, result, t)
         command = command_from_msgs(harness.wait_command_for(t, stack))  # lockstep: the command for plan t
         ego = bicycle.step(ego, command.accel_mps2, command.steering_rad, SIM_STEP_NS / NS_PER_S)
+        if done is not None and done(ego):
+            break
     result.wall_s = time.monotonic() - start
-    result.sim_s = (stamps[-1] - t0) / NS_PER_S
-    check_no_loss(harness, result, len(stamps), (topics.TRAJECTORY.name, topics.BEV_STATES.name,
+    result.sim_s = (result.ego[-1].stamp_ns - t0) / NS_PER_S
+    check_no_loss(harness, result, len(result.ego), (topics.TRAJECTORY.name, topics.BEV_STATES.name,
                                                  topics.ACTUATION.name))
     return result

@@ -77,6 +77,7 @@ def evaluate_episode(episode: ClosedLoopEpisode, cfg: ClosedLoopConfig | None = 
     red_lights = calculate_red_lights(track, episode.lane_map, episode.lights, end)
     comfort = calculate_comfort(track, end, cfg)
     completion = 1.0 if status == "completed" else float(np.clip(progress_m[end] / max(route_length_m, 1e-9), 0, 1))
+    at_expert = _progress_at(track.t_s, progress_m, end, route_length_m, episode.expert_duration_s, cfg)
     return EpisodeMetrics(
         name=episode.name, scenario_types=tuple(episode.scenario_types), status=status,
         end_time_s=float(track.t_s[end]), route_length_m=route_length_m, progress_m=float(progress_m[end]),
@@ -87,4 +88,17 @@ def evaluate_episode(episode: ClosedLoopEpisode, cfg: ClosedLoopConfig | None = 
         blocked_max_s=float(max(0.0, run_durations(blocked, track.t_s)[upto].max())),
         speed_excess_mean_mps=float(np.sum(speed_excess * dt_s[upto]) / max(dt_s[upto].sum(), 1e-9)),
         speed_excess_max_mps=float(speed_excess.max()), speeding_time_s=float(dt_s[upto][speed_excess > 0].sum()),
-        **comfort)
+        progress_at_expert_time=at_expert, **comfort)
+
+
+def _progress_at(t_s: np.ndarray, progress_m: np.ndarray, end: int, route_length_m: float,
+                 expert_duration_s: float | None, cfg: ClosedLoopConfig) -> float | None:
+    """Route progress (0..1) at the expert's finishing time, or at the episode's end if that came first (a
+    completed route counts 1, as for route completion)."""
+    if expert_duration_s is None:
+        return None
+    k = min(end, int(np.searchsorted(t_s, expert_duration_s + 1e-6, side="right")) - 1)
+    done_m = progress_m[max(k, 0)]
+    if done_m >= route_length_m - cfg.route_end_tolerance_m:
+        return 1.0
+    return float(np.clip(done_m / max(route_length_m, 1e-9), 0.0, 1.0))

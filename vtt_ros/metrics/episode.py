@@ -68,6 +68,8 @@ class ClosedLoopEpisode:
     ``ego``: rear-axle states in ``map`` at the simulation rate (10 Hz), time ordered. ``objects`` / ``lights``:
     snapshots, matched to the ego stamps by nearest (objects) or latest-before (lights) stamp.
     ``ego_track_id``: the ego's own id among ``objects`` (world-sim), excluded from collisions.
+    ``expert_duration_s``: how long the expert took for the route; the episode may run longer (a timeout past
+    it, as in CARLA / nuPlan), and the progress the ego had made by then is reported on its own.
     """
 
     name: str
@@ -79,6 +81,7 @@ class ClosedLoopEpisode:
     scenario_types: tuple[str, ...] = ()
     geometry: VehicleGeometry = field(default_factory=VehicleGeometry)
     ego_track_id: int | None = None
+    expert_duration_s: float | None = None
 
 
 @dataclass
@@ -122,6 +125,8 @@ class EpisodeMetrics:
     max_abs_lat_accel_mps2: float
     max_abs_yaw_rate_radps: float
     comfortable: bool  # all nuPlan comfort thresholds met
+    # progress along the route when the expert had finished it (0..1; None: the expert's time is unknown)
+    progress_at_expert_time: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)

@@ -22,6 +22,7 @@ CLOSED_LOOP_COLUMNS = (
     ("episodes", "routes", "{:d}"),
     ("driving_score_pct", "DS %", "{:.1f}"),
     ("route_completion_pct", "RC %", "{:.1f}"),
+    ("progress_pct", "progress at expert time %", "{:.1f}"),
     ("infraction_penalty", "IP", "{:.3f}"),
     ("collisions_pedestrian_per_km", "ped col/km", "{:.3f}"),
     ("collisions_vehicle_per_km", "veh col/km", "{:.3f}"),

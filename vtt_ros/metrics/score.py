@@ -98,6 +98,7 @@ def summarize(episodes: Sequence[EpisodeMetrics], driving: np.ndarray, penalty: 
         "episodes": n,
         "driving_score_pct": 100.0 * float(np.mean(driving)),
         "route_completion_pct": 100.0 * float(np.mean([e.route_completion for e in episodes])),
+        "progress_pct": _mean_pct([e.progress_at_expert_time for e in episodes]),
         "infraction_penalty": float(np.mean(penalty)),
         "completed_pct": _pct(e.status == "completed" for e in episodes),
         "distance_km": km,
@@ -121,6 +122,12 @@ def summarize(episodes: Sequence[EpisodeMetrics], driving: np.ndarray, penalty: 
         out[f"mean_{key}"] = float(np.mean([getattr(e, key) for e in episodes]))
     out["comfortable_pct"] = _pct(e.comfortable for e in episodes)
     return out
+
+
+def _mean_pct(values: Sequence[float | None]) -> float | None:
+    """Mean of the known values in percent (None when none is known)."""
+    known = [v for v in values if v is not None]
+    return 100.0 * float(np.mean(known)) if known else None
 
 
 def _pct(flags: Iterable[bool]) -> float:
