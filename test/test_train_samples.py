@@ -15,6 +15,7 @@ import msg_adapters as ma
 from vtt_ros import topics
 from vtt_ros.bev import bev_preset
 from vtt_ros.harness.player import BagPlayer, bag_topics, read_raw
+from vtt_ros.harness.runner import odometry_last_in_each_stamp
 from vtt_ros.logs.reader import read_log
 from vtt_ros.nodes.common import STREAM_QOS
 from vtt_ros.train.samples import SampleSpec, build_samples, expert_future
@@ -73,7 +74,10 @@ def test_node_bev_equals_dataset_bev_for_the_same_bag_frame(samples, tmp_path):
                              lambda m: images.__setitem__(*ma.bev_from_image(m)), STREAM_QOS)
     try:
         player = BagPlayer(node, bag_topics(BAG))
-        messages = list(read_raw(BAG))
+        # volatile messages sent before bev_node subscribed are lost: wait for the node (slow to start under load)
+        assert spin_until(executor, lambda: node.count_subscribers(topics.ODOMETRY.name) > 0, 90.0), \
+            f"bev_node did not subscribe; log:\n{(tmp_path / 'bev.log').read_text()}"
+        messages = odometry_last_in_each_stamp(list(read_raw(BAG)))  # as the harness and the dataset order them
         for k, (topic, _msgtype, t_ns, raw) in enumerate(messages):
             player.publish(topic, raw)
             if topic == topics.ROUTE.name:
