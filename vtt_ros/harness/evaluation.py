@@ -1,0 +1,276 @@
+"""The work behind ``vtt-replay`` (:mod:`vtt_ros.harness.cli`): run every (planner, log) pair through a fresh
+stack, score the results, write reports and figures. Kept apart from the command line so that
+``vtt-replay --help`` imports no torch, rclpy or matplotlib."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from vtt_ros.bev import bev_preset
+from vtt_ros.geometry import arc_lengths, point_at, project, world_to_ego, wrap_angle
+from vtt_ros.harness.runner import (
+    Harness,
+    ReplayLossError,
+    StackOptions,
+    StackProcess,
+    run_log_sim,
+    run_open_loop,
+    run_world_sim,
+)
+from vtt_ros.logs.reader import LogData, LogError, read_log
+from vtt_ros.metrics.closed_loop import ClosedLoopEpisode, evaluate_episode
+from vtt_ros.metrics.figures import episode_figure, frame_figure, scenario_bars
+from vtt_ros.metrics.open_loop import open_loop_metrics
+from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, csv_table, markdown_table, summary_markdown, write_report
+from vtt_ros.metrics.score import score
+from vtt_ros.model.grid import GridGeometry
+from vtt_ros.model.targets import footprint_targets
+from vtt_ros.planning.vtt_backend import TorchBackend
+from vtt_ros.scene import EgoState, Route, Trajectory
+from vtt_ros.train.dataset import unpack_occupancy
+from vtt_ros.train.samples import SampleSpec, build_samples
+
+PLANNERS_WITHOUT_COST_MAPS = frozenset({"constant_velocity"})
+
+
+def find_logs(path: Path, split: str | None) -> list[Path]:
+    """A bag directory, a folder with manifest.json (optionally one split), or a folder of bags."""
+    if (path / "metadata.yaml").is_file():
+        return [path]
+    manifest = path / "manifest.json"
+    if manifest.is_file():
+        entries = json.loads(manifest.read_text())["logs"]
+        return [path / e["log"] for e in entries if split is None or e["split"] == split]
+    logs = sorted(p.parent for p in path.glob("*/metadata.yaml"))
+    if not logs:
+        raise LogError(f"no rosbag2 logs in {path} (expected metadata.yaml or a manifest.json)")
+    return logs
+
+
+def expert_route(log: LogData, expert_ego: list) -> Route:
+    """The part of the navigation route the expert drove (a log covers only a stretch of it; ``expert_ego`` may be
+    cut to the replayed span), so that the expert completes 100 % and every planner is judged on the same distance."""
+    route = log.route.points
+    ends = np.array([[expert_ego[0].x_m, expert_ego[0].y_m], [expert_ego[-1].x_m, expert_ego[-1].y_m]])
+    s_start, s_end = project(ends, route)[0]
+    if s_end <= s_start:
+        return log.route
+    arc = arc_lengths(route)
+    inside = route[arc < s_end]
+    end_xy, _heading = point_at(route, np.array([s_end]))
+    return Route(log.route.stamp_ns, np.vstack([inside, end_xy]))
+
+
+def plan_in_ego_frame(plan: Trajectory, pose: np.ndarray) -> np.ndarray:
+    """A map-frame plan -> ``[T, 4]`` in the ego frame of ``pose`` (x, y, yaw)."""
+    ego = EgoState(0, float(pose[0]), float(pose[1]), float(pose[2]))
+    xy = world_to_ego(plan.xy_m, ego)
+    yaw = wrap_angle(plan.yaw_rad - pose[2])
+    return np.column_stack([xy, yaw, plan.speed_mps])
+
+
+class Evaluation:
+    """Runs every (planner, log) pair of one mode and keeps the results."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.out = Path(args.out)
+        self.bev_cfg = bev_preset("fast")
+        self.open_loop_arrays: dict[str, dict[str, list]] = {}
+        self.episodes: dict[str, list] = {}
+        self.timing: dict[str, dict[str, float]] = {}
+
+    def stack_options(self, planner: str) -> StackOptions:
+        params = [str(p) for p in self.args.params] if self.args.params else []
+        return StackOptions(backend=planner, checkpoint=self.args.checkpoint or "", params_files=params,
+                            num_threads=self.args.threads, isolated=self.args.isolated)
+
+    def run(self, logs: list[Path]) -> None:
+        planners = [p for p in self.args.planners if not (p == "expert" and self.args.mode == "open-loop")]
+        jobs = [(planner, log) for planner in planners for log in logs]
+        for planner, log_path in tqdm(jobs, desc=f"{self.args.mode}", unit="run"):
+            log = read_log(log_path)
+            if planner == "expert":
+                self._add_episode(planner, log, self._expert_ego(log))
+                continue
+            bag_out = self.out / "bags" / planner / log_path.name
+            bag_out.parent.mkdir(parents=True, exist_ok=True)
+            replace_previous_output(bag_out)
+            options = self.stack_options(planner)
+            stack = StackProcess(options, self.out / f"stack_{planner}_{log_path.name}.log")
+            harness = Harness(bag_out, options.domain_id)
+            try:
+                harness.wait_ready(stack)
+                if self.args.mode == "open-loop":
+                    result = run_open_loop(harness, stack, log_path, self.args.max_seconds,
+                                           self.args.frames_in_flight,
+                                           expect_cost_maps=planner not in PLANNERS_WITHOUT_COST_MAPS)
+                    self._add_open_loop(planner, log, result.plans, result.cost_maps)
+                elif self.args.mode == "log-sim":
+                    result = run_log_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m, self.args.max_seconds)
+                    self._add_episode(planner, log, result.ego)
+                else:
+                    if not log.world:
+                        raise LogError(f"{log_path} has no world.json: world-sim needs the log's SUMO world")
+                    result = run_world_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m,
+                                           self.args.sensor_range_m, self.args.max_seconds)
+                    self._add_episode(planner, log, result.ego, result.objects, result.lights)
+                timing = self.timing.setdefault(planner, {"wall_s": 0.0, "sim_s": 0.0})
+                timing["wall_s"] += result.wall_s
+                timing["sim_s"] += result.sim_s
+            finally:
+                harness.close()
+                stack.stop()
+
+    def _add_open_loop(self, planner: str, log: LogData, plans: dict[int, Trajectory],
+                       cost_maps: dict[int, np.ndarray]) -> None:
+        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, self.bev_cfg,
+                                SampleSpec(sample_every_s=0.1))
+        store = self.open_loop_arrays.setdefault(planner, {"pred": [], "expert": [], "bev": [], "occ": [],
+                                                           "cost": [], "target": []})
+        for i, stamp in enumerate(samples["stamp_ns"]):
+            if int(stamp) not in plans:
+                continue
+            store["pred"].append(plan_in_ego_frame(plans[int(stamp)], samples["pose"][i]))
+            store["expert"].append(samples["future"][i])
+            store["bev"].append(samples["bev"][i])
+            store["occ"].append(unpack_occupancy(samples["future_occ"][i], self.bev_cfg.width_px))
+            if int(stamp) in cost_maps:
+                store["cost"].append(cost_maps[int(stamp)])
+                store["target"].append(self._footprint_targets(samples["future"][i], cost_maps[int(stamp)].shape))
+
+    def _footprint_targets(self, future: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        """The expert's future footprint on the published cost-map grid (for the SVF diff)."""
+        stride = self.bev_cfg.height_px / shape[1]
+        grid = GridGeometry(shape[1], shape[2], stride, self.bev_cfg.resolution_m, self.bev_cfg.ego_row,
+                            self.bev_cfg.ego_col)
+        v = self.bev_cfg.vehicle
+        return footprint_targets(future, grid, v.length_m, v.width_m, v.rear_overhang_m)
+
+    def _add_episode(self, planner: str, log: LogData, ego: list, objects: list | None = None,
+                     lights: list | None = None) -> None:
+        if log.route is None:
+            raise LogError(f"{log.path} has no /planning/route: closed-loop scoring needs one")
+        episode = ClosedLoopEpisode(name=log.path.name, ego=ego, route=expert_route(log, self._expert_ego(log)),
+                                    lane_map=log.lane_map,
+                                    objects=log.objects if objects is None else objects,
+                                    lights=log.lights if lights is None else lights,
+                                    scenario_types=tuple(log.scenario_types))
+        metrics = evaluate_episode(episode)
+        self.episodes.setdefault(planner, []).append((episode, metrics))
+
+    def _expert_ego(self, log: LogData) -> list:
+        """The log's ego states over the replayed span (``--max-seconds``)."""
+        if self.args.max_seconds is None:
+            return log.ego
+        end_ns = log.ego[0].stamp_ns + int(self.args.max_seconds * 1e9)
+        return [e for e in log.ego if e.stamp_ns <= end_ns]
+
+    def open_loop_table(self) -> dict[str, dict[str, float]]:
+        table = {}
+        for planner, arrays in self.open_loop_arrays.items():
+            if arrays["pred"]:
+                with_costs = len(arrays["cost"]) == len(arrays["pred"])
+                table[planner] = open_loop_metrics(
+                    *(np.asarray(arrays[k]) for k in ("pred", "expert", "bev", "occ")), self.bev_cfg,
+                    cost_maps=np.asarray(arrays["cost"]) if with_costs else None,
+                    cost_targets=np.asarray(arrays["target"]) if with_costs else None)
+        return table
+
+    def scored(self) -> dict[str, dict[str, Any]]:
+        out = {}
+        for planner, pairs in self.episodes.items():
+            out[planner] = score([m for _e, m in pairs])
+            if planner in self.timing:
+                t = self.timing[planner]
+                out[planner]["replay"] = {**t, "x_real_time": t["sim_s"] / max(t["wall_s"], 1e-9)}
+        return out
+
+
+def write_figures(evaluation: Evaluation, scored: dict[str, Any], logs: list[Path]) -> list[Path]:
+    """Per-scenario DS bars, each episode's top view, and one BEV + cost map frame per log (offline model)."""
+    figures_dir = evaluation.out / "figures"
+    paths = []
+    if scored:
+        paths.append(scenario_bars(figures_dir / "driving_score_per_scenario.png", scored))
+    for planner, pairs in evaluation.episodes.items():
+        for episode, metrics in pairs:
+            paths.append(episode_figure(figures_dir / f"episode_{planner}_{episode.name}.png", episode, metrics))
+    if "vtt" in evaluation.args.planners:
+        paths += _frame_figures(evaluation, logs, figures_dir)
+    return paths
+
+
+def _frame_figures(evaluation: Evaluation, logs: list[Path], figures_dir: Path) -> list[Path]:
+    backend = TorchBackend(evaluation.args.checkpoint or None, evaluation.args.threads)
+    paths = []
+    for log_path in logs:
+        log = read_log(log_path)
+        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, evaluation.bev_cfg,
+                                SampleSpec(sample_every_s=0.5))
+        if len(samples["stamp_ns"]) == 0:
+            continue
+        i = len(samples["stamp_ns"]) // 2
+        output = backend.infer(samples["bev"][i], samples["states"][i])
+        paths.append(frame_figure(figures_dir / f"frame_{log_path.name}.png", samples["bev"][i], evaluation.bev_cfg,
+                                  output, samples["future"][i], title=f"{log_path.name} t={i * 0.5 + 2:.1f} s"))
+    return paths
+
+
+def write_open_loop_report(out: Path, open_loop: dict[str, dict[str, float]]) -> str:
+    """metrics.json + summary.md / .csv with the paper's Table I columns, one row per planner."""
+    header = ["planner"] + [c[1] for c in OPEN_LOOP_COLUMNS] + ["samples"]
+    rows = [[name] + [m.get(c[0]) for c in OPEN_LOOP_COLUMNS] + [int(m.get("samples", 0))]
+            for name, m in open_loop.items()]
+    text = "## Open loop (Table I)\n\n" + markdown_table(header, rows, {c[1]: c[2] for c in OPEN_LOOP_COLUMNS})
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps({n: {"open_loop": m} for n, m in open_loop.items()}, indent=2))
+    (out / "summary.md").write_text(text)
+    (out / "summary.csv").write_text(csv_table(header, rows))
+    return text
+
+
+def replace_previous_output(bag_out: Path) -> None:
+    """A re-run into the same --out replaces its own earlier output bag; anything else there is an error."""
+    if not bag_out.exists():
+        return
+    if not (bag_out / "metadata.yaml").is_file():
+        raise LogError(f"{bag_out} exists and is not an output bag of an earlier run; choose another --out")
+    shutil.rmtree(bag_out)
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """Everything ``vtt-replay`` does after parsing: select the logs, run and score them, write the report and
+    the figures; prints the summary. Returns the exit code (1 with a one-line error on a bad log or a lost
+    message)."""
+    started = time.monotonic()
+    try:
+        logs = find_logs(Path(args.logs), args.split)[:args.limit]
+        if not logs:
+            raise LogError(f"no logs selected in {args.logs}")
+        evaluation = Evaluation(args)
+        evaluation.run(logs)
+    except (LogError, ReplayLossError, FileNotFoundError, ValueError) as err:
+        print(f"vtt-replay: error: {err}", file=sys.stderr)
+        return 1
+    scored = evaluation.scored()
+    open_loop = evaluation.open_loop_table()
+    if scored:
+        write_report(evaluation.out, scored, open_loop)
+        text = summary_markdown(scored, open_loop)
+    else:
+        text = write_open_loop_report(evaluation.out, open_loop)
+    if not args.no_figures:
+        write_figures(evaluation, scored, logs)
+    print(text)
+    print(f"\n{len(logs)} logs, {args.mode}, {time.monotonic() - started:.0f} s; results in {evaluation.out}")
+    return 0
