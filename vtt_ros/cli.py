@@ -1,4 +1,6 @@
-"""``vtt``: the project's command-line tools (ROS-free commands; ROS nodes have their own entry points)."""
+"""vtt: the project's small ROS-free tools (ROS nodes have their own entry points).
+
+vtt render --out DIR --preset paper|fast: rasterize the built-in intersection example to PNG + JSON."""
 
 from __future__ import annotations
 
@@ -7,19 +9,22 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
+from vtt_ros.cli_format import HelpFormatter
 
-from vtt_ros import examples
-from vtt_ros.bev import BevInputs, BevRasterizer, bev_preset, state_vector
-from vtt_ros.bev.render import render_rgb
-from vtt_ros.bev.states import STATE_NAMES
-from vtt_ros.units import NS_PER_S
+if TYPE_CHECKING:
+    import numpy as np
+
+PRESETS = ("paper", "fast")  # vtt_ros.bev.config.PRESETS (not imported: --help stays fast)
 
 
 def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
     """Rasterize the built-in intersection example; returns (raster [C, H, W], states [S])."""
+    from vtt_ros import examples
+    from vtt_ros.bev import BevInputs, BevRasterizer, bev_preset, state_vector
+    from vtt_ros.units import NS_PER_S
+
     cfg = bev_preset(preset_name)
     inputs = BevInputs(cfg)
     inputs.update_map(examples.intersection_map())
@@ -39,6 +44,12 @@ def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
 
 def write_channels_png(raster: np.ndarray, preset_name: str, path: Path) -> None:
     """Composite RGB next to a grid of the individual channels."""
+    import cv2
+    import numpy as np
+
+    from vtt_ros.bev import bev_preset
+    from vtt_ros.bev.render import render_rgb
+
     cfg = bev_preset(preset_name)
     rgb = render_rgb(raster, cfg)
     tiles = [cv2.putText(np.dstack([c] * 3).copy(), name, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
@@ -52,6 +63,9 @@ def write_channels_png(raster: np.ndarray, preset_name: str, path: Path) -> None
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    from vtt_ros.bev import bev_preset
+    from vtt_ros.bev.states import STATE_NAMES
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -68,11 +82,15 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vtt", description=__doc__)
+    parser = argparse.ArgumentParser(prog="vtt", description=__doc__, formatter_class=HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    render = sub.add_parser("render", help="rasterize the built-in example scene to PNG + JSON")
+    render = sub.add_parser("render", help="rasterize the built-in example scene to PNG + JSON",
+                            description="Rasterize the built-in intersection example: a PNG (composite + every "
+                                        "channel) and a JSON summary (shape, channels, dynamic states, timing).",
+                            formatter_class=HelpFormatter)
     render.add_argument("--out", default="out", help="output folder (created)")
-    render.add_argument("--preset", default="paper", choices=["paper", "fast"])
+    render.add_argument("--preset", default="paper", choices=PRESETS,
+                        help="BEV geometry: paper (512 x 512 at 0.2 m) or fast (128 x 128 at 0.8 m)")
     render.set_defaults(func=cmd_render)
     return parser
 

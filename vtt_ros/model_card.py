@@ -88,7 +88,8 @@ def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], in
         f"split by map (test maps are never trained on); samples every 0.5 s, 30 % perturbation-augmented copies "
         f"in train (data hash `{index['data_hash']}`):", "", *data_lines, "",
         "## Training", "",
-        f"`vtt-train --config params/train_default.yaml --ship`: {ship['epoch']} epochs / {ship['step']} steps "
+        "`vtt-train --config params/train_default.yaml --ship-into-package`: "
+        f"{ship['epoch']} epochs / {ship['step']} steps "
         f"(batch {ship['train_config']['optim']['batch_size']}), {ship.get('train_seconds', 0) / 60:.0f} min "
         f"on this 2-core CPU machine, 1 torch thread (shared with other jobs); seed "
         f"{ship['train_config']['seed']}.", "",

@@ -1,11 +1,9 @@
-"""``vtt-data``: generate expert-demonstration logs from SUMO worlds.
-
-Subcommands::
+"""vtt-data: record SUMO expert driving into rosbag2 logs.
 
     vtt-data generate --out DIR --maps N --minutes M --seed S --workers W [--net FILE | --sumocfg FILE]
     vtt-data samples --out bags/
 
-``--minutes`` is the simulated log time recorded per map. Bad input gives a one-line error and exit code 2.
+--minutes is the simulated log time recorded per map. Bad input gives a one-line error and exit code 2.
 """
 
 from __future__ import annotations
@@ -16,36 +14,39 @@ import sys
 import time
 from pathlib import Path
 
-from vtt_ros.sim.episode import SensorModel
-from vtt_ros.sim.routes import EgoPlan
-from vtt_ros.sim.scenario import RecordingOptions
+from vtt_ros.cli_format import HelpFormatter
 from vtt_ros.sim.sumo_env import SimError
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of ``vtt-data``."""
-    parser = argparse.ArgumentParser(prog="vtt-data", description="Record SUMO expert driving into rosbag2 logs.")
+    parser = argparse.ArgumentParser(prog="vtt-data", description=__doc__, formatter_class=HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    gen = sub.add_parser("generate", help="generate a dataset of expert logs")
+    gen = sub.add_parser("generate", help="generate a dataset of expert logs", formatter_class=HelpFormatter,
+                         description="Generate SUMO worlds (or use --net / --sumocfg), drive a feasible expert "
+                                     "ego and record\n10 Hz rosbag2 logs with world.json, state.xml.gz and a "
+                                     "manifest.json (split by map).")
     gen.add_argument("--out", type=Path, required=True, help="output directory (manifest.json, maps/, logs/)")
     gen.add_argument("--maps", type=int, default=4, help="number of worlds (maps)")
     gen.add_argument("--minutes", type=float, default=5.0, help="simulated minutes of logs per map")
-    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--seed", type=int, default=0, help="seed of maps, traffic and routes (same seed = same logs)")
     gen.add_argument("--workers", type=int, default=1, help="worker processes (one SUMO world each)")
     source = gen.add_mutually_exclusive_group()
     source.add_argument("--net", type=Path, help="record on this .net.xml instead of generated maps")
     source.add_argument("--sumocfg", type=Path, help="record in this SUMO scenario (its own net and demand)")
-    gen.add_argument("--log-seconds", type=float, default=60.0, help="maximum duration of one log")
+    gen.add_argument("--log-seconds", type=float, default=60.0, help="maximum duration of one log, s")
     gen.add_argument("--ego-route", help="drive the ego only on this route (comma-separated SUMO edge ids), "
                                          "repeatedly until --minutes are recorded; default: balanced random routes")
-    gen.add_argument("--sensor-range-m", type=float, default=60.0)
-    gen.add_argument("--position-noise-m", type=float, default=0.0)
+    gen.add_argument("--sensor-range-m", type=float, default=60.0, help="perception range around the ego, m")
+    gen.add_argument("--position-noise-m", type=float, default=0.0,
+                     help="standard deviation of the noise on recorded object positions, m")
     gen.add_argument("--dropout", type=float, default=0.0, help="probability that an object is missed per frame")
     gen.add_argument("--pedestrians", action="store_true",
                      help="generated maps get sidewalks + crosswalks and walking persons")
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
-    samples = sub.add_parser("samples", help="re-create the small sample logs (bags/)")
-    samples.add_argument("--out", type=Path, default=Path("bags"))
+    samples = sub.add_parser("samples", help="re-create the small sample logs (bags/)", formatter_class=HelpFormatter,
+                             description="Re-create the three sample logs of bags/ (byte-identical).")
+    samples.add_argument("--out", type=Path, default=Path("bags"), help="output folder")
     return parser
 
 
@@ -66,6 +67,9 @@ def _check_generate(args: argparse.Namespace) -> None:
 def cmd_generate(args: argparse.Namespace) -> int:
     """Run ``generate``; prints the output summary."""
     from vtt_ros.logs.generate import plan_jobs, run_jobs, write_manifest
+    from vtt_ros.sim.episode import SensorModel
+    from vtt_ros.sim.routes import EgoPlan
+    from vtt_ros.sim.scenario import RecordingOptions
 
     _check_generate(args)
     maps = 1 if (args.net or args.sumocfg) else args.maps

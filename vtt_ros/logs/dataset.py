@@ -1,7 +1,7 @@
-"""``vtt-dataset build``: expert logs (manifest) -> the training sample cache, in worker processes.
+"""vtt-dataset build: expert logs (manifest) -> the training sample cache, in worker processes.
 
-Reads each bag with rosbags through msg_adapters (:func:`vtt_ros.logs.reader.read_log`) and runs the ROS-free
-:func:`vtt_ros.train.samples.build_samples` - the same preprocessing bev_node runs.
+Reads each bag with rosbags through msg_adapters (vtt_ros.logs.reader.read_log) and runs the ROS-free
+vtt_ros.train.samples.build_samples - the same preprocessing bev_node runs.
 """
 
 from __future__ import annotations
@@ -13,16 +13,14 @@ import multiprocessing as mp
 import sys
 import zlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from tqdm import tqdm
+from vtt_ros.cli_format import HelpFormatter
 
-from vtt_ros.bev import BevConfig, bev_preset
-from vtt_ros.logs.reader import LogError, read_log
-from vtt_ros.train.augment import Augmentation
-from vtt_ros.train.cache import CacheEntry, data_hash, read_index, save_samples, write_index
-from vtt_ros.train.samples import SampleSpec, build_samples
+if TYPE_CHECKING:
+    from vtt_ros.train.cache import CacheEntry
+
+# The heavy imports (numpy, rosbags, the rasterizer) are inside the functions: vtt-dataset --help stays fast.
 
 
 @dataclasses.dataclass
@@ -37,6 +35,14 @@ class CacheSettings:
 
 
 def _job(args: tuple[Path, dict, CacheSettings, Path]) -> CacheEntry:
+    import numpy as np
+
+    from vtt_ros.bev import BevConfig
+    from vtt_ros.logs.reader import read_log
+    from vtt_ros.train.augment import Augmentation
+    from vtt_ros.train.cache import CacheEntry, save_samples
+    from vtt_ros.train.samples import SampleSpec, build_samples
+
     log_dir, entry, settings, out_dir = args
     log = read_log(log_dir)
     cfg = BevConfig.from_dict(settings.bev)
@@ -55,6 +61,10 @@ def _job(args: tuple[Path, dict, CacheSettings, Path]) -> CacheEntry:
 def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, workers: int = 2,
                 progress: bool = True) -> dict[str, Any]:
     """Build (or reuse) the cache; returns the index. Deterministic for a given manifest and settings."""
+    from tqdm import tqdm
+
+    from vtt_ros.train.cache import data_hash, read_index, write_index
+
     manifest_text = Path(manifest_path).read_text()
     settings_dict = dataclasses.asdict(settings)
     hash_ = data_hash(manifest_text, settings_dict)
@@ -76,20 +86,33 @@ def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, wor
 
 
 def default_settings(preset_name: str = "fast", augment_probability: float = 0.3) -> CacheSettings:
+    from vtt_ros.bev import bev_preset
+    from vtt_ros.train.samples import SampleSpec
+
     return CacheSettings(bev=bev_preset(preset_name).to_dict(), spec=dataclasses.asdict(SampleSpec()),
                          augment_probability=augment_probability)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="vtt-dataset", description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser of vtt-dataset (imports nothing beyond argparse)."""
+    parser = argparse.ArgumentParser(prog="vtt-dataset", description=__doc__, formatter_class=HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    build = sub.add_parser("build", help="build the sample cache from a manifest")
+    build = sub.add_parser("build", help="build the sample cache from a manifest", formatter_class=HelpFormatter,
+                           description="Build (or reuse, when the data hash matches) the sample cache of a "
+                                       "manifest's logs.")
     build.add_argument("--manifest", required=True, help="manifest.json written by vtt-data generate")
     build.add_argument("--out", required=True, help="cache directory")
     build.add_argument("--bev", default="fast", choices=["fast", "paper"], help="BEV geometry preset")
-    build.add_argument("--augment", type=float, default=0.3, help="probability of a perturbed copy per sample")
-    build.add_argument("--workers", type=int, default=2)
-    args = parser.parse_args(argv)
+    build.add_argument("--augment", type=float, default=0.3,
+                       help="probability of a perturbed copy per training sample")
+    build.add_argument("--workers", type=int, default=2, help="worker processes")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from vtt_ros.logs.reader import LogError
+
     if not Path(args.manifest).is_file():
         print(f"vtt-dataset: error: no manifest at {args.manifest}", file=sys.stderr)
         return 2
