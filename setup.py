@@ -58,7 +58,7 @@ setup(
             "vtt-data = vtt_ros.logs.cli:main",
             "vtt-dataset = vtt_ros.logs.dataset:main",
             "vtt-train = vtt_ros.train_cli:main",
-            "vtt-export = vtt_ros.deploy.export:main",
+            "vtt-export = vtt_ros.deploy.export_cli:main",
             "vtt-dagger = vtt_ros.dagger.cli:main",
         ],
     },

@@ -1,4 +1,5 @@
-"""``vtt-export``: checkpoint -> ONNX (whole planner in one graph), parity-checked against torch; optional int8.
+"""The work of ``vtt-export`` (its command line: :mod:`vtt_ros.deploy.export_cli`): checkpoint -> ONNX (whole
+planner in one graph), parity-checked against torch; optional int8.
 
 The graph holds everything from the uint8 BEV to the waypoints: encoder, reward head, soft VI + SVF (as fixed
 convolutions, :mod:`vtt_ros.deploy.graph`), cost-map decoder, cross-attention + LSTM head and the bicycle rollout.
@@ -25,6 +26,7 @@ import numpy as np
 import torch
 
 from vtt_ros.bev import BevConfig
+from vtt_ros.deploy.export_cli import DEFAULT_OPSET, build_parser
 from vtt_ros.deploy.graph import ExportGraph, output_names, sample_frames
 from vtt_ros.deploy.quantize import calibration_frames, quantize_int8
 from vtt_ros.deploy.runtime import (
@@ -39,7 +41,6 @@ from vtt_ros.deploy.runtime import (
 from vtt_ros.model.output import PlannerModel
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model
 
-DEFAULT_OPSET = 17  # onnxruntime >= 1.14 runs it; LayerNormalization is native from 17
 # (atol, rtol) per output, fp32 ONNX vs torch: float reassociation only (see test_deploy_export.py)
 PARITY_TOLERANCE: dict[str, tuple[float, float]] = {
     "waypoints": (1e-3, 1e-4),  # metres / rad / m/s
@@ -129,23 +130,16 @@ def check_parity(model: PlannerModel, onnx_path: Path | str, frames: int = 4, se
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="vtt-export", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--checkpoint", type=Path, default=None, help="vtt_ros checkpoint (default: shipped)")
-    parser.add_argument("--out", type=Path, required=True, help="fp32 ONNX file to write")
-    parser.add_argument("--opset", type=int, default=DEFAULT_OPSET)
-    parser.add_argument("--check-frames", type=int, default=4, help="synthetic frames for the parity check")
-    parser.add_argument("--int8", type=Path, default=None, help="also write an int8 model here")
-    parser.add_argument("--quant", choices=("dynamic", "static"), default="dynamic")
-    parser.add_argument("--calibration-cache", type=Path, default=None,
-                        help="sample cache (vtt-dataset build) whose 'train' split calibrates static int8; "
-                             "default: synthetic frames")
-    parser.add_argument("--calibration-frames", type=int, default=64)
-    return parser.parse_args(argv)
+    return build_parser().parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``vtt-export`` with ``argv``: see :func:`run`."""
+    return run(parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
     """Export, check parity (exit 1 on failure), optionally quantise; prints a JSON report."""
-    args = parse_args(argv)
     torch.set_num_threads(1)
     model, _, bev_cfg, _ = load_model(args.checkpoint or DEFAULT_CHECKPOINT)
     path = export_onnx(model, bev_cfg, args.out, args.opset)
