@@ -1,4 +1,5 @@
-"""DAgger-style closed-loop data aggregation (ROS-free core; ``vtt-dagger`` in :mod:`vtt_ros.dagger.cli`).
+"""DAgger-style closed-loop data aggregation (ROS-free core; ``vtt-dagger`` in :mod:`vtt_ros.dagger.cli`, its
+rounds in :mod:`vtt_ros.dagger.rounds`).
 
 One round: the current policy drives closed-loop in world-sim on *training* maps
 (:mod:`vtt_ros.dagger.rollout`, the nodes' core functions in one process), the visited states are written as
