@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from vtt_ros import topics
+from vtt_ros.cli_format import HelpFormatter
 
 CLOCK_TOPIC = topics.CLOCK.name
 DEFAULT_CLOCK_HZ = 40.0  # ros2 bag play's default --clock rate
@@ -221,9 +222,11 @@ class Player:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="vtt-play", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        description="Play a rosbag2 bag into a running stack (like `ros2 bag play`): recorded QoS, bag pacing, "
-                    "optional /clock. Start the nodes with use_sim_time:=true and play with --clock.")
+        prog="vtt-play", formatter_class=HelpFormatter,
+        description="Play a rosbag2 bag into a running stack (like ros2 bag play): recorded QoS, bag pacing, "
+                    "optional /clock.\nStart the nodes with use_sim_time:=true and play with --clock: without a "
+                    "simulated clock the nodes\ncompare the bag's old stamps with the wall clock and report "
+                    "'odometry is stale'.")
     parser.add_argument("bag", type=Path, help="rosbag2 folder (with metadata.yaml)")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (2 = twice as fast)")
     parser.add_argument("--loop", action="store_true", help="play again from the start until Ctrl-C")

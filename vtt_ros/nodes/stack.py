@@ -1,17 +1,17 @@
 """vtt-stack: bev_node, planner_node and controller_node in one process (multi-threaded executor).
 
-The executor is ``vtt_ros.nodes.executors.StackExecutor``: rclpy's ``MultiThreadedExecutor`` without the busy
+The executor is vtt_ros.nodes.executors.StackExecutor: rclpy's MultiThreadedExecutor without the busy
 loop that made the one-process stack collapse at 20 Hz input (Jazzy's rclpy re-queues waiting callbacks).
 
-``--isolated`` runs them as three processes instead (what a launch file does): the nodes then no longer share
+--isolated runs them as three processes instead (what a launch file does): the nodes then no longer share
 one Python interpreter lock and one executor's wake-ups, which costs the one-process stack latency and CPU on
 two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three;
 when one dies the others are stopped and its exit code is returned.
 
-Each node keeps its own parameters; the params files (``/**: ros__parameters:`` form) apply to all three.
+Each node keeps its own parameters; the params files ("/**: ros__parameters:" form) apply to all three.
 Default files: params/bev.yaml, params/bev_fast.yaml (the shipped checkpoint's raster), params/planner.yaml,
 params/controller.yaml - from the installed share/vtt_ros/params or this checkout. Every node still runs alone
-(``bev_node``, ``planner_node``, ``controller_node``).
+(bev_node, planner_node, controller_node; each --help lists its parameters).
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from vtt_ros.cli_format import HelpFormatter
 
 DEFAULT_FILES = ("bev.yaml", "bev_fast.yaml", "planner.yaml", "controller.yaml")
 
@@ -45,26 +47,49 @@ def params_dir() -> Path:
     raise FileNotFoundError(f"no vtt_ros params directory among {[str(c) for c in candidates]}")
 
 
-def build_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
-    from rclpy.utilities import remove_ros_args
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """``argv`` (without the program name) -> (own arguments, ROS arguments): as rcl reads them, every
+    ``--ros-args`` starts ROS arguments up to a ``--`` or the end (rclpy-free, so that --help stays fast)."""
+    own, ros = [], []
+    in_ros = False
+    for arg in argv:
+        if arg == "--ros-args":
+            in_ros = True
+        elif in_ros and arg == "--":
+            in_ros = False
+        elif in_ros:
+            ros.append(arg)
+        else:
+            own.append(arg)
+    return own, ros
 
-    parser = argparse.ArgumentParser(prog="vtt-stack", description=__doc__.splitlines()[0],
-                                     epilog="Extra ROS arguments follow --ros-args (e.g. -p use_sim_time:=true).")
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser of vtt-stack, without the ROS arguments (imports nothing beyond argparse)."""
+    parser = argparse.ArgumentParser(prog="vtt-stack", description=__doc__, formatter_class=HelpFormatter,
+                                     epilog="ROS arguments follow --ros-args, e.g. --ros-args -p use_sim_time:=true "
+                                            "(they apply to all three nodes).")
     parser.add_argument("--params-file", action="append", default=None,
-                        help="params file(s) instead of the defaults (repeatable, later files win)")
+                        help="params file(s) instead of the defaults (repeatable, later files win; default: "
+                             + ", ".join(f"params/{name}" for name in DEFAULT_FILES) + ")")
     parser.add_argument("--no-controller", action="store_true", help="run bev_node and planner_node only")
     parser.add_argument("--executor", choices=["multi-threaded", "single-threaded"], default="multi-threaded",
                         help="executor of the one-process stack")
     parser.add_argument("--isolated", action="store_true",
                         help="one process per node (no shared interpreter lock; lower latency on few cores)")
-    args = parser.parse_args(remove_ros_args(argv)[1:])
+    return parser
+
+
+def build_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    """Parse ``argv`` (with the program name); returns the options and the rcl arguments for the nodes (the
+    params files first, then the user's ROS arguments, which therefore win)."""
+    parser = build_parser()
+    own, ros_args = split_ros_args(argv[1:])
+    args = parser.parse_args(own)
     files = args.params_file or [str(params_dir() / name) for name in DEFAULT_FILES]
     for name in files:
         if not Path(name).is_file():
             parser.error(f"params file not found: {name}")
-    ros_args = [a for a in argv[1:] if a not in remove_ros_args(argv)[1:]]
-    if "--ros-args" in ros_args:
-        ros_args.remove("--ros-args")
     rcl_args = [argv[0], "--ros-args"] + [x for f in files for x in ("--params-file", f)] + ros_args
     return args, rcl_args
 
