@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import difflib
 import functools
 import gc
 import re
 import sys
 import time
+import types
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -98,6 +101,54 @@ def freeze_startup_objects() -> None:
     gc.freeze()
 
 
+class UndeclaredParameterError(ParameterNotDeclaredException):
+    """A set request names a parameter the node does not have: the reason says which, suggests the nearest
+    declared names and where the list is. A ParameterNotDeclaredException, so rclpy's parameter services answer
+    it as a refusal with this text as the reason (rclpy's own message lists the names as ``[]``: it passes on a
+    generator that ``any()`` has already consumed)."""
+
+    def __init__(self, node_name: str, unknown: list[str], declared: list[str]) -> None:
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, declared, n=3, cutoff=0.6)
+            hints.append(f"'{name}'" + (f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""))
+        Exception.__init__(self, f"{node_name} has no parameter {', '.join(hints)}; `{node_name} --help` lists "
+                                 "its parameters with defaults and ranges")
+        self.unknown = unknown
+
+
+def explain_undeclared_parameters(node: Node) -> None:
+    """Make ``node`` refuse a set of an undeclared parameter with :class:`UndeclaredParameterError` (its name,
+    the nearest declared names, where to look) instead of rclpy's ``Invalid access to undeclared
+    parameter(s): []``. Replaces the node's own ``_check_undeclared_parameters`` (rclpy 7.1's check, which the
+    parameter services reach through ``set_parameters_atomically``); nodes allowing undeclared parameters keep
+    rclpy's behaviour."""
+    original = node._check_undeclared_parameters
+
+    def check(self: Node, parameter_list: list) -> None:
+        unknown = [p.name for p in parameter_list if getattr(p, "name", None) not in self._parameters]
+        if unknown and not self._allow_undeclared_parameters:
+            raise UndeclaredParameterError(self.get_name(), unknown, sorted(self._parameters))
+        original(parameter_list)
+
+    node._check_undeclared_parameters = types.MethodType(check, node)
+
+
+def node_help_epilog(node_factory: Callable[[], Node]) -> str:
+    """The parameter list for a node's ``--help``: the ``PARAMETERS`` table of the module that defines the node
+    class (every node shell declares its parameters there, vtt_ros.nodes.params), plus how to set them."""
+    from vtt_ros.dds import PROFILE_ENV
+    from vtt_ros.nodes.params import parameters_help
+
+    table = getattr(sys.modules.get(getattr(node_factory, "__module__", ""), None), "PARAMETERS", None)
+    text = "ROS arguments follow --ros-args, e.g. --ros-args --params-file params/bev.yaml -p name:=value\n" \
+           f"DDS: uses the SHM-only Fast DDS profile unless {PROFILE_ENV} is already set."
+    if table:
+        text = ("parameters (name (type) = default, range or choices; set with -p name:=value, a params file, or at "
+                "run time):\n" + parameters_help(table) + "\n\n" + text)
+    return text
+
+
 def run_node(node_factory: Callable[[], Node], args: list[str] | None = None, description: str = "") -> None:
     """Jazzy-style main: parse --help, confine DDS, init, spin until Ctrl-C / shutdown, always clean up."""
     import argparse
@@ -106,17 +157,17 @@ def run_node(node_factory: Callable[[], Node], args: list[str] | None = None, de
     from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
 
-    from vtt_ros.dds import PROFILE_ENV, confine_this_process
+    from vtt_ros.dds import confine_this_process
 
     argv = sys.argv if args is None else args
     parser = argparse.ArgumentParser(
-        prog=Path(argv[0]).name, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="ROS arguments follow --ros-args, e.g. --ros-args --params-file params/bev.yaml -p name:=value\n"
-               f"DDS: uses the SHM-only Fast DDS profile unless {PROFILE_ENV} is already set.")
+        prog=Path(argv[0]).name.removesuffix(".py"), description=description.replace("``", ""),  # no RST markup
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=node_help_epilog(node_factory))
     parser.parse_args(remove_ros_args(argv)[1:])
     confine_this_process()
     rclpy.init(args=argv)
     node = node_factory()
+    explain_undeclared_parameters(node)
     freeze_startup_objects()
     try:
         rclpy.spin(node)

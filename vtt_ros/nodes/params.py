@@ -186,3 +186,18 @@ def params_yaml(table: ParameterTable, header: list[str], values: Mapping[str, A
         comment = f"  # {param.description}{bounds}" if comments else ""
         lines.append(f"{'  ' * (len(groups) + 2)}{leaf}: {value}{comment}")
     return "\n".join(lines) + "\n"
+
+
+def parameters_help(table: ParameterTable, width: int = 110) -> str:
+    """The parameters of ``table`` for a node's ``--help``: one entry per parameter, ``name (type) = default``
+    with the range or the choices, then the description (indented, wrapped to ``width``)."""
+    import textwrap
+
+    lines = []
+    for name, param in table.items():
+        kind = type(param.default).__name__
+        bounds = f"  range [{param.range[0]}, {param.range[1]}]" if param.range else \
+            (f"  one of {' | '.join(param.choices)}" if param.choices else "")
+        lines.append(f"  {name} ({kind}) = {yaml_value(param.default)}{bounds}")
+        lines += textwrap.wrap(param.description, width, initial_indent="      ", subsequent_indent="      ")
+    return "\n".join(lines)

@@ -115,12 +115,14 @@ def run_one_process(names: list[str], rcl_args: list[str], executor_kind: str = 
     confine_this_process()
     rclpy.init(args=rcl_args)
     from vtt_ros.nodes.bev_node import BevNode
-    from vtt_ros.nodes.common import freeze_startup_objects
+    from vtt_ros.nodes.common import explain_undeclared_parameters, freeze_startup_objects
     from vtt_ros.nodes.controller_node import ControllerNode
     from vtt_ros.nodes.planner_node import PlannerNode
 
     classes = {"bev_node": BevNode, "planner_node": PlannerNode, "controller_node": ControllerNode}
     nodes = [classes[name]() for name in names]
+    for node in nodes:
+        explain_undeclared_parameters(node)
     freeze_startup_objects()
     # StackExecutor: rclpy's MultiThreadedExecutor without its busy loop (see vtt_ros/nodes/executors.py)
     executor = StackExecutor(num_threads=len(nodes) + 1) if executor_kind == "multi-threaded" else \
