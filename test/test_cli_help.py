@@ -72,6 +72,15 @@ def test_vtt_replay_help_names_every_mode_once():
     assert "(default: 1)" in text  # --threads
 
 
+def test_vtt_replay_module_still_offers_the_evaluation_names():
+    from vtt_ros.harness import cli, evaluation
+    from vtt_ros.harness.cli import expert_route
+
+    assert expert_route is evaluation.expert_route and cli.Evaluation is evaluation.Evaluation
+    with pytest.raises(AttributeError):
+        cli.no_such_name  # noqa: B018
+
+
 def test_vtt_preset_choices_are_the_bev_presets():
     from vtt_ros.bev.config import PRESETS
     from vtt_ros.cli import PRESETS as CLI_PRESETS

@@ -59,6 +59,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def __getattr__(name: str) -> object:
+    """The names that lived here before the command line was split from the work (expert_route, Evaluation,
+    find_logs, ...): forwarded to vtt_ros.harness.evaluation, imported on first use only."""
+    if name.startswith("__"):
+        raise AttributeError(name)
+    from vtt_ros.harness import evaluation
+
+    try:
+        return getattr(evaluation, name)
+    except AttributeError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
