@@ -9,8 +9,10 @@ records every output into DIR/bags/<planner>/<log> (mcap) and fails loudly on a 
   world-sim: the same, with other agents from the log's SUMO world reacting to the ego (IDM); both report
   route completion, infractions and the driving score per scenario type.
 
-Planners: vtt (a checkpoint, default the shipped one), constant_velocity (stack baseline) and expert
-(the log itself, closed loop only). Writes metrics.json, summary.md / .csv, scenarios.csv and PNG figures.
+Planners (planner_node's backend): hybrid (proposals scored with the network's cost maps), vtt (the
+network's trajectory; a checkpoint, default the shipped one), rules (the hybrid scoring without the network),
+constant_velocity (stack baseline), and expert (the log itself, closed loop only). Writes metrics.json,
+summary.md / .csv, scenarios.csv and PNG figures.
 
 This module holds only the command line (argparse, nothing heavy: --help stays fast); the work is in
 vtt_ros.harness.evaluation.
@@ -25,7 +27,7 @@ from pathlib import Path
 from vtt_ros.cli_format import HelpFormatter
 
 MODES = ("open-loop", "log-sim", "world-sim")
-PLANNERS = ("vtt", "constant_velocity", "expert")
+PLANNERS = ("hybrid", "vtt", "rules", "constant_velocity", "expert")
 
 
 def build_parser() -> argparse.ArgumentParser:
