@@ -54,7 +54,6 @@ from vtt_ros.units import NS_PER_S
 SIM_STEP_NS = NS_PER_S // 10
 # controller_node in replays: one command per plan at the plan's stamp, no wall-time limit on a solve
 PLANNER_STATUS = "vtt_ros/planner_node"  # planner_node's DiagnosticStatus name
-WORLD_SIM_TIMEOUT_FACTOR = 1.5  # world-sim episodes may take this x the expert's time (CARLA / nuPlan timeout)
 ROUTE_DONE_M = 3.0  # = ClosedLoopConfig.route_end_tolerance_m: the route is done this close to its end
 ROUTE_DONE_LATERAL_M = 6.0  # ... with the rear axle this close to the route (= route_lateral_m)
 REPORT_QOS = QoSProfile(depth=100)  # volatile like /diagnostics itself, deep enough for pipelined frames
