@@ -31,6 +31,9 @@
       wheelbase_m: 2.8  # rear axle to front axle of the bicycle model, m [0.5, 10.0]
     max_path_age_s: 1.0  # brake when the newest path is older than this (node clock), s [0.05, 10.0]
     max_odometry_age_s: 0.5  # brake when the newest odometry is older than this, s [0.01, 10.0]
-    max_future_s: 0.5  # brake on a path or odometry stamped further ahead of the clock than this, s [0.0, 10.0]
+    max_future_s: 0.5  # a path or odometry stamped further ahead of the clock than this is refused (and the car brakes), s [0.0, 10.0]
+    plan_deadline_s: 0.25  # lockstep=false: brake at once when no plan arrived for this long (node clock; planner at 10 Hz: 2.5 periods), s [0.02, 10.0]
+    resume_plans: 2  # after a missed plan deadline, track again once this many plans in a row came on time [1, 100]
+    time_jump_s: 1.0  # a jump of the ROS clock (use_sim_time) by more than this, either way, resets the latched path, odometry, deadline and solver state, s (read at start-up) [0.01, 3600.0]
     map_frame: "map"  # fixed frame path and odometry must be in (REP 105); the predicted path's frame
     base_frame: "base_link"  # ego frame (rear axle): odometry child frame and frame of the commands

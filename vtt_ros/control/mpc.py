@@ -176,6 +176,7 @@ class MpcController:
         self._previous: _Previous | None = None
         self._last_steer_rad = 0.0
         self._last_stamp_ns: int | None = None
+        self._last_speed_mps: float | None = None  # target speed of the last command (the brake ramps from it)
 
     def _settings(self) -> dict:
         c = self.config
@@ -332,7 +333,7 @@ class MpcController:
         steer = float(np.clip(steer, -c.max_steer_rad, c.max_steer_rad))
         curvature = float(curvature_from_steering(steer, c.wheelbase_m))
         speed = max(speed_mps, 0.0)
-        self._last_steer_rad, self._last_stamp_ns = steer, now_ns
+        self._last_steer_rad, self._last_stamp_ns, self._last_speed_mps = steer, now_ns, speed
         return ControlCommand(now_ns, accel, steer, curvature, speed, speed * curvature, mode, reason=reason)
 
     def _warm_start(self, now_ns: int) -> None:
@@ -365,10 +366,19 @@ class MpcController:
         return replace(cmd, solver_status=reason.split(";")[0], solve_time_s=solve_time_s)
 
     def brake(self, ego: EgoState | None, now_ns: int, reason: str) -> ControlCommand:
-        """Brake to a stop at ``brake_decel_mps2``, steering held (no reversing; 0 speed when ego unknown)."""
+        """Brake to a stop at ``brake_decel_mps2``, steering held (no reversing).
+
+        The target speed ramps down from the last command's at ``brake_decel_mps2`` (so ``cmd_twist`` tells the
+        same story as the acceleration even when the odometry is frozen or unknown), or from the measured speed
+        when that is lower; 0 when neither is known."""
         c = self.config
-        speed = ego.speed_mps if ego is not None and math.isfinite(ego.speed_mps) else 0.0
-        target = max(0.0, speed - c.brake_decel_mps2 * c.dt_s)
+        targets = []
+        if ego is not None and math.isfinite(ego.speed_mps):
+            targets.append(ego.speed_mps - c.brake_decel_mps2 * c.dt_s)
+        elapsed_s = self._elapsed_s(now_ns)
+        if self._last_speed_mps is not None and elapsed_s is not None:
+            targets.append(self._last_speed_mps - c.brake_decel_mps2 * max(elapsed_s, 0.0))
+        target = max(0.0, min(targets, default=0.0))
         return self._command(now_ns, np.array([-c.brake_decel_mps2, self._last_steer_rad]), target,
                              CommandMode.BRAKE, reason)
 

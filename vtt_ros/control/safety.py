@@ -39,3 +39,13 @@ def input_problem(ego: EgoState | None, trajectory: Trajectory | None, now_ns: i
     if -odom_age_s > limits.max_future_s:
         return f"odometry is stamped {-odom_age_s:.2f} s in the future"
     return None
+
+
+def future_stamp_problem(stamp_ns: int, now_ns: int, max_future_s: float) -> str | None:
+    """Why a message stamped ``stamp_ns`` must be refused as coming from the future, or None.
+
+    A clock at 0 (``use_sim_time`` before the first /clock) cannot judge and accepts everything."""
+    ahead_s = (stamp_ns - now_ns) / NS_PER_S
+    if now_ns > 0 and ahead_s > max_future_s:
+        return f"stamped {ahead_s:.2f} s ahead of the clock (limit {max_future_s} s)"
+    return None

@@ -41,9 +41,20 @@ def qos_of(topic: topics.Topic) -> QoSProfile:
 WARN_THROTTLE_S = 2.0
 
 
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+THROTTLE_KEY_CHARS = 100
+
+
+def throttle_key(text: str) -> str:
+    """The kind of a message: its text with every number replaced by ``#`` (the same warning with other numbers
+    - an age, a stamp, a count - is the same kind), cut to THROTTLE_KEY_CHARS characters."""
+    return _NUMBER.sub("#", text)[:THROTTLE_KEY_CHARS]
+
+
 class WarningThrottle:
     """Log each kind of warning at most once per ``period_s`` (rclpy's throttle is per call site, which would
-    let one noisy problem hide all others)."""
+    let one noisy problem hide all others). The kind is ``throttle_key(kind or text)``: numbers never make a
+    new kind, also not in an explicit ``kind``."""
 
     def __init__(self, node: Node, period_s: float = WARN_THROTTLE_S) -> None:
         self.node = node
@@ -53,7 +64,7 @@ class WarningThrottle:
     def __call__(self, text: str | None, kind: str | None = None) -> None:
         if not text:
             return
-        key = kind or re.sub(r"[-\d.]+", "#", text)[:100]  # same warning with other numbers = same kind
+        key = throttle_key(kind or text)
         now = time.monotonic_ns()
         if now - self._last_ns.get(key, -self.period_ns) >= self.period_ns:
             self._last_ns[key] = now

@@ -12,29 +12,63 @@ the planner, what replays use for identical results run after run) it publishes,
 - ``/control/predicted_path`` nav_msgs/Path (``map``): the MPC prediction, for display (not when braking;
   only built while someone subscribes).
 
+- ``/diagnostics`` diagnostic_msgs/DiagnosticArray ``vtt_ros/controller_node``: OK tracking, WARN fallback,
+  ERROR braking with the reason (on every change of mode or reason, else once a second).
+
 Safety: no / stale / malformed / future-stamped path, or no / stale odometry -> brake to a stop at
-``brake_decel_mps2`` with the steering held (logged, throttled per reason). A malformed path also drops the
-previous one. A solver failure reuses the previous solution shifted to now for ``fallback_max_s``, then brakes.
+``brake_decel_mps2`` with the steering held, the target speed ramping down to 0 (logged, throttled per reason).
+A malformed path also drops the previous one; a path or odometry stamped more than ``max_future_s`` ahead of the
+clock is refused. A solver failure reuses the previous solution shifted to now for ``fallback_max_s``, then brakes.
+
+Liveness (``lockstep: false``): when no plan arrived for ``plan_deadline_s`` (planner or bev_node dead, frozen or
+starved) the controller brakes at once and stays stopped until ``resume_plans`` plans in a row came on time.
+Time jumps: a jump of the ROS clock by more than ``time_jump_s`` (a bag replayed again or looped under
+``use_sim_time``) drops the latched path, odometry, deadline and solver state, so the new timeline is tracked
+as soon as its plans come.
+
 All parameters can change at run time; only ``horizon_steps`` rebuilds the QP, ``rate_hz`` restarts the timer.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 import msg_adapters as ma
 from msg_adapters.control import command_to_actuation, command_to_twist
+from msg_adapters.diagnostics import ERROR, OK, WARN, Health, health_to_diagnostics
 from vtt_ros import topics
-from vtt_ros.control import CommandMode, ControlCommand, ControlInputLimits, MpcConfig, MpcController, input_problem
-from vtt_ros.nodes.common import STREAM_QOS, WarningThrottle, create_output_publisher, guarded, qos_of, run_node
+from vtt_ros.control import (
+    CommandMode,
+    ControlCommand,
+    ControlInputLimits,
+    LivenessConfig,
+    MpcConfig,
+    MpcController,
+    PlanLiveness,
+    future_stamp_problem,
+    input_problem,
+)
+from vtt_ros.nodes.common import (
+    STREAM_QOS,
+    WarningThrottle,
+    create_output_publisher,
+    guarded,
+    qos_of,
+    run_node,
+    throttle_key,
+)
 from vtt_ros.nodes.params import (
     Param,
     ParameterTable,
@@ -45,9 +79,13 @@ from vtt_ros.nodes.params import (
     table_values,
 )
 from vtt_ros.scene import EgoState, Trajectory
+from vtt_ros.units import NS_PER_S
 
 _MPC = MpcConfig()
 _LIM = ControlInputLimits()
+_LIVE = LivenessConfig()
+DIAGNOSTICS_PERIOD_S = 1.0  # /diagnostics at least this often (and on every change of mode / reason)
+_LEVEL = {CommandMode.TRACK: OK, CommandMode.FALLBACK: WARN, CommandMode.BRAKE: ERROR}
 PARAMETERS: ParameterTable = {
     "lockstep": Param(False, "false: one command every 1/rate_hz s (live use); true: one command per received "
                       "plan, computed at the plan's stamp once odometry of that stamp is in - lock-step with the "
@@ -97,9 +135,17 @@ PARAMETERS: ParameterTable = {
                                 "clock), s", (0.05, 10.0)),
         "max_odometry_age_s": Param(_LIM.max_odometry_age_s, "brake when the newest odometry is older than "
                                     "this, s", (0.01, 10.0)),
-        "max_future_s": Param(_LIM.max_future_s, "brake on a path or odometry stamped further ahead of the clock "
-                              "than this, s", (0.0, 10.0)),
+        "max_future_s": Param(_LIM.max_future_s, "a path or odometry stamped further ahead of the clock than "
+                              "this is refused (and the car brakes), s", (0.0, 10.0)),
     }),
+    **bound(LivenessConfig, {
+        "plan_deadline_s": Param(_LIVE.plan_deadline_s, "lockstep=false: brake at once when no plan arrived for "
+                                 "this long (node clock; planner at 10 Hz: 2.5 periods), s", (0.02, 10.0)),
+        "resume_plans": Param(_LIVE.resume_plans, "after a missed plan deadline, track again once this many plans "
+                              "in a row came on time", (1, 100)),
+    }),
+    "time_jump_s": Param(1.0, "a jump of the ROS clock (use_sim_time) by more than this, either way, resets the "
+                         "latched path, odometry, deadline and solver state, s (read at start-up)", (0.01, 3600.0)),
     "map_frame": Param("map", "fixed frame path and odometry must be in (REP 105); the predicted path's frame"),
     "base_frame": Param("base_link", "ego frame (rear axle): odometry child frame and frame of the commands"),
 }
@@ -115,6 +161,13 @@ def limits_from_values(values: dict[str, Any]) -> ControlInputLimits:
     return read_config(ControlInputLimits, PARAMETERS, values)
 
 
+def liveness_from_values(values: dict[str, Any]) -> LivenessConfig:
+    """LivenessConfig from parameter values (raises ValueError when invalid)."""
+    config = read_config(LivenessConfig, PARAMETERS, values)
+    config.validate()
+    return config
+
+
 class ControllerNode(Node):
     """Keeps the newest path and odometry; publishes one command per timer tick."""
 
@@ -127,6 +180,7 @@ class ControllerNode(Node):
         self._warn = WarningThrottle(self)
         self.controller = MpcController(mpc_config_from_values(self._values()))
         self.limits = limits_from_values(self._values())
+        self.liveness = PlanLiveness(liveness_from_values(self._values()))
         self.trajectory: Trajectory | None = None
         self.ego: EgoState | None = None
         self.last_mode: CommandMode | None = None
@@ -136,6 +190,20 @@ class ControllerNode(Node):
                                                      qos_of(topics.ACTUATION))
         self.predicted_pub = create_output_publisher(self, Path, topics.PREDICTED_PATH.name,
                                                      qos_of(topics.PREDICTED_PATH))
+        self.diag_pub = create_output_publisher(self, DiagnosticArray, topics.DIAGNOSTICS_TOPIC.name,
+                                                qos_of(topics.DIAGNOSTICS_TOPIC))
+        self._last_health: tuple[int, str] | None = None
+        self._last_health_ns = 0
+        self.commands_published = 0
+        self.brakes_published = 0
+        self.time_jumps = 0
+        # set by the clock's jump callback (it runs in the /clock subscription, maybe on another executor
+        # thread); the next callback of this node drops the latched state
+        self._time_jumped = False
+        jump_ns = int(self.param("time_jump_s") * 1e9)
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=jump_ns), min_backward=Duration(nanoseconds=-jump_ns),
+                          on_clock_change=True), post_callback=self._on_time_jump)
         # a volatile subscription, as before (the plan is published latched for late-joining visualisers)
         self.create_subscription(Path, topics.TRAJECTORY.name, self.on_trajectory, STREAM_QOS)
         self.create_subscription(Odometry, topics.ODOMETRY.name, self.on_odometry, qos_of(topics.ODOMETRY))
@@ -161,6 +229,7 @@ class ControllerNode(Node):
             check_choices(PARAMETERS, values)
             mpc_config_from_values(values)
             limits_from_values(values)
+            liveness_from_values(values)
         except (ValueError, TypeError) as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
@@ -169,22 +238,45 @@ class ControllerNode(Node):
         values = self._values()
         self.controller.configure(mpc_config_from_values(values))
         self.limits = limits_from_values(values)
+        self.liveness.config = liveness_from_values(values)
         if any(p.name in ("rate_hz", "lockstep") for p in params):
             if self.timer is not None:
                 self.destroy_timer(self.timer)  # not cancel(): a cancelled ready timer raises in the executor
             self.timer = self._command_timer()
 
+    # -- time jumps ---------------------------------------------------------------------------------------
+    def _on_time_jump(self, jump: TimeJump) -> None:
+        self._time_jumped = True
+
+    def _reset_if_time_jumped(self) -> None:
+        """After a clock jump: forget path, odometry, deadline and solver state (they belong to the old time)."""
+        if not self._time_jumped:
+            return
+        self._time_jumped = False
+        self.time_jumps += 1
+        self.trajectory = self.ego = self._pending_plan_stamp_ns = None
+        self.liveness.reset()
+        self.controller.reset()
+        self.get_logger().warning("the clock jumped: path, odometry and solver state reset")
+
     # -- inputs -------------------------------------------------------------------------------------------
     @guarded
     def on_trajectory(self, msg: Path) -> None:
+        self._reset_if_time_jumped()
+        now_ns = self.get_clock().now().nanoseconds
         try:
-            self.trajectory = ma.trajectory_from_path(msg, self.param("map_frame"))
+            trajectory = ma.trajectory_from_path(msg, self.param("map_frame"))
+            problem = future_stamp_problem(trajectory.stamp_ns, now_ns, self.limits.max_future_s)
+            if problem:
+                raise ma.AdapterError(f"trajectory {problem}")
+            self.trajectory = trajectory
         except ma.AdapterError as err:
             self.trajectory = None  # the planner's newest intent is unknown: stop rather than follow an old one
             self._warn(f"trajectory rejected, braking: {err}", "trajectory rejected")
             if self.param("lockstep"):
-                self.publish_command(self.compute(self.get_clock().now().nanoseconds))
+                self.publish_command(self.compute(now_ns))
             return
+        self.liveness.received(now_ns)
         if self.param("lockstep"):
             self._pending_plan_stamp_ns = self.trajectory.stamp_ns
             self._answer_pending_plan()
@@ -200,8 +292,14 @@ class ControllerNode(Node):
 
     @guarded
     def on_odometry(self, msg: Odometry) -> None:
+        self._reset_if_time_jumped()
         try:
-            self.ego = ma.ego_from_odometry(msg, self.param("map_frame"), self.param("base_frame"))
+            ego = ma.ego_from_odometry(msg, self.param("map_frame"), self.param("base_frame"))
+            problem = future_stamp_problem(ego.stamp_ns, self.get_clock().now().nanoseconds,
+                                           self.limits.max_future_s)
+            if problem:
+                raise ma.AdapterError(f"odometry {problem}")
+            self.ego = ego
         except ma.AdapterError as err:
             self._warn(f"odometry rejected: {err}", "odometry rejected")
             return
@@ -210,11 +308,17 @@ class ControllerNode(Node):
     # -- output -------------------------------------------------------------------------------------------
     @guarded
     def on_timer(self) -> None:
-        self.publish_command(self.compute(self.get_clock().now().nanoseconds))
+        self._reset_if_time_jumped()
+        now_ns = self.get_clock().now().nanoseconds
+        self.publish_command(self.compute(now_ns, deadline=True))
 
-    def compute(self, now_ns: int) -> ControlCommand:
-        """The command for ``now_ns``: MPC when the inputs are usable, otherwise a logged brake."""
+    def compute(self, now_ns: int, deadline: bool = False) -> ControlCommand:
+        """The command for ``now_ns``: MPC when the inputs are usable, otherwise a logged brake.
+
+        ``deadline``: also brake when plans stopped coming (timer mode; lockstep answers plans instead)."""
         problem = input_problem(self.ego, self.trajectory, now_ns, self.limits)
+        if deadline:
+            problem = self.liveness.problem(now_ns) or problem
         if problem is None:
             try:
                 cmd = self.controller.control(self.ego, self.trajectory, now_ns)
@@ -224,6 +328,9 @@ class ControllerNode(Node):
             cmd = self.controller.brake(self.ego, now_ns, problem)
         if cmd.mode is not CommandMode.TRACK:
             self._warn(f"{cmd.mode.value}: {cmd.reason}", f"{cmd.mode.value}:{cmd.reason.split(':')[0]}")
+            # the vehicle's safety rests on this line: say it once per event too, not only every 2 s
+            if cmd.reason.startswith("plan deadline missed: no plan") and self.last_mode is CommandMode.TRACK:
+                self.get_logger().error(f"braking: {cmd.reason}")
         elif self.last_mode not in (None, CommandMode.TRACK):
             self.get_logger().info("tracking the trajectory again")
         self.last_mode = cmd.mode
@@ -236,9 +343,30 @@ class ControllerNode(Node):
         base = self.param("base_frame")
         self.twist_pub.publish(command_to_twist(cmd, self.factory, base))
         self.actuation_pub.publish(command_to_actuation(cmd, self.factory, base))
+        self.commands_published += 1
+        self.brakes_published += cmd.mode is CommandMode.BRAKE
+        self._publish_health(cmd)
         # display only: a ~40-pose Path costs more to build than the MPC solve, so only for a subscriber
         if len(cmd.predicted_states) >= 2 and self.predicted_pub.get_subscription_count():
             self.predicted_pub.publish(self._predicted_path(cmd))
+
+    def _publish_health(self, cmd: ControlCommand) -> None:
+        """/diagnostics on a change of mode or reason kind, else every DIAGNOSTICS_PERIOD_S (wall clock)."""
+        level = _LEVEL[cmd.mode]
+        message = "tracking" if cmd.mode is CommandMode.TRACK else f"{cmd.mode.value}: {cmd.reason}"
+        kind = (level, throttle_key(message))
+        now = time.monotonic_ns()
+        if kind == self._last_health and now - self._last_health_ns < DIAGNOSTICS_PERIOD_S * NS_PER_S:
+            return
+        self._last_health, self._last_health_ns = kind, now
+        silent_s = self.liveness.silent_s(cmd.stamp_ns)
+        values = {"mode": cmd.mode.value, "commands": str(self.commands_published),
+                  "brakes": str(self.brakes_published), "deadline_misses": str(self.liveness.deadline_misses),
+                  "time_jumps": str(self.time_jumps),
+                  "since_last_plan_s": "none" if silent_s is None else f"{silent_s:.3f}",
+                  "speed_mps": f"{cmd.speed_mps:.2f}", "accel_mps2": f"{cmd.accel_mps2:.2f}"}
+        report = Health("vtt_ros/controller_node", level, message, values)
+        self.diag_pub.publish(health_to_diagnostics([report], cmd.stamp_ns, self.factory))
 
     def _predicted_path(self, cmd: ControlCommand) -> Path:
         z = cmd.predicted_states
