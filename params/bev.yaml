@@ -26,3 +26,5 @@
     max_odometry_age_s: 0.5  # no frame is drawn when the newest odometry is older than this (node clock), s [0.0, 60.0]
     max_objects_age_s: 1.0  # obstacle channels stay empty when perception is older than this, s [0.0, 60.0]
     max_lights_age_s: 2.0  # traffic lights count as unknown when older than this, s [0.0, 60.0]
+    max_future_s: 0.5  # inputs stamped further ahead of the node clock than this are refused, s [0.0, 10.0]
+    time_jump_s: 1.0  # a jump of the ROS clock (use_sim_time) by more than this, either way, resets the stamped input caches, s (read at start-up) [0.01, 3600.0]

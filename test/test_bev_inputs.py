@@ -121,3 +121,45 @@ def test_light_of_the_crossing_road_is_not_ours():
     behind = EgoState(0, ego.x_m, 10.0, math.pi / 2)  # past the junction: no stop line ahead
     assert relevant_light(behind, examples.intersection_map(), examples.lights(0), 60.0) == (LightState.UNKNOWN,
                                                                                              60.0)
+
+
+def test_a_stamp_far_ahead_of_the_clock_is_refused_and_does_not_poison_later_ones():
+    now = 10 * S
+    inputs = ready_inputs(now)
+    hour = 3600 * S
+    assert "ahead of the clock" in inputs.update_ego(examples.ego_approaching(now + hour), now)
+    assert "ahead of the clock" in inputs.update_objects(examples.traffic(now + hour, 0.0), now)
+    assert "ahead of the clock" in inputs.update_lights(examples.lights(now + hour), now)
+    later = now + S // 10
+    assert inputs.update_objects(examples.traffic(later, 0.0), later) is None
+    assert inputs.update_ego(examples.ego_approaching(later), later) is None
+    scene, reason = inputs.scene(later)
+    assert reason == "" and scene.ego.stamp_ns == later and inputs.time_resets == 0
+    # without a clock (offline replays) nothing is refused, as before
+    assert inputs.update_ego(examples.ego_approaching(later + hour)) is None
+
+
+def test_a_clock_that_went_back_resets_the_stamped_caches():
+    first = 100 * S
+    inputs = ready_inputs(first)
+    inputs.update_lights(examples.lights(first), first)
+    inputs.mark_drawn(first)
+    again = 10 * S  # the same bag played again: the clock and every stamp are 90 s earlier
+    assert inputs.update_objects(examples.traffic(again, 0.0), again) is None
+    assert inputs.time_resets == 1 and inputs.ego is None and inputs.lights is None and len(inputs.history) == 1
+    assert inputs.update_lights(examples.lights(again), again) is None
+    assert inputs.update_ego(examples.ego_approaching(again), again) is None
+    scene, reason = inputs.scene(again)
+    assert reason == "" and scene.ego.stamp_ns == again and scene.object_frames[0] is not None
+    assert inputs.prepared_map is not None and inputs.route is not None  # kept: not stamped in time
+    # a merely reordered message (the cache is not ahead of the clock) is still rejected, not a reset
+    assert "out-of-order" in inputs.update_ego(examples.ego_approaching(again - S // 10), again)
+    assert inputs.time_resets == 1
+
+
+def test_reset_time_keeps_map_and_route():
+    inputs = ready_inputs()
+    inputs.reset_time()
+    assert inputs.ego is None and len(inputs.history) == 0 and inputs.last_drawn_stamp_ns is None
+    assert inputs.prepared_map is not None and inputs.route is not None
+    assert inputs.scene(10 * S)[1] == "waiting for /localization/odometry"

@@ -31,7 +31,7 @@ class ObjectHistory:
         latest = self.latest_stamp_ns
         if latest is not None and frame.stamp_ns <= latest:
             return (f"out-of-order perception stamp {frame.stamp_ns} ns <= latest {latest} ns; "
-                    "skipped (a clock reset needs a node restart or a map re-publish)")
+                    "skipped")
         self._frames.append(frame)
         while self._frames and self._frames[0].stamp_ns < frame.stamp_ns - self.span_ns:
             self._frames.popleft()

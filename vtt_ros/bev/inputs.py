@@ -2,6 +2,12 @@
 
 Every ``update_*`` returns a warning string (and leaves the cache unchanged) or None. ``scene(now)``
 returns a :class:`BevScene` or the reason why no frame can be drawn yet.
+
+Time jumps: given the node clock (``now_ns``), an update stamped more than ``max_future_s`` ahead of it is
+refused (one bad stamp must not make every later valid one "out-of-order"), and an older stamp than the cached
+one is accepted after :meth:`BevInputs.reset_time` when the cached one lies ahead of the clock by more than
+``max_future_s`` (the clock went back: a bag replayed again or looped). The node also calls ``reset_time`` from
+its clock-jump callback. Without ``now_ns`` (offline replays in stamp order) neither check runs.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ class BevInputLimits:
     max_odometry_age_s: float = 0.5
     max_objects_age_s: float = 1.0
     max_lights_age_s: float = 2.0
+    max_future_s: float = 0.5  # stamps further ahead of the node clock than this are refused
 
 
 class BevInputs:
@@ -35,6 +42,33 @@ class BevInputs:
         self.ego: EgoState | None = None
         self.history = ObjectHistory(cfg.history_s, tolerance_s=cfg.history_step_s / 2)
         self.last_drawn_stamp_ns: int | None = None
+        self.time_resets = 0  # how often reset_time() ran (the node logs each)
+
+    def reset_time(self) -> None:
+        """Forget everything stamped (ego, lights, object history, last frame): the clock jumped. Map and route
+        are kept (latched, not stamped in time)."""
+        self.ego = self.lights = self.last_drawn_stamp_ns = None
+        self.history.clear()
+        self.time_resets += 1
+
+    def _refused(self, what: str, stamp_ns: int, now_ns: int | None) -> str | None:
+        """Why ``stamp_ns`` is from the future of the node clock (None: fine, or no clock to judge by)."""
+        if now_ns is None or now_ns <= 0:  # 0: use_sim_time before the first /clock
+            return None
+        ahead_s = (stamp_ns - now_ns) / NS_PER_S
+        if ahead_s > self.limits.max_future_s:
+            return f"{what} stamped {ahead_s:.2f} s ahead of the clock (> {self.limits.max_future_s} s); refused"
+        return None
+
+    def _left_behind(self, cached_stamp_ns: int | None, stamp_ns: int, now_ns: int | None) -> bool:
+        """An older stamp than the cached one while the cached one is ahead of the clock: the clock went back,
+        so reset and accept instead of rejecting every message of the new timeline as out-of-order."""
+        if now_ns is None or now_ns <= 0 or cached_stamp_ns is None or stamp_ns > cached_stamp_ns:
+            return False
+        if (cached_stamp_ns - now_ns) / NS_PER_S > self.limits.max_future_s:
+            self.reset_time()
+            return True
+        return False
 
     def update_map(self, lane_map: LaneMap) -> str | None:
         if lane_map.is_empty():
@@ -48,18 +82,30 @@ class BevInputs:
         self.route = route
         return None
 
-    def update_lights(self, lights: TrafficLightsFrame) -> str | None:
+    def update_lights(self, lights: TrafficLightsFrame, now_ns: int | None = None) -> str | None:
+        refused = self._refused("traffic lights", lights.stamp_ns, now_ns)
+        if refused:
+            return refused
+        self._left_behind(None if self.lights is None else self.lights.stamp_ns, lights.stamp_ns, now_ns)
         if self.lights is not None and lights.stamp_ns < self.lights.stamp_ns:
             return f"out-of-order traffic-light stamp {lights.stamp_ns} ns; skipped"
         self.lights = lights
         return None
 
-    def update_objects(self, frame: ObjectsFrame) -> str | None:
+    def update_objects(self, frame: ObjectsFrame, now_ns: int | None = None) -> str | None:
+        refused = self._refused("perception", frame.stamp_ns, now_ns)
+        if refused:
+            return refused
+        self._left_behind(self.history.latest_stamp_ns, frame.stamp_ns, now_ns)
         return self.history.add(frame)
 
-    def update_ego(self, ego: EgoState) -> str | None:
+    def update_ego(self, ego: EgoState, now_ns: int | None = None) -> str | None:
         if not ego.is_finite():
             return "odometry contains NaN/inf; skipped"
+        refused = self._refused("odometry", ego.stamp_ns, now_ns)
+        if refused:
+            return refused
+        self._left_behind(None if self.ego is None else self.ego.stamp_ns, ego.stamp_ns, now_ns)
         if self.ego is not None and ego.stamp_ns <= self.ego.stamp_ns:
             return f"out-of-order odometry stamp {ego.stamp_ns} ns <= {self.ego.stamp_ns} ns; skipped"
         self.ego = ego

@@ -3,6 +3,11 @@
 Subscribes ``/map/lanes``, ``/planning/route`` (transient-local), ``/perception/objects``,
 ``/perception/traffic_lights``, ``/localization/odometry``; publishes ``/planning/bev`` (sensor_msgs/Image)
 and ``/planning/bev_states`` (sensor_msgs/JointState) with identical headers. All math is in vtt_ros.bev.
+
+Time: inputs stamped more than ``max_future_s`` ahead of the node clock are refused; a jump of the ROS clock by
+more than ``time_jump_s`` (``use_sim_time``: a bag replayed again or looped), or an input older than the cache
+while the cache lies ahead of the clock, resets the stamped caches (ego, lights, object history) so that the
+new timeline is drawn at once. Map and route are kept.
 """
 
 from __future__ import annotations
@@ -12,7 +17,8 @@ from typing import Any
 
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.timer import Timer
@@ -58,7 +64,11 @@ PARAMETERS: ParameterTable = {
                                    "older than this, s", (0.0, 60.0)),
         "max_lights_age_s": Param(_LIMITS.max_lights_age_s, "traffic lights count as unknown when older than "
                                   "this, s", (0.0, 60.0)),
+        "max_future_s": Param(_LIMITS.max_future_s, "inputs stamped further ahead of the node clock than this are "
+                              "refused, s", (0.0, 10.0)),
     }),
+    "time_jump_s": Param(1.0, "a jump of the ROS clock (use_sim_time) by more than this, either way, resets the "
+                         "stamped input caches, s (read at start-up)", (0.01, 3600.0)),
 }
 SYNC_POLL_S = 0.02  # how often a frame waiting for its perception checks sync_timeout_s (wall clock)
 
@@ -90,6 +100,29 @@ class BevNode(Node):
         # the other nodes) a pass over all entities. Timers are destroyed, never cancelled: rclpy's executor
         # tolerates a destroyed ready timer but raises on a cancelled one (a race in multi-threaded executors).
         self.sync_timer: Timer | None = None
+        # the jump callback runs in the /clock subscription (maybe on another executor thread): it only sets a
+        # flag; the next input or timer callback resets the caches
+        self._time_jumped = False
+        self._resets_logged = 0
+        jump_ns = int(self.param("time_jump_s") * NS_PER_S)
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=jump_ns), min_backward=Duration(nanoseconds=-jump_ns),
+                          on_clock_change=True), post_callback=self._on_time_jump)
+
+    # -- time jumps ---------------------------------------------------------------------------------------
+    def _on_time_jump(self, jump: TimeJump) -> None:
+        self._time_jumped = True
+
+    def _now_ns(self) -> int:
+        """The node clock, after applying a pending clock-jump reset (every callback starts with this)."""
+        if self._time_jumped:
+            self._time_jumped = False
+            self.inputs.reset_time()
+            self._done_pending()
+        if self.inputs.time_resets != self._resets_logged:
+            self._resets_logged = self.inputs.time_resets
+            self.get_logger().warning("time jump: the stamped input caches were reset")
+        return self.get_clock().now().nanoseconds
 
     # -- parameters ---------------------------------------------------------------------------------------
     def param(self, name: str) -> Any:
@@ -131,6 +164,7 @@ class BevNode(Node):
         if old is not None:  # keep what we already received; the history buffer depends on the geometry
             self.inputs.prepared_map, self.inputs.route = old.prepared_map, old.route
             self.inputs.lights, self.inputs.ego = old.lights, old.ego
+            self.inputs.time_resets = old.time_resets
 
     # -- inputs -------------------------------------------------------------------------------------------
 
@@ -163,13 +197,15 @@ class BevNode(Node):
             return self._warn(f"objects rejected: {err}")
         for text in warnings[:5]:
             self._warn(f"{topics.OBJECTS.name}: {text}")
-        self._warn(self.inputs.update_objects(frame))
+        self._warn(self.inputs.update_objects(frame, self._now_ns()))
+        self._now_ns()  # log a reset the update itself made
         self._draw_if_synced()
 
     @guarded
     def on_lights(self, msg: MarkerArray) -> None:
         try:
-            self._warn(self.inputs.update_lights(ma.lights_from_markers(msg, self.param("map_frame"))))
+            lights = ma.lights_from_markers(msg, self.param("map_frame"))
+            self._warn(self.inputs.update_lights(lights, self._now_ns()))
         except ma.AdapterError as err:
             self._warn(f"traffic lights rejected: {err}")
         self._draw_if_synced()
@@ -180,8 +216,9 @@ class BevNode(Node):
             ego = ma.ego_from_odometry(msg, self.param("map_frame"), self.param("base_frame"))
         except ma.AdapterError as err:
             return self._warn(f"odometry rejected: {err}")
-        warning = self.inputs.update_ego(ego)
+        warning = self.inputs.update_ego(ego, self._now_ns())
         self._warn(warning)
+        self._now_ns()  # log a reset the update itself made
         if warning is None and self.param("trigger") == "odometry":
             self._pending_since_ns = time.monotonic_ns()
             self._draw_if_synced()
@@ -217,7 +254,7 @@ class BevNode(Node):
     # -- output -------------------------------------------------------------------------------------------
     def publish_frame(self) -> bool:
         """Rasterize the newest scene and publish image + states with the same header; False if not possible."""
-        scene, reason = self.inputs.scene(self.get_clock().now().nanoseconds)
+        scene, reason = self.inputs.scene(self._now_ns())
         if scene is None:
             if not reason.startswith("no new odometry"):
                 self._warn(f"no BEV frame: {reason}")
