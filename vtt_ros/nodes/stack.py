@@ -5,8 +5,14 @@ loop that made the one-process stack collapse at 20 Hz input (Jazzy's rclpy re-q
 
 ``--isolated`` runs them as three processes instead (what a launch file does): the nodes then no longer share
 one Python interpreter lock and one executor's wake-ups, which costs the one-process stack latency and CPU on
-two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three;
-when one dies the others are stopped and its exit code is returned.
+two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three. A node that dies is
+restarted like launch's ``respawn`` (controller_node first when several are down), after a delay that doubles
+with each restart (``--respawn-delay``, at most ``MAX_RESPAWN_DELAY_S``) and at most ``--respawn-max`` times
+(the count starts over once a node stayed up ``RESPAWN_RESET_S``); the other nodes keep running meanwhile - the
+controller brakes on its plan deadline while the planner is down. A node past its limit stays down (the
+controller never goes down because another node died); when that node is the controller, everything stops and
+its exit code is returned, so that an outer supervisor notices. Otherwise the exit code is 0, or after Ctrl-C the
+code of a node that stayed down.
 
 Each node keeps its own parameters; the params files (``/**: ros__parameters:`` form) apply to all three.
 Default files: params/bev.yaml, params/bev_fast.yaml (the shipped checkpoint's raster), params/planner.yaml,
@@ -21,9 +27,14 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 DEFAULT_FILES = ("bev.yaml", "bev_fast.yaml", "planner.yaml", "controller.yaml")
+CONTROLLER = "controller_node"
+MAX_RESPAWN_DELAY_S = 4.0  # the backoff stops doubling here
+RESPAWN_RESET_S = 30.0  # a node up this long has its restart count and delay reset
 
 
 def params_dir() -> Path:
@@ -57,6 +68,10 @@ def build_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         help="executor of the one-process stack")
     parser.add_argument("--isolated", action="store_true",
                         help="one process per node (no shared interpreter lock; lower latency on few cores)")
+    parser.add_argument("--respawn-max", type=int, default=5, metavar="N",
+                        help="--isolated: restart a dead node at most N times in a row (0: never; default 5)")
+    parser.add_argument("--respawn-delay", type=float, default=0.25, metavar="S",
+                        help="--isolated: wait S seconds before the first restart, doubling each time (default 0.25)")
     args = parser.parse_args(remove_ros_args(argv)[1:])
     files = args.params_file or [str(params_dir() / name) for name in DEFAULT_FILES]
     for name in files:
@@ -76,7 +91,7 @@ def node_names(args: argparse.Namespace) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     args, rcl_args = build_args(sys.argv if argv is None else argv)
     if args.isolated:
-        return run_isolated(node_names(args), rcl_args)
+        return run_isolated(node_names(args), rcl_args, policy=RespawnPolicy(args.respawn_max, args.respawn_delay))
     return run_one_process(node_names(args), rcl_args, args.executor)
 
 
@@ -114,12 +129,107 @@ def run_one_process(names: list[str], rcl_args: list[str], executor_kind: str = 
     return 0
 
 
-def run_isolated(names: list[str], rcl_args: list[str], stop_timeout_s: float = 10.0) -> int:
+@dataclass(frozen=True)
+class RespawnPolicy:
+    """launch's ``respawn`` with a limit: ``max_restarts`` in a row, the first after ``delay_s``, doubling up to
+    ``max_delay_s``; a node that stayed up ``reset_after_s`` starts counting again."""
+
+    max_restarts: int = 5
+    delay_s: float = 0.25
+    max_delay_s: float = MAX_RESPAWN_DELAY_S
+    reset_after_s: float = RESPAWN_RESET_S
+
+    def delay(self, restarts: int) -> float:
+        """Wait before restart number ``restarts + 1``."""
+        return min(self.max_delay_s, self.delay_s * 2.0 ** restarts)
+
+
+@dataclass
+class _Child:
+    name: str
+    proc: subprocess.Popen | None = None
+    started_at: float = 0.0
+    restarts: int = 0  # in a row (reset after a stable run)
+    restart_at: float | None = None  # when a dead node is due for its restart
+    gave_up_code: int | None = None  # exit code of a node past its restart limit
+
+
+@dataclass
+class Supervisor:
+    """Runs one process per node and restarts the dead ones (ROS-free; ``spawn`` starts a node's process).
+
+    Call :meth:`poll` periodically and :meth:`stop` at the end."""
+
+    names: list[str]
+    spawn: Callable[[str], subprocess.Popen]
+    policy: RespawnPolicy = field(default_factory=RespawnPolicy)
+    log: Callable[[str], None] = lambda text: print(f"vtt-stack: {text}", file=sys.stderr, flush=True)
+    clock: Callable[[], float] = time.monotonic
+    children: dict[str, _Child] = field(default_factory=dict)
+
+    def start(self) -> None:
+        """Start every node, the controller first (it must be up whenever anything else is)."""
+        for name in sorted(self.names, key=lambda n: n != CONTROLLER):
+            self.children[name] = _Child(name)
+            self._start(self.children[name])
+
+    def _start(self, child: _Child) -> None:
+        child.proc, child.started_at, child.restart_at = self.spawn(child.name), self.clock(), None
+
+    def poll(self) -> int | None:
+        """Notice deaths, restart the nodes that are due (controller first). Returns an exit code when the stack
+        must stop (the controller is past its restart limit), else None."""
+        now = self.clock()
+        for child in self.children.values():
+            code = None if child.proc is None else child.proc.poll()
+            if code is None or child.restart_at is not None or child.gave_up_code is not None:
+                continue
+            if now - child.started_at >= self.policy.reset_after_s:
+                child.restarts = 0
+            if child.restarts >= self.policy.max_restarts:
+                child.gave_up_code, child.proc = code, None
+                self.log(f"{child.name} exited with code {code}; restarted {child.restarts} times, giving up")
+                if child.name == CONTROLLER:
+                    return code or 1
+                continue
+            delay = self.policy.delay(child.restarts)
+            child.restart_at = now + delay
+            self.log(f"{child.name} exited with code {code}; restarting in {delay:.2f} s "
+                     f"({child.restarts + 1}/{self.policy.max_restarts})")
+        due = [c for c in self.children.values() if c.restart_at is not None and c.restart_at <= now]
+        for child in sorted(due, key=lambda c: c.name != CONTROLLER):
+            child.restarts += 1
+            self._start(child)
+        return None
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGINT to every running node (the controller last: it brakes while the others go), wait, kill the
+        ones that hang. Returns the exit code of a node that was given up on, else 0."""
+        running = [c.proc for c in sorted(self.children.values(), key=lambda c: c.name == CONTROLLER)
+                   if c.proc is not None and c.proc.poll() is None]
+        for proc in running:
+            proc.send_signal(signal.SIGINT)
+        deadline = self.clock() + timeout_s
+        for proc in running:
+            try:
+                proc.wait(max(0.1, deadline - self.clock()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        return next((c.gave_up_code for c in self.children.values() if c.gave_up_code), 0)
+
+
+def run_isolated(names: list[str], rcl_args: list[str], stop_timeout_s: float = 10.0,
+                 policy: RespawnPolicy | None = None) -> int:
     """Start one ``python -m vtt_ros.nodes.<name>`` per node with the same ROS arguments; supervise them."""
     from vtt_ros.dds import confine_this_process
 
     confine_this_process()  # the children inherit the DDS profile
-    children = [subprocess.Popen([sys.executable, "-m", f"vtt_ros.nodes.{name}", *rcl_args[1:]]) for name in names]
+
+    def spawn(name: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", f"vtt_ros.nodes.{name}", *rcl_args[1:]])
+
+    supervisor = Supervisor(names, spawn, policy or RespawnPolicy())
     stopping = False
 
     def request_stop(_signum: int, _frame: object) -> None:
@@ -128,23 +238,13 @@ def run_isolated(names: list[str], rcl_args: list[str], stop_timeout_s: float = 
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    while not stopping and all(child.poll() is None for child in children):
-        time.sleep(0.1)
-    failed = [(name, child.returncode) for name, child in zip(names, children, strict=True)
-              if child.returncode not in (None, 0)]
-    for name, code in failed:
-        print(f"vtt-stack: {name} exited with code {code}; stopping the others", file=sys.stderr)
-    for child in children:
-        if child.poll() is None:
-            child.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + stop_timeout_s
-    for child in children:
-        try:
-            child.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            child.kill()
-            child.wait()
-    return failed[0][1] if failed else 0
+    supervisor.start()
+    code = None
+    while not stopping and code is None:
+        time.sleep(0.05)
+        code = supervisor.poll()
+    stopped_code = supervisor.stop(stop_timeout_s)
+    return code if code is not None else stopped_code
 
 
 if __name__ == "__main__":

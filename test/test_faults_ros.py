@@ -1,0 +1,290 @@
+"""Fault injection against real node processes over SHM-only DDS: a planner killed (-9) or frozen (SIGSTOP)
+while controller_node runs, stamps and clocks that jump either way (bev_node + controller_node).
+
+Targets (issue 15): the first braking command <= 250 ms after the last plan would have been due; tracking
+again <= 2 s after plans resume; after a stamp / clock jump, frames and commands again <= 1 s after valid input
+resumes. Times are taken on the test side when messages arrive (monotonic clock), so DDS latency counts too.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+
+import pytest
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry, Path
+from ros_helpers import ClientNode, node_env, spin_until, start_node, stop
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image, JointState
+from visualization_msgs.msg import MarkerArray
+
+import msg_adapters as ma
+from msg_adapters.control import command_from_msgs
+from vtt_ros import examples, topics
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+from vtt_ros.scene import EgoState
+
+F = ma.RclpyFactory()
+ROOT = FsPath(__file__).resolve().parents[1]
+PARAMS = ROOT / "params"
+S = 1_000_000_000
+SPEED_MPS = 10.0  # test/fault_planner.py
+PLAN_PERIOD_S = 0.1  # test/fault_planner.py
+BRAKE_MPS2 = 3.0  # params/controller.yaml brake_decel_mps2
+BRAKE_LATENCY_S = 0.25  # target: first brake <= this after the next plan was due
+RECOVERY_S = 2.0  # target: tracking again <= this after the first plan after the fault
+JUMP_RECOVERY_S = 1.0  # target: output again <= this after valid input resumes after a jump
+
+
+@dataclass
+class Command:
+    received_s: float  # test-side monotonic arrival time
+    stamp_ns: int
+    accel_mps2: float
+    speed_mps: float
+
+    @property
+    def braking(self) -> bool:
+        return self.accel_mps2 == pytest.approx(-BRAKE_MPS2)
+
+
+class Harness(ClientNode):
+    """Plays localization (and a /clock with ``sim_time``), records plans, commands, BEV frames on arrival."""
+
+    def __init__(self, sim_time: bool = False) -> None:
+        super().__init__("fault_harness")
+        n = self.node
+        self.sim_time = sim_time
+        self.clock_ns = 100 * S  # the simulated clock (sim_time only)
+        self.odom_pub = n.create_publisher(Odometry, topics.ODOMETRY.name, STREAM_QOS)
+        self.clock_pub = n.create_publisher(Clock, topics.CLOCK.name, STREAM_QOS)
+        self.map_pub = n.create_publisher(MarkerArray, topics.MAP.name, LATCHED_QOS)
+        self.plans: list[tuple[float, int]] = []  # (arrival s, stamp ns)
+        self.commands: list[Command] = []
+        self.frames: list[tuple[float, int]] = []
+        self._twists: dict[tuple[int, int], TwistStamped] = {}
+        n.create_subscription(Path, topics.TRAJECTORY.name, self._on_plan, STREAM_QOS)
+        n.create_subscription(TwistStamped, topics.CMD_TWIST.name, self._on_twist, STREAM_QOS)
+        n.create_subscription(JointState, topics.ACTUATION.name, self._on_actuation, STREAM_QOS)
+        n.create_subscription(Image, topics.BEV.name, self._on_frame, STREAM_QOS)
+        self.t0_ns = self.now_ns()
+        self.odometry_on = True
+        self.odometry_offset_ns = 0  # added to the odometry stamps (a bad stamp)
+        n.create_timer(0.05, self._tick)
+
+    def now_ns(self) -> int:
+        return self.clock_ns if self.sim_time else self.node.get_clock().now().nanoseconds
+
+    def _tick(self) -> None:
+        if self.sim_time:
+            self.clock_ns += 50_000_000
+            self.clock_pub.publish(Clock(clock=_time_msg(self.clock_ns)))
+        if self.odometry_on:
+            stamp = self.now_ns()
+            ego = EgoState(stamp + self.odometry_offset_ns, SPEED_MPS * (stamp - self.t0_ns) / S, 0.2, 0.0,
+                           SPEED_MPS)
+            self.odom_pub.publish(ma.ego_to_odometry(ego, F))
+
+    def _on_plan(self, msg: Path) -> None:
+        self.plans.append((time.monotonic(), ma.stamp_to_ns(msg.header.stamp)))
+
+    def _on_twist(self, msg: TwistStamped) -> None:
+        self._twists[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = msg
+
+    def _on_actuation(self, msg: JointState) -> None:
+        twist = self._twists.pop((msg.header.stamp.sec, msg.header.stamp.nanosec), None)
+        if twist is not None:  # the twist goes out first; only commands with both halves count
+            cmd = command_from_msgs(msg, twist)
+            self.commands.append(Command(time.monotonic(), cmd.stamp_ns, cmd.accel_mps2, cmd.speed_mps))
+
+    def _on_frame(self, msg: Image) -> None:
+        self.frames.append((time.monotonic(), ma.stamp_to_ns(msg.header.stamp)))
+
+    def spin(self, seconds: float) -> None:
+        spin_until(self.executor, lambda: False, seconds)
+
+    def wait_for(self, predicate, timeout_s: float) -> bool:
+        return spin_until(self.executor, predicate, timeout_s)
+
+    def tracking_since(self, t_s: float) -> Command | None:
+        return next((c for c in self.commands if c.received_s >= t_s and not c.braking), None)
+
+
+def _time_msg(ns: int) -> TimeMsg:
+    return TimeMsg(sec=ns // S, nanosec=ns % S)
+
+
+def start_planner(t0_ns: int, sim_time: bool = False) -> subprocess.Popen:
+    env = node_env()
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    args = [sys.executable, str(ROOT / "test" / "fault_planner.py"), str(t0_ns), "--ros-args"]
+    if sim_time:
+        args += ["-p", "use_sim_time:=true"]
+    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+
+
+@pytest.fixture(scope="module")
+def controller(tmp_path_factory):
+    log = tmp_path_factory.mktemp("faults") / "controller_node.log"
+    proc = start_node("vtt_ros.nodes.controller_node", {}, log, PARAMS / "controller.yaml")
+    harness = Harness()
+    planner = start_planner(harness.t0_ns)
+    try:
+        ok = harness.wait_for(lambda: sum(not c.braking for c in harness.commands) >= 10 or proc.poll() is not None,
+                              30.0)
+        assert ok and proc.poll() is None, f"controller_node never tracked; log:\n{log.read_text()}"
+        yield proc, harness, planner, log
+    finally:
+        harness.close()
+        stop(proc)
+        if planner.poll() is None:
+            planner.kill()
+
+
+def brake_latency_s(harness: Harness, fault_s: float) -> tuple[float, Command]:
+    """(first brake after the last plan before the fault) - (when the next plan was due), and that brake."""
+    last_plan_s = max(t for t, _ in harness.plans if t <= fault_s + 0.02)
+    brake = next(c for c in harness.commands if c.received_s > last_plan_s and c.braking)
+    return brake.received_s - (last_plan_s + PLAN_PERIOD_S), brake
+
+
+def assert_brake_ramps_down(harness: Harness, since_s: float) -> None:
+    """cmd_twist and actuation tell one story: while braking, the target speed falls at ~brake_decel_mps2."""
+    brakes = [c for c in harness.commands if c.received_s >= since_s and c.braking]
+    assert len(brakes) >= 5
+    speeds = [c.speed_mps for c in brakes]
+    assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:], strict=False))
+    elapsed_s = (brakes[-1].stamp_ns - brakes[0].stamp_ns) / S
+    assert speeds[0] - speeds[-1] == pytest.approx(min(speeds[0], BRAKE_MPS2 * elapsed_s), abs=0.5)
+
+
+def test_killed_planner_brakes_at_once_and_a_new_planner_is_tracked_again(controller):
+    proc, harness, planner, log = controller
+    harness.spin(0.5)
+    fault_s = time.monotonic()
+    planner.send_signal(signal.SIGKILL)
+    planner.wait()
+    harness.spin(1.2)
+    latency_s, brake = brake_latency_s(harness, fault_s)
+    assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
+    assert_brake_ramps_down(harness, brake.received_s)
+    assert harness.tracking_since(brake.received_s + 0.05) is None  # stays stopped without plans
+    replacement = start_planner(harness.t0_ns)
+    try:
+        restarted_s = time.monotonic()
+        assert harness.wait_for(lambda: any(t > restarted_s for t, _ in harness.plans), 30.0)
+        first_plan_s = next(t for t, _ in harness.plans if t > restarted_s)
+        assert harness.wait_for(lambda: harness.tracking_since(first_plan_s) is not None, RECOVERY_S + 1.0)
+        assert harness.tracking_since(first_plan_s).received_s - first_plan_s <= RECOVERY_S
+    finally:
+        replacement.kill()
+        replacement.wait()
+    text = log.read_text()
+    assert "plan deadline missed" in text and proc.poll() is None
+    # the same reason with other numbers is throttled: a few lines, not one per control cycle
+    assert text.count("brake: plan deadline missed: no plan") <= 3
+
+
+def test_frozen_planner_brakes_at_once_and_tracking_resumes_after_it_continues(controller):
+    proc, harness, _planner, _log = controller
+    planner = start_planner(harness.t0_ns)
+    try:
+        start_s = time.monotonic()
+        assert harness.wait_for(lambda: harness.tracking_since(start_s) is not None, 30.0)
+        harness.spin(0.5)
+        fault_s = time.monotonic()
+        planner.send_signal(signal.SIGSTOP)
+        harness.spin(1.5)
+        latency_s, brake = brake_latency_s(harness, fault_s)
+        assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
+        assert_brake_ramps_down(harness, brake.received_s)
+        resumed_s = time.monotonic()
+        planner.send_signal(signal.SIGCONT)
+        assert harness.wait_for(lambda: any(t > resumed_s for t, _ in harness.plans), 5.0)
+        first_plan_s = next(t for t, _ in harness.plans if t > resumed_s)
+        assert harness.wait_for(lambda: harness.tracking_since(first_plan_s) is not None, RECOVERY_S + 1.0)
+        assert harness.tracking_since(first_plan_s).received_s - first_plan_s <= RECOVERY_S
+        assert proc.poll() is None
+    finally:
+        planner.send_signal(signal.SIGCONT)
+        planner.kill()
+        planner.wait()
+
+
+@pytest.fixture(scope="module")
+def sim_stack(tmp_path_factory):
+    """bev_node + controller_node + the stand-in planner, all on a /clock the harness drives."""
+    tmp = tmp_path_factory.mktemp("jumps")
+    sim = {"use_sim_time": "true"}
+    bev = start_node("vtt_ros.nodes.bev_node", {**sim, "trigger": "odometry"}, tmp / "bev_node.log",
+                     PARAMS / "bev.yaml")
+    ctrl = start_node("vtt_ros.nodes.controller_node", sim, tmp / "controller_node.log", PARAMS / "controller.yaml")
+    harness = Harness(sim_time=True)
+    planner = start_planner(harness.t0_ns, sim_time=True)
+    try:
+        harness.map_pub.publish(ma.lane_map_to_markers(examples.intersection_map(), harness.now_ns(), F))
+        up = harness.wait_for(lambda: len(harness.frames) >= 5 and sum(not c.braking for c in harness.commands) >= 5,
+                              40.0)
+        logs = "\n".join(p.read_text() for p in tmp.glob("*.log"))
+        assert up and bev.poll() is None and ctrl.poll() is None, f"no frames / tracking; logs:\n{logs}"
+        yield harness, bev, ctrl, tmp
+    finally:
+        harness.close()
+        for proc in (bev, ctrl):
+            stop(proc)
+        planner.kill()
+        planner.wait()
+
+
+def recovered_after(harness: Harness, resumed_s: float, lo_ns: int = 0, hi_ns: int = 2**62) -> tuple[float, float]:
+    """(seconds to the first BEV frame, seconds to the first tracking command) after ``resumed_s``, both
+    stamped on the new timeline (``lo_ns <= stamp < hi_ns``)."""
+    def frame():
+        return next((t for t, stamp in harness.frames if t >= resumed_s and lo_ns <= stamp < hi_ns), None)
+
+    def tracking():
+        return next((c.received_s for c in harness.commands if c.received_s >= resumed_s and not c.braking
+                     and lo_ns <= c.stamp_ns < hi_ns), None)
+
+    harness.wait_for(lambda: frame() is not None and tracking() is not None, 5.0)
+    f, c = frame(), tracking()
+    assert f is not None and c is not None, "no frame / no tracking after the jump"
+    return f - resumed_s, c - resumed_s
+
+
+def test_a_stamp_an_hour_ahead_is_refused_and_does_not_poison_the_nodes(sim_stack):
+    harness, bev, ctrl, tmp = sim_stack
+    harness.odometry_offset_ns = 3600 * S
+    harness.spin(0.3)
+    harness.odometry_offset_ns = 0
+    resumed_s = time.monotonic()
+    frame_s, track_s = recovered_after(harness, resumed_s, harness.now_ns())
+    assert frame_s <= JUMP_RECOVERY_S and track_s <= JUMP_RECOVERY_S, (frame_s, track_s)
+    assert bev.poll() is None and ctrl.poll() is None
+    assert "ahead of the clock" in (tmp / "bev_node.log").read_text()
+    assert "ahead of the clock" in (tmp / "controller_node.log").read_text()
+
+
+def test_a_clock_that_jumps_back_resets_the_nodes_and_output_resumes(sim_stack):
+    harness, bev, ctrl, tmp = sim_stack
+    harness.spin(0.5)
+    harness.clock_ns -= 60 * S  # the bag played again: clock and stamps a minute earlier
+    harness.t0_ns -= 60 * S  # ... and the ego where it was then
+    resumed_s = time.monotonic()
+    frame_s, track_s = recovered_after(harness, resumed_s, hi_ns=harness.clock_ns + 30 * S)
+    assert frame_s <= JUMP_RECOVERY_S and track_s <= JUMP_RECOVERY_S, (frame_s, track_s)
+    harness.clock_ns += 120 * S  # and forward again, past the first timeline
+    harness.t0_ns += 120 * S
+    resumed_s = time.monotonic()
+    frame_s, track_s = recovered_after(harness, resumed_s, harness.clock_ns)
+    assert frame_s <= JUMP_RECOVERY_S and track_s <= JUMP_RECOVERY_S, (frame_s, track_s)
+    assert bev.poll() is None and ctrl.poll() is None
+    assert "the clock jumped" in (tmp / "controller_node.log").read_text()
+    assert "time jump" in (tmp / "bev_node.log").read_text()
