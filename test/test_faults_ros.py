@@ -20,7 +20,7 @@ import pytest
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
-from ros_helpers import ClientNode, node_env, spin_until, start_node, stop
+from ros_helpers import ClientNode, child_pids, node_env, spin_until, start_node, stop
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
@@ -288,3 +288,74 @@ def test_a_clock_that_jumps_back_resets_the_nodes_and_output_resumes(sim_stack):
     assert bev.poll() is None and ctrl.poll() is None
     assert "the clock jumped" in (tmp / "controller_node.log").read_text()
     assert "time jump" in (tmp / "bev_node.log").read_text()
+
+
+def _node_pid(stack_pid: int, name: str) -> int | None:
+    """The pid of vtt-stack --isolated's child running ``vtt_ros.nodes.<name>``."""
+    for pid in child_pids(stack_pid):
+        try:
+            if f"vtt_ros.nodes.{name}" in FsPath(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace"):
+                return pid
+        except OSError:
+            continue
+    return None
+
+
+@pytest.fixture(scope="module")
+def isolated_stack(tmp_path_factory):
+    """vtt-stack --isolated on the wall clock with the constant-velocity backend (fast to start), fed by the
+    harness's odometry and a map."""
+    log_path = tmp_path_factory.mktemp("isolated") / "stack.log"
+    log = open(log_path, "w")  # noqa: SIM115 - closed below
+    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", "--isolated", "--ros-args",
+                             "-p", "backend:=constant_velocity", "-p", "max_odometry_age_s:=1.0"],
+                            env=node_env(), stdout=log, stderr=subprocess.STDOUT)
+    harness = Harness()
+    try:
+        harness.map_pub.publish(ma.lane_map_to_markers(examples.intersection_map(), harness.now_ns(), F))
+        up = harness.wait_for(lambda: sum(not c.braking for c in harness.commands) >= 10 or proc.poll() is not None,
+                              60.0)
+        assert up and proc.poll() is None, f"the stack never tracked; log:\n{log_path.read_text()}"
+        yield proc, harness, log_path
+    finally:
+        harness.close()
+        stop(proc)
+        log.close()
+
+
+def test_isolated_stack_respawns_a_killed_planner_and_brakes_meanwhile(isolated_stack):
+    proc, harness, log_path = isolated_stack
+    old_pid = _node_pid(proc.pid, "planner_node")
+    controller_pid = _node_pid(proc.pid, "controller_node")
+    assert old_pid and controller_pid
+    harness.spin(0.5)
+    fault_s = time.monotonic()
+    os.kill(old_pid, signal.SIGKILL)
+    assert harness.wait_for(lambda: _node_pid(proc.pid, "planner_node") not in (None, old_pid), 3.0), \
+        "planner_node not restarted within 3 s"
+    respawned_s = time.monotonic() - fault_s
+    harness.spin(max(0.0, 1.0 - respawned_s))
+    latency_s, _brake = brake_latency_s(harness, fault_s)
+    assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
+    # the new process is up in < 0.5 s; its first plan comes once Python and rclpy have loaded (~2.5 s on 2
+    # loaded cores with this backend), so the bound here is looser than the 3 s for the process
+    assert harness.wait_for(lambda: any(t > fault_s + respawned_s for t, _ in harness.plans), 10.0)
+    first_plan_s = next(t for t, _ in harness.plans if t > fault_s + respawned_s)
+    assert harness.wait_for(lambda: harness.tracking_since(first_plan_s) is not None, RECOVERY_S + 1.0)
+    assert harness.tracking_since(first_plan_s).received_s - first_plan_s <= RECOVERY_S
+    assert _node_pid(proc.pid, "controller_node") == controller_pid  # never taken down
+    assert proc.poll() is None
+    assert "planner_node exited with code -9; restarting" in log_path.read_text()
+
+
+def test_isolated_stack_respawns_a_killed_controller_and_ctrl_c_stops_everything(isolated_stack):
+    proc, harness, log_path = isolated_stack
+    old_pid = _node_pid(proc.pid, "controller_node")
+    os.kill(old_pid, signal.SIGKILL)
+    killed_s = time.monotonic()
+    assert harness.wait_for(lambda: _node_pid(proc.pid, "controller_node") not in (None, old_pid), 3.0)
+    assert harness.wait_for(lambda: any(c.received_s > killed_s + 0.5 for c in harness.commands), 30.0)
+    children = child_pids(proc.pid)
+    assert stop(proc) == 0
+    assert not any(FsPath(f"/proc/{pid}").exists() and "zombie" not in FsPath(f"/proc/{pid}/status").read_text()
+                   for pid in children)
