@@ -65,3 +65,29 @@ def test_cost_grid_origin_is_the_raster_corner_for_any_stride():
 def test_wrong_channel_count_is_a_clear_error():
     with pytest.raises(ValueError, match="channels"):
         PlanningPipeline(ConstantVelocityBackend(), CFG).plan(BEV[:5], STATES, POSE, 1)
+
+
+def test_wrong_raster_size_is_refused_before_the_backend_runs():
+    class Counting(ConstantVelocityBackend):
+        calls = 0
+
+        def infer(self, bev, states):
+            Counting.calls += 1
+            return super().infer(bev, states)
+
+    small = np.zeros((CFG.num_channels, 64, 64), dtype=np.uint8)
+    with pytest.raises(ValueError, match=rf"64 x 64 px \(H x W\), the model expects {CFG.height_px} x {CFG.width_px}"):
+        PlanningPipeline(Counting(), CFG).plan(small, STATES, POSE, 1)
+    with pytest.raises(ValueError, match=r"\[C, H, W\]"):
+        PlanningPipeline(Counting(), CFG).plan(BEV[0], STATES, POSE, 1)
+    assert Counting.calls == 0
+
+
+def test_the_loaded_models_raster_wins_over_the_pipelines():
+    class Trained(ConstantVelocityBackend):
+        bev_cfg = bev_preset("fast")  # a model trained on the 128 x 128 raster
+
+    paper = bev_preset("paper")
+    bev = np.zeros((paper.num_channels, paper.height_px, paper.width_px), dtype=np.uint8)
+    with pytest.raises(ValueError, match="the model expects 128 x 128"):
+        PlanningPipeline(Trained(), paper).plan(bev, STATES, POSE, 1)

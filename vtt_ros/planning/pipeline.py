@@ -71,8 +71,7 @@ class PlanningPipeline:
 
         ``lane_map``, ``route`` and ``lights`` (map frame, newest) are used by the hybrid / rules modes only.
         """
-        if bev.shape[0] != self.bev_cfg.num_channels:
-            raise ValueError(f"BEV has {bev.shape[0]} channels, the planner expects {self.bev_cfg.num_channels}")
+        self.check_raster(bev)
         t0 = time.perf_counter()
         out = self.backend.infer(bev, states)
         t1 = time.perf_counter()
@@ -106,6 +105,19 @@ class PlanningPipeline:
         if hybrid is not None:
             timings.update({f"hybrid_{k}": v for k, v in hybrid.timings_ms.items()})
         return PlanResult(stamp_ns, plan, traj, out, gate, used_stop, grid, svf_grid, timings, hybrid)
+
+    def check_raster(self, bev: np.ndarray) -> None:
+        """Raise ValueError (expected vs got) unless ``bev`` is ``[C, H, W]`` with the channels and size of the
+        loaded model's raster (the backend's ``bev_cfg`` when it has one, else the pipeline's): a raster of
+        another geometry must not reach the network, where it fails on a shape assert or plans nonsense."""
+        cfg = getattr(self.backend, "bev_cfg", None) or self.bev_cfg
+        if bev.ndim != 3:
+            raise ValueError(f"BEV must be [C, H, W], got shape {tuple(bev.shape)}")
+        if bev.shape[0] != cfg.num_channels:
+            raise ValueError(f"BEV has {bev.shape[0]} channels, the planner expects {cfg.num_channels}")
+        if bev.shape[1:] != (cfg.height_px, cfg.width_px):
+            raise ValueError(f"BEV is {bev.shape[1]} x {bev.shape[2]} px (H x W), the model expects "
+                             f"{cfg.height_px} x {cfg.width_px}")
 
     def _grid(self, shape: tuple[int, int], stride: float, ego: EgoState) -> EgoGrid:
         """A coarse grid whose cells each cover ``stride x stride`` BEV pixels, aligned with the raster."""
