@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import rclpy
 from nav_msgs.msg import Path
+from rclpy.executors import ExternalShutdownException
 
 import msg_adapters as ma
 from vtt_ros import topics
@@ -47,7 +48,7 @@ def main() -> None:
     node.create_timer(PERIOD_S, tick)
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()

@@ -28,6 +28,7 @@ from visualization_msgs.msg import MarkerArray
 import msg_adapters as ma
 from msg_adapters.control import command_from_msgs
 from vtt_ros import examples, topics
+from vtt_ros.harness.play import index_bag
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 from vtt_ros.scene import EgoState
 
@@ -359,3 +360,47 @@ def test_isolated_stack_respawns_a_killed_controller_and_ctrl_c_stops_everything
     assert stop(proc) == 0
     assert not any(FsPath(f"/proc/{pid}").exists() and "zombie" not in FsPath(f"/proc/{pid}/status").read_text()
                    for pid in children)
+
+
+BAG = ROOT / "bags" / "lane_change"
+
+
+def test_a_bag_played_twice_into_one_running_stack_gives_plans_both_times(tmp_path):
+    """The second play starts the clock and every stamp over (a bag replayed again): the nodes reset instead
+    of rejecting it as out-of-order, and plan again within JUMP_RECOVERY_S of its first odometry."""
+    log_path = tmp_path / "stack.log"
+    log = open(log_path, "w")  # noqa: SIM115 - closed below
+    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", "--ros-args", "-p", "use_sim_time:=true",
+                             "-p", "backend:=constant_velocity"], env=node_env(), stdout=log, stderr=subprocess.STDOUT)
+    harness = Harness()
+    odometry: list[float] = []
+    harness.odometry_on = False
+    harness.node.create_subscription(Odometry, topics.ODOMETRY.name, lambda _m: odometry.append(time.monotonic()),
+                                     STREAM_QOS)
+    try:
+        plays = []
+        for _ in range(2):
+            started_s = time.monotonic()
+            player = subprocess.Popen([sys.executable, "-m", "vtt_ros.harness.play", str(BAG), "--quiet", "--clock",
+                                       "--rate", "2", "--start-offset", "13", "--wait-for-subscribers", "40"],
+                                      env=node_env(), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+            harness.wait_for(lambda p=player: p.poll() is not None, 60.0)
+            harness.spin(0.5)
+            assert player.wait(5) == 0 and proc.poll() is None, log_path.read_text()
+            first_odom_s = next(t for t in odometry if t >= started_s)
+            plans = [(t, stamp) for t, stamp in harness.plans if t >= first_odom_s]
+            tracking = [c for c in harness.commands if c.received_s >= first_odom_s and not c.braking]
+            plays.append((first_odom_s, plans, tracking))
+        for first_odom_s, plans, tracking in plays:
+            assert len(plans) >= 10 and tracking, (len(plans), len(tracking), log_path.read_text()[-3000:])
+            assert plans[0][0] - first_odom_s <= JUMP_RECOVERY_S
+        assert len(plays[1][1]) >= 0.5 * len(plays[0][1])
+        # the second play is planned from its start on (stamps of the bag's 13..15 s), not only once its stamps
+        # pass the first play's last one
+        early_ns = index_bag(BAG).start_ns + 15 * S
+        assert any(stamp < early_ns for _, stamp in plays[1][1]), sorted(s for _, s in plays[1][1])[:3]
+        assert {s for _, s in plays[0][1]} & {s for _, s in plays[1][1]}  # the same stamps planned again
+    finally:
+        harness.close()
+        stop(proc)
+        log.close()
