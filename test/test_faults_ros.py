@@ -78,6 +78,7 @@ class Harness(ClientNode):
         self.t0_ns = self.now_ns()
         self.odometry_on = True
         self.odometry_offset_ns = 0  # added to the odometry stamps (a bad stamp)
+        self.odometry_bad = False  # publish odometry with a zero quaternion (refused by the nodes)
         n.create_timer(0.05, self._tick)
 
     def now_ns(self) -> int:
@@ -91,7 +92,10 @@ class Harness(ClientNode):
             stamp = self.now_ns()
             ego = EgoState(stamp + self.odometry_offset_ns, SPEED_MPS * (stamp - self.t0_ns) / S, 0.2, 0.0,
                            SPEED_MPS)
-            self.odom_pub.publish(ma.ego_to_odometry(ego, F))
+            msg = ma.ego_to_odometry(ego, F)
+            if self.odometry_bad:
+                msg.pose.pose.orientation.w = msg.pose.pose.orientation.z = 0.0
+            self.odom_pub.publish(msg)
 
     def _on_plan(self, msg: Path) -> None:
         self.plans.append((time.monotonic(), ma.stamp_to_ns(msg.header.stamp)))
@@ -215,6 +219,29 @@ def test_frozen_planner_brakes_at_once_and_tracking_resumes_after_it_continues(c
         assert proc.poll() is None
     finally:
         planner.send_signal(signal.SIGCONT)
+        planner.kill()
+        planner.wait()
+
+
+def test_bad_odometry_brakes_with_the_target_speed_ramping_to_zero(controller):
+    proc, harness, _planner, log = controller
+    planner = start_planner(harness.t0_ns)
+    try:
+        start_s = time.monotonic()
+        assert harness.wait_for(lambda: harness.tracking_since(start_s) is not None, 30.0)
+        harness.odometry_bad = True
+        bad_s = time.monotonic()
+        harness.spin(2.0)
+        brakes = [c for c in harness.commands if c.received_s >= bad_s and c.braking]
+        assert brakes, "no brake on refused odometry"
+        assert_brake_ramps_down(harness, brakes[0].received_s)
+        assert brakes[-1].speed_mps < SPEED_MPS - 3.0  # not the frozen 10 m/s of the last valid odometry
+        harness.odometry_bad = False
+        resumed_s = time.monotonic()
+        assert harness.wait_for(lambda: harness.tracking_since(resumed_s) is not None, RECOVERY_S)
+        assert "quaternion" in log.read_text() and proc.poll() is None
+    finally:
+        harness.odometry_bad = False
         planner.kill()
         planner.wait()
 
