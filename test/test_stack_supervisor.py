@@ -119,3 +119,12 @@ def test_stop_signals_every_running_node_and_returns_0():
     sup, spawned, _clock, _ = make(RespawnPolicy())
     assert sup.stop() == 0
     assert all(p.signals == [2] for p in spawned)
+
+
+def test_respawn_options_are_parsed_and_checked():
+    from vtt_ros.nodes.stack import build_args
+
+    args, _rcl = build_args(["vtt-stack", "--isolated", "--respawn-max", "2", "--respawn-delay", "0.5"])
+    assert (args.respawn_max, args.respawn_delay) == (2, 0.5)
+    with pytest.raises(SystemExit):
+        build_args(["vtt-stack", "--respawn-max", "-1"])

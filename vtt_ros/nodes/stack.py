@@ -73,6 +73,8 @@ def build_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument("--respawn-delay", type=float, default=0.25, metavar="S",
                         help="--isolated: wait S seconds before the first restart, doubling each time (default 0.25)")
     args = parser.parse_args(remove_ros_args(argv)[1:])
+    if args.respawn_max < 0 or args.respawn_delay < 0:
+        parser.error("--respawn-max and --respawn-delay must be >= 0")
     files = args.params_file or [str(params_dir() / name) for name in DEFAULT_FILES]
     for name in files:
         if not Path(name).is_file():
