@@ -71,6 +71,11 @@ def test_stop_along_a_plan_already_stopped_stays_put():
     np.testing.assert_allclose(out.xy_m, np.tile([[5.0, 1.0]], (12, 1)), atol=1e-9)
 
 
-def test_invalid_config_is_refused():
+def test_invalid_config_is_refused_and_a_zero_deadline_is_off():
     with pytest.raises(ValueError, match="stop_decel_mps2"):
         FrameWatchdog(FrameLivenessConfig(stop_decel_mps2=0.0))
+    with pytest.raises(ValueError, match="frame_deadline_s"):
+        FrameWatchdog(FrameLivenessConfig(frame_deadline_s=-1.0))
+    off = FrameWatchdog(FrameLivenessConfig(frame_deadline_s=0.0))
+    off.planned(straight(0), 0)
+    assert off.check(10 * S) is None

@@ -28,12 +28,14 @@ from vtt_ros.units import NS_PER_S
 class FrameLivenessConfig:
     """Deadline on BEV frames and the stop that replaces the plans while they are missing."""
 
-    frame_deadline_s: float = 0.3  # no frame for this long (3 BEV periods at 10 Hz): publish stop plans, s
+    frame_deadline_s: float = 0.3  # no frame for this long (3 BEV periods at 10 Hz): publish stop plans, s; 0: off
     stop_period_s: float = 0.1  # one stop plan per this while starved (the BEV rate), s
     stop_decel_mps2: float = 2.0  # the stop's deceleration (SafetyLimits.safe_stop_decel_mps2's default), m/s^2
 
     def validate(self) -> None:
-        for name in ("frame_deadline_s", "stop_period_s", "stop_decel_mps2"):
+        if self.frame_deadline_s < 0.0:
+            raise ValueError(f"frame_deadline_s must be >= 0 (0: off), got {self.frame_deadline_s}")
+        for name in ("stop_period_s", "stop_decel_mps2"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
@@ -71,7 +73,7 @@ class FrameWatchdog:
     def check(self, now_ns: int) -> StopPlan | None:
         """The stop plan to publish now, or None (frames are coming, nothing planned yet, or not due yet)."""
         starved_s = self.starved_s(now_ns)
-        if starved_s is None or self._basis is None:
+        if starved_s is None or self._basis is None or self.config.frame_deadline_s <= 0.0:
             return None
         if starved_s < 0:  # the clock went back: the old plans belong to another timeline
             self.reset()
