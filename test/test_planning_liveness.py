@@ -64,6 +64,16 @@ def test_a_real_plan_ends_the_stop_and_a_clock_going_back_resets():
     assert dog.check(10 * S) is None
 
 
+def test_the_stop_stays_on_the_plans_time_line_when_it_is_not_the_node_clock():
+    dog = FrameWatchdog(FrameLivenessConfig(frame_deadline_s=0.3))
+    bag_stamp = 5 * S  # a BEV stamped in bag time, the node on the wall clock
+    wall = 1_700_000_000 * S
+    dog.planned(straight(bag_stamp), wall)
+    stop = dog.check(wall + 400 * MS)
+    assert stop.trajectory.stamp_ns == bag_stamp + 400 * MS
+    assert state_on(stop.trajectory, 0.0).x_m == pytest.approx(4.0, abs=1e-6)
+
+
 def test_stop_along_a_plan_already_stopped_stays_put():
     stopped = Trajectory(0, 0.5 * np.arange(1, 13), np.tile([[5.0, 1.0]], (12, 1)), np.zeros(12), np.zeros(12))
     out = stop_along(stopped, 2 * S, 2.0)

@@ -3,9 +3,13 @@
 planner_node plans once per BEV frame. When bev_node dies, freezes or is starved, no frame comes and the last
 plan would be all the controller has (until its own plan deadline brakes it hard). Instead, once no frame came
 for ``frame_deadline_s``, :meth:`FrameWatchdog.check` returns a comfortable stop (``stop_decel_mps2``) along the
-last plan's geometry, from where the ego should be now on that plan, stamped now - every ``stop_period_s`` while
-the frames stay away, each one continuing the previous stop (one deceleration profile, not a new stop each
-time). The next real plan ends it. A clock that went back (a bag replayed again) resets the watchdog.
+last plan's geometry, from where the ego should be now on that plan - every ``stop_period_s`` while the frames
+stay away, each one continuing the previous stop (one deceleration profile, not a new stop each time). The next
+real plan ends it. A clock that went back (a bag replayed again) resets the watchdog.
+
+Time: "now on the plan" is the plan's stamp plus the node-clock time since it was published, and a stop plan is
+stamped the same way, so the stop stays on the stamps' time line (the BEV's) even when that is not the node
+clock's.
 
 planner_node wiring (node clock ``now_ns``): after publishing a plan, ``watchdog.planned(result.trajectory,
 now_ns)``; from a timer every ``stop_period_s``, ``stop = watchdog.check(now_ns)`` and, when not None, publish
@@ -59,12 +63,14 @@ class FrameWatchdog:
     def reset(self) -> None:
         self.last_frame_ns: int | None = None
         self._basis: Trajectory | None = None  # the plan the next stop continues: last real plan or last stop
+        self._basis_published_ns = 0  # node clock when the basis went out
         self._last_stop_ns: int | None = None
         self.stop_plans = 0
 
     def planned(self, trajectory: Trajectory, now_ns: int) -> None:
         """A real plan for a new BEV frame went out at ``now_ns`` (node clock)."""
         self.last_frame_ns, self._basis, self._last_stop_ns = now_ns, trajectory, None
+        self._basis_published_ns = now_ns
 
     def starved_s(self, now_ns: int) -> float | None:
         """Seconds since the last real plan (None before the first)."""
@@ -83,8 +89,9 @@ class FrameWatchdog:
             return None
         if self._last_stop_ns is not None and (now_ns - self._last_stop_ns) / NS_PER_S < cfg.stop_period_s * 0.9:
             return None
-        stop = stop_along(self._basis, now_ns, cfg.stop_decel_mps2)
-        self._basis, self._last_stop_ns = stop, now_ns
+        stamp_ns = self._basis.stamp_ns + (now_ns - self._basis_published_ns)
+        stop = stop_along(self._basis, stamp_ns, cfg.stop_decel_mps2)
+        self._basis, self._last_stop_ns, self._basis_published_ns = stop, now_ns, now_ns
         self.stop_plans += 1
         return StopPlan(stop, f"no BEV frame for {starved_s:.2f} s (deadline {cfg.frame_deadline_s} s): "
                               f"publishing a stop plan")
@@ -118,10 +125,10 @@ def state_on(traj: Trajectory, t_rel_s: float) -> EgoState:
     return EgoState(traj.stamp_ns + int(t_rel_s * NS_PER_S), float(x), float(y), float(np.interp(q, t, yaw)), v_q)
 
 
-def stop_along(traj: Trajectory, now_ns: int, decel_mps2: float) -> Trajectory:
-    """A stop at ``decel_mps2`` from the state ``traj`` gives for ``now_ns``, along ``traj``'s remaining geometry,
-    sampled like ``traj`` (same count and spacing), stamped ``now_ns``, map frame."""
-    ego = state_on(traj, (now_ns - traj.stamp_ns) / NS_PER_S)
+def stop_along(traj: Trajectory, stamp_ns: int, decel_mps2: float) -> Trajectory:
+    """A stop at ``decel_mps2`` from the state ``traj`` gives for ``stamp_ns`` (on ``traj``'s time line), along
+    ``traj``'s remaining geometry, sampled like ``traj`` (same count and spacing), stamped ``stamp_ns``, map."""
+    ego = state_on(traj, (stamp_ns - traj.stamp_ns) / NS_PER_S)
     ahead_local = world_to_ego(traj.xy_m, ego)
     ahead = ahead_local[:, 0] > 0.0
     path = None
@@ -130,4 +137,4 @@ def stop_along(traj: Trajectory, now_ns: int, decel_mps2: float) -> Trajectory:
     dt_s = float(traj.t_s[1] - traj.t_s[0]) if len(traj) > 1 else float(traj.t_s[0])
     plan = safe_stop(path, ego.speed_mps, dt_s, len(traj), decel_mps2)
     xy = ego_to_world(plan[:, :2], ego.x_m, ego.y_m, ego.yaw_rad)
-    return Trajectory(now_ns, dt_s * np.arange(1, len(traj) + 1), xy, plan[:, 2] + ego.yaw_rad, plan[:, 3])
+    return Trajectory(stamp_ns, dt_s * np.arange(1, len(traj) + 1), xy, plan[:, 2] + ego.yaw_rad, plan[:, 3])
