@@ -22,6 +22,7 @@ from pathlib import Path as FsPath
 
 import pytest
 from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
 from ros_helpers import ClientNode, child_pids, node_env, spin_until, start_node, stop
@@ -31,6 +32,7 @@ from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
 from msg_adapters.control import command_from_msgs
+from msg_adapters.diagnostics import ERROR, Health, diagnostics_to_health
 from vtt_ros import examples, topics
 from vtt_ros.harness.play import index_bag
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
@@ -79,6 +81,10 @@ class Harness(ClientNode):
         n.create_subscription(TwistStamped, topics.CMD_TWIST.name, self._on_twist, STREAM_QOS)
         n.create_subscription(JointState, topics.ACTUATION.name, self._on_actuation, STREAM_QOS)
         n.create_subscription(Image, topics.BEV.name, self._on_frame, STREAM_QOS)
+        self.health: list[Health] = []  # controller_node's /diagnostics reports
+        n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC.name,
+                              lambda m: self.health.extend(h for h in diagnostics_to_health(m)
+                                                           if h.name == "vtt_ros/controller_node"), 10)
         self.t0_ns = self.now_ns()
         self.odometry_on = True
         self.odometry_offset_ns = 0  # added to the odometry stamps (a bad stamp)
@@ -199,6 +205,8 @@ def test_killed_planner_brakes_at_once_and_a_new_planner_is_tracked_again(contro
     assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
     assert_brake_ramps_down(harness, brake.received_s)
     assert harness.tracking_since(brake.received_s + 0.05) is None  # stays stopped without plans
+    said = [h for h in harness.health if h.level == ERROR and "plan deadline missed" in h.message]
+    assert said and said[-1].values["mode"] == "brake" and float(said[-1].values["since_last_plan_s"]) > 0.25
     replacement = start_planner(harness.t0_ns)
     try:
         assert recovery_s(harness, time.monotonic()) <= RECOVERY_S
