@@ -21,6 +21,10 @@
         speed_limit: 2.0  # hybrid / rules: weight of the proposal score term 'speed-limit compliance' [0.0, 100.0]
         learned_cost: 4.0  # hybrid / rules: weight of the proposal score term 'learned cost' (occupancy cost of the footprint under VTT's 12 temporal cost maps; hybrid only) [0.0, 100.0]
         svf_prior: 0.3  # hybrid: share of the learned term given to the route SVF (0: the cost maps alone, 1: the SVF alone) [0.0, 1.0]
+    liveness:
+      frame_deadline_s: 0.3  # no BEV frame for this long (node clock): publish stop plans along the last plan and say why in /diagnostics, s; 0 = off (replays, which are lock-step) [0.0, 10.0]
+      stop_period_s: 0.1  # while starved of BEV frames: one stop plan per this, s (a change restarts the check timer) [0.01, 5.0]
+      stop_decel_mps2: 2.0  # deceleration of those stop plans, m/s^2 [0.1, 10.0]
     safety:
       enabled: true  # backend vtt: rule-based gate that replaces unsafe plans by a comfortable stop (hybrid / rules judge every proposal themselves)
       max_accel_mps2: 4.5  # safety gate: a plan that accelerates harder than this, m/s^2, is replaced [0.0, 100.0]

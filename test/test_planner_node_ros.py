@@ -99,8 +99,10 @@ class Client:
 def running(tiny_checkpoint, tmp_path_factory):
     log = tmp_path_factory.mktemp("planner") / "planner.log"
     # a deep input queue (as replays set): these tests publish several frames back to back and must see each one
+    # the BEV watchdog off: these tests pause between frames and look plans up by stamp
     proc = start_node("vtt_ros.nodes.planner_node", {"checkpoint": str(tiny_checkpoint), "num_threads": 1,
-                                                     "input_queue_depth": 10}, log, ROOT / "params" / "bev_fast.yaml")
+                                                     "input_queue_depth": 10, "liveness.frame_deadline_s": 0.0},
+                      log, ROOT / "params" / "bev_fast.yaml")
     client = Client()
     try:
         deadline = time.monotonic() + 30

@@ -58,7 +58,9 @@ ROUTE_DONE_M = 3.0  # = ClosedLoopConfig.route_end_tolerance_m: the route is don
 ROUTE_DONE_LATERAL_M = 6.0  # ... with the rear axle this close to the route (= route_lateral_m)
 REPORT_QOS = QoSProfile(depth=100)  # volatile like /diagnostics itself, deep enough for pipelined frames
 REPORT_WAIT_S = 5.0  # the planner's per-frame report follows its plan at once; this only bounds a lost one
-REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0"}
+REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0",
+                            # the harness waits for every frame (a lost one fails loudly): no starvation stops
+                            "liveness.frame_deadline_s": "0.0"}
 RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COST_TOPICS = [t.name for t in topics.GRIDS]
 # topic -> (msgtype, QoS) of every stack output the harness records

@@ -72,6 +72,7 @@ from vtt_ros.nodes.params import (
 )
 from vtt_ros.planning.backends import ConstantVelocityBackend, PlannerBackend
 from vtt_ros.planning.hybrid import HybridConfig, ScoreWeights
+from vtt_ros.planning.liveness import FrameLivenessConfig, FrameWatchdog
 from vtt_ros.planning.pipeline import PlanningPipeline, PlanResult
 from vtt_ros.planning.safety import SafetyLimits
 
@@ -84,6 +85,7 @@ OBJECTS_BUFFER = 20  # perception frames kept so a frame is checked against the 
 
 _LIMITS = SafetyLimits()
 _WEIGHTS = ScoreWeights()
+_LIVE = FrameLivenessConfig()
 _TERM = "hybrid / rules: weight of the proposal score term "
 _GATE = "safety gate: a plan that "
 PARAMETERS: ParameterTable = {
@@ -122,6 +124,16 @@ PARAMETERS: ParameterTable = {
         "hybrid.weights.svf_prior": Param(_WEIGHTS.svf_prior, "hybrid: share of the learned term given to the route "
                                           "SVF (0: the cost maps alone, 1: the SVF alone)", (0.0, 1.0),
                                           field="svf_prior"),
+    }),
+    **bound(FrameLivenessConfig, {
+        "liveness.frame_deadline_s": Param(_LIVE.frame_deadline_s, "no BEV frame for this long (node clock): "
+                                           "publish stop plans along the last plan and say why in /diagnostics, "
+                                           "s; 0 = off (replays, which are lock-step)", (0.0, 10.0),
+                                           field="frame_deadline_s"),
+        "liveness.stop_period_s": Param(_LIVE.stop_period_s, "while starved of BEV frames: one stop plan per this, "
+                                        "s (a change restarts the check timer)", (0.01, 5.0), field="stop_period_s"),
+        "liveness.stop_decel_mps2": Param(_LIVE.stop_decel_mps2, "deceleration of those stop plans, m/s^2",
+                                          (0.1, 10.0), field="stop_decel_mps2"),
     }),
     "safety.enabled": Param(True, "backend vtt: rule-based gate that replaces unsafe plans by a comfortable stop "
                             "(hybrid / rules judge every proposal themselves)"),
@@ -207,6 +219,8 @@ class PlannerNode(Node):
         self.create_subscription(MarkerArray, topics.MAP.name, self.on_map, qos_of(topics.MAP))
         self.create_subscription(Path, topics.ROUTE.name, self.on_route, qos_of(topics.ROUTE))
         self.create_subscription(MarkerArray, topics.LIGHTS.name, self.on_lights, qos_of(topics.LIGHTS))
+        self.watchdog = FrameWatchdog(read_config(FrameLivenessConfig, PARAMETERS, table_values(self, PARAMETERS)))
+        self.watchdog_timer = self.create_timer(self.watchdog.config.stop_period_s, self.on_watchdog)
 
     def _subscribe_bev(self) -> list[Any]:
         # Only the image queue is shortened: with both at depth 1 the two topics skip to different stamps and
@@ -231,6 +245,7 @@ class PlannerNode(Node):
             values = table_values(self, PARAMETERS, params)
             bev_config_from_values(values)
             read_config(SafetyLimits, PARAMETERS, values)
+            read_config(FrameLivenessConfig, PARAMETERS, values).validate()
             if names & {"backend", "checkpoint", "num_threads", "runtime", *BEV_GEOMETRY}:
                 # load now, so that a bad checkpoint is rejected with its reason and the old one keeps running
                 self._pending_backend = make_backend(values)
@@ -245,6 +260,10 @@ class PlannerNode(Node):
         self._configure(make_backend_safely=False)
         if any(p.name in ("checkpoint", "runtime", "backend") for p in params):
             freeze_startup_objects()  # the new model's objects join the start-up set (see common.py)
+        if any(p.name.startswith("liveness.") for p in params):
+            self.watchdog = FrameWatchdog(read_config(FrameLivenessConfig, PARAMETERS, table_values(self, PARAMETERS)))
+            self.destroy_timer(self.watchdog_timer)  # not cancel(): a cancelled ready timer raises in the executor
+            self.watchdog_timer = self.create_timer(self.watchdog.config.stop_period_s, self.on_watchdog)
         if any(p.name == "input_queue_depth" for p in params):
             for subscription in self._bev_subscriptions:
                 self.destroy_subscription(subscription)
@@ -353,6 +372,7 @@ class PlannerNode(Node):
             return self._publish_health(ERROR, f"frame skipped: {err}", {})
         t1 = time.perf_counter()
         self.path_pub.publish(ma.trajectory_to_path(result.trajectory, self.factory, self.param("map_frame")))
+        self.watchdog.planned(result.trajectory, self.get_clock().now().nanoseconds)
         if self.param("publish_cost_maps"):
             self._publish_grids(result)
         if result.hybrid is not None and self.candidates_pub.get_subscription_count():
@@ -367,6 +387,15 @@ class PlannerNode(Node):
         message = ("safe stop: " + "; ".join(result.gate.reasons)) if result.safe_stop_used else \
             (f"backend fallback: {self.backend_error}" if self.backend_error else "ok")
         self._publish_health(level, message, timings, {**result.backend_output.details, **_frame_details(result)})
+
+    @guarded
+    def on_watchdog(self) -> None:
+        """BEV frames stopped coming (bev_node dead, frozen or starved): stop plans along the last plan."""
+        stop = self.watchdog.check(self.get_clock().now().nanoseconds)
+        if stop is not None:
+            self.path_pub.publish(ma.trajectory_to_path(stop.trajectory, self.factory, self.param("map_frame")))
+            self._warn(stop.reason, kind="no BEV frames")
+            self._publish_health(ERROR, stop.reason, {}, {"safe_stop": "true", "safe_stop_reason": stop.reason})
 
     def _publish_candidates(self, result: PlanResult, pose: Any) -> None:
         hybrid = result.hybrid
