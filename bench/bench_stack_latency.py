@@ -17,7 +17,7 @@ whether the stack can plan at >= 20 Hz at all.
 Goal (issue: >= 20 Hz on 2 cores at the default config): every frame of a 20 Hz input planned (<= 2 % dropped)
 with a median input -> plan latency below one frame period (50 ms). Prints a table, writes
 bench/stack_latency.json.
-At ``--config paper`` the stack runs a random-init paper-size model on the 512 x 512 BEV (params/bev.yaml).
+At ``--config paper`` the stack runs a random-init paper-size model on the 512 x 512 BEV (params/bev_paper.yaml).
 Run: .venv/bin/python bench/bench_stack_latency.py [--config default paper] [--runtime torch int8]
      [--stack one-process isolated] [--harness vehicle visualiser] [--seconds 15] [--rate-hz 20]
 """
@@ -122,6 +122,7 @@ def stack_options(config: str, runtime: str, stack_kind: str, folder: Path,
     if config == "default":
         params.append(str(ROOT / "params" / "bev_fast.yaml"))
     else:
+        params.append(str(ROOT / "params" / "bev_paper.yaml"))
         extra["checkpoint"] = str(paper_checkpoint(folder))
     params += [str(ROOT / "params" / name) for name in ("planner.yaml", "controller.yaml")]
     return StackOptions(params_files=params, extra_params=extra, isolated=stack_kind == "isolated",

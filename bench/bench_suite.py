@@ -292,8 +292,7 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
     """
     from vtt_ros.harness.runner import Harness, StackOptions, StackProcess, run_open_loop  # rclpy: replay rows only
 
-    params = [str(ROOT / "params" / "bev.yaml")] + ([str(ROOT / "params" / "bev_fast.yaml")]
-                                                    if CONFIGS[cfg_name] == "fast" else [])
+    params = [str(ROOT / "params" / "bev.yaml"), str(ROOT / "params" / f"bev_{CONFIGS[cfg_name]}.yaml")]
     options = StackOptions(backend=backend, checkpoint=str(checkpoint), params_files=params, num_threads=THREADS,
                            extra_params={"runtime": runtime}, isolated=True)
     name = f"{cfg_name}_{backend}_{runtime}"

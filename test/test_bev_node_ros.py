@@ -107,7 +107,7 @@ def test_image_and_states_are_paired_and_shaped(running):
     sent = harness.drive(3)
     image = harness.images[-1]
     stamp, raster = ma.bev_from_image(image)
-    assert raster.shape == (12, 512, 512) and image.encoding == "8UC12" and image.header.frame_id == "base_link"
+    assert raster.shape == (12, 128, 128) and image.encoding == "8UC12" and image.header.frame_id == "base_link"
     assert stamp in sent  # stamp = the input odometry stamp
     by_stamp = {ma.states_from_msg(s)[0]: ma.states_from_msg(s)[1:] for s in harness.states}
     assert stamp in by_stamp
@@ -127,12 +127,12 @@ def test_a_viewer_gets_the_bev_rendered_as_rgb8_for_the_same_stamp(running):
     spin_until(harness.executor, lambda: bool(pictures), 5.0)
     assert pictures, "no /planning/bev_rgb while subscribed"
     picture = pictures[-1]
-    assert picture.encoding == "rgb8" and (picture.height, picture.width) == (512, 512)
+    assert picture.encoding == "rgb8" and (picture.height, picture.width) == (128, 128)
     rasters = {ma.bev_from_image(i)[0]: ma.bev_from_image(i)[1] for i in harness.images}
     stamp = ma.stamp_to_ns(picture.header.stamp)
     assert stamp in rasters
-    expected = render_rgb(rasters[stamp], bev_preset("paper"))
-    assert np.array_equal(np.asarray(picture.data, dtype=np.uint8).reshape(512, 512, 3), expected)
+    expected = render_rgb(rasters[stamp], bev_preset("fast"))  # params/bev.yaml: the nodes' default geometry
+    assert np.array_equal(np.asarray(picture.data, dtype=np.uint8).reshape(128, 128, 3), expected)
 
 
 def test_bad_inputs_are_skipped_and_the_node_survives(running):
@@ -168,13 +168,13 @@ def test_invalid_parameter_is_rejected_with_reason(running):
 
 def test_geometry_change_at_run_time_takes_effect(running):
     _, harness, _ = running
-    fast = {"height_px": 128, "width_px": 128, "resolution_m": 0.8, "ego_row": 90, "ego_col": 64,
-            "goal_block_px": 2}
-    request = SetParametersAtomically.Request(parameters=[param_msg(k, v) for k, v in fast.items()])
+    paper = {"height_px": 512, "width_px": 512, "resolution_m": 0.2, "ego_row": 362, "ego_col": 256,
+             "goal_block_px": 8}
+    request = SetParametersAtomically.Request(parameters=[param_msg(k, v) for k, v in paper.items()])
     assert harness.call(harness.set_params_atomic, request).result.successful
     harness.images.clear()
     harness.drive(2)
-    assert harness.images and ma.bev_from_image(harness.images[-1])[1].shape == (12, 128, 128)
+    assert harness.images and ma.bev_from_image(harness.images[-1])[1].shape == (12, 512, 512)
 
 
 def test_trigger_switches_at_run_time_between_odometry_and_the_rate_timer(running):

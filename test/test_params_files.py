@@ -13,6 +13,7 @@ from vtt_ros.nodes import bev_node, controller_node, planner_node
 from vtt_ros.nodes.params import bev_config_from_values, check_choices, read_config, unbound_fields
 from vtt_ros.nodes.write_params import FILES, render
 from vtt_ros.planning.safety import SafetyLimits
+from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, read_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,7 +31,23 @@ def test_params_file_is_what_write_params_generates(name):
 def test_every_config_field_has_one_parameter_with_its_default(config, table):
     assert unbound_fields(config, table) == set()
     defaults = {name: p.default for name, p in table.items()}
-    assert read_config(config, table, defaults) == config()
+    # the BEV geometry defaults to the shipped checkpoint's raster, not to BevConfig()'s paper raster
+    expected = bev_preset("fast") if config is BevConfig else config()
+    assert read_config(config, table, defaults) == expected
+
+
+def test_node_defaults_are_the_shipped_checkpoints_geometry():
+    """Nodes started without parameters run the shipped VTT: its BEV geometry is their default."""
+    shipped = read_checkpoint(DEFAULT_CHECKPOINT)["bev_config"]
+    for table in (bev_node.PARAMETERS, planner_node.PARAMETERS):
+        defaults = {name: p.default for name, p in table.items()}
+        assert bev_config_from_values(defaults).to_dict() == BevConfig.from_dict(shipped).to_dict()
+
+
+def test_paper_overlay_is_the_paper_preset():
+    _table, _header, overlay = FILES["bev_paper.yaml"]
+    defaults = {name: p.default for name, p in bev_node.PARAMETERS.items()}
+    assert bev_config_from_values({**defaults, **overlay}) == bev_preset("paper")
 
 
 def test_descriptions_say_more_than_the_name():

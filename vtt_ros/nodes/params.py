@@ -17,7 +17,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from vtt_ros.bev import BevConfig
+from vtt_ros.bev import BevConfig, bev_preset
 
 T = TypeVar("T")
 
@@ -127,7 +127,9 @@ def unbound_fields(config: type, table: ParameterTable) -> set[str]:
     return leaves(config) - bound_fields
 
 
-_BEV = BevConfig()
+# Defaults = the shipped checkpoint's raster (BEV preset 'fast'; test_params_files checks it against the checkpoint),
+# so every node started without parameters runs the shipped VTT. The paper's raster: params/bev_paper.yaml.
+_BEV = bev_preset("fast")
 _MATCH = "; planner_node: must match the checkpoint (a mismatch is rejected)"
 # BEV raster geometry: bev_node draws it, planner_node checks the checkpoint against it (same params file).
 BEV_GEOMETRY: ParameterTable = bound(BevConfig, {

@@ -39,6 +39,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile
@@ -78,6 +80,9 @@ from vtt_ros.planning.safety import SafetyLimits
 
 BACKENDS = ("hybrid", "vtt", "rules", "constant_velocity")
 MODEL_BACKENDS = frozenset({"hybrid", "vtt"})  # the ones that run the network
+TIME_JUMP_S = 1.0  # a clock jump larger than this (either way) resets the BEV watchdog
+FIX_HINT = ("Set the BEV geometry parameters to the checkpoint's (the shipped one: the nodes' defaults, or "
+            "--params-file params/bev_fast.yaml; at run time set them atomically) or load a checkpoint that matches")
 PIPELINE_MODE = {"hybrid": "hybrid", "vtt": "vtt", "rules": "rules", "constant_velocity": "vtt"}
 RUNTIMES = ("torch", "onnx", "int8")
 PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
@@ -221,6 +226,12 @@ class PlannerNode(Node):
         self.create_subscription(MarkerArray, topics.LIGHTS.name, self.on_lights, qos_of(topics.LIGHTS))
         self.watchdog = FrameWatchdog(read_config(FrameLivenessConfig, PARAMETERS, table_values(self, PARAMETERS)))
         self.watchdog_timer = self.create_timer(self.watchdog.config.stop_period_s, self.on_watchdog)
+        # a clock jump (use_sim_time: the first /clock, a bag played again or looped) starts a new time line: the
+        # watchdog forgets the old one instead of counting the jump as starvation
+        jump = Duration(nanoseconds=int(TIME_JUMP_S * 1e9))
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=jump, min_backward=Duration(nanoseconds=-jump.nanoseconds),
+                          on_clock_change=True), post_callback=lambda _jump: self.watchdog.reset())
 
     def _subscribe_bev(self) -> list[Any]:
         # Only the image queue is shortened: with both at depth 1 the two topics skip to different stamps and
@@ -277,11 +288,17 @@ class PlannerNode(Node):
             try:
                 backend = make_backend(values)
                 self.backend_error = ""
-            except Exception as err:  # noqa: BLE001 - start anyway; report and fall back
+            except Exception as err:  # noqa: BLE001 - keep running, but refuse to plan and say why
+                # never a silent fallback to another planner: without a plan the controller brakes, and
+                # /diagnostics says what is wrong and what to set
                 self.backend_error = f"{type(err).__name__}: {err}"
-                self.get_logger().error(f"cannot load planner backend ({self.backend_error}); "
-                                        "falling back to constant_velocity")
-                backend = ConstantVelocityBackend()
+                self.get_logger().error(f"not planning: cannot load backend '{values['backend']}' "
+                                        f"({self.backend_error}). {FIX_HINT}")
+                self.pipeline = None
+                return
+        if backend is None:  # still none usable (a start-up failure not fixed by a parameter change)
+            return
+        self.backend_error = ""
         if hasattr(backend, "set_temperature"):
             try:
                 backend.set_temperature(values["vi_temperature"])
@@ -361,6 +378,10 @@ class PlannerNode(Node):
 
     # -- planning -----------------------------------------------------------------------------------------
     def plan(self, image: Image, states_msg: JointState) -> None:
+        if self.pipeline is None:
+            reason = f"not planning: {self.backend_error}. {FIX_HINT}"
+            self._warn(reason, kind="no backend")
+            return self._publish_health(ERROR, reason, {})
         t0 = time.perf_counter()
         try:
             stamp, raster = ma.bev_from_image(image)
@@ -372,7 +393,9 @@ class PlannerNode(Node):
             return self._publish_health(ERROR, f"frame skipped: {err}", {})
         t1 = time.perf_counter()
         self.path_pub.publish(ma.trajectory_to_path(result.trajectory, self.factory, self.param("map_frame")))
-        self.watchdog.planned(result.trajectory, self.get_clock().now().nanoseconds)
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns > 0:  # 0: use_sim_time before the first /clock - no time line to watch yet
+            self.watchdog.planned(result.trajectory, now_ns)
         if self.param("publish_cost_maps"):
             self._publish_grids(result)
         if result.hybrid is not None and self.candidates_pub.get_subscription_count():
@@ -383,9 +406,8 @@ class PlannerNode(Node):
             self.safe_stops += 1
             self._warn("safe stop: " + "; ".join(result.gate.reasons), kind="safety")
         timings = {**result.timings_ms, "publish_ms": (t2 - t1) * 1e3, "total_ms": (t2 - t0) * 1e3}
-        level = WARN if result.safe_stop_used or self.backend_error else OK
-        message = ("safe stop: " + "; ".join(result.gate.reasons)) if result.safe_stop_used else \
-            (f"backend fallback: {self.backend_error}" if self.backend_error else "ok")
+        level = WARN if result.safe_stop_used else OK
+        message = ("safe stop: " + "; ".join(result.gate.reasons)) if result.safe_stop_used else "ok"
         self._publish_health(level, message, timings, {**result.backend_output.details, **_frame_details(result)})
 
     @guarded
@@ -426,7 +448,8 @@ class PlannerNode(Node):
                         details: dict[str, str] | None = None) -> None:
         values = {k: f"{v:.2f}" for k, v in timings.items()}
         values.update(details or {})
-        values.update(backend=getattr(self.pipeline.backend, "name", "?"), plans=str(self.plans_published),
+        name = getattr(self.pipeline.backend, "name", "?") if self.pipeline is not None else "none"
+        values.update(backend=name, plans=str(self.plans_published),
                       safe_stops=str(self.safe_stops))
         report = Health("vtt_ros/planner_node", level, message, values)
         self.diag_pub.publish(health_to_diagnostics([report], self.get_clock().now().nanoseconds, self.factory))
