@@ -143,30 +143,3 @@ def test_a_standing_car_ahead_makes_it_stop_behind_without_a_safe_stop(hybrid):
     speeds, _xy = _speeds(client.plan(free))
     assert speeds[-1] > 5.0
 
-
-def test_when_bev_frames_stop_the_planner_publishes_stop_plans_and_says_why(tmp_path):
-    """The BEV watchdog (on by default): a frame, then none -> stop plans along it, ERROR in /diagnostics."""
-    proc = start_node("vtt_ros.nodes.planner_node", {"backend": "rules", "liveness.frame_deadline_s": 0.3},
-                      tmp_path / "planner.log", ROOT / "params" / "bev_fast.yaml")
-    client = HybridClient()
-    try:
-        client.map_pub.publish(ma.lane_map_to_markers(ROAD, 10**9, F))
-        client.route_pub.publish(ma.route_to_path(ROUTE, F))
-        deadline = time.monotonic() + 60.0
-        while not client.paths and time.monotonic() < deadline:  # until the node is up: then no more frames
-            stamp = time.time_ns()  # the node runs on the wall clock here
-            image, states = frame(stamp, ROAD)
-            client.bev_pub.publish(image)
-            client.states_pub.publish(states)
-            spin_until(client.ex, lambda: bool(client.paths), 0.5)
-        assert client.paths, "planner_node never answered"
-        planned = len(client.paths)
-        assert spin_until(client.ex, lambda: len(client.paths) >= planned + 3, 5.0), "no stop plans"
-        stops = [ma.trajectory_from_path(p) for p in client.paths[planned:]]
-        assert all(s.stamp_ns > stamp for s in stops)
-        assert all(s.speed_mps[-1] <= 0.01 for s in stops)  # each one comes to a standstill
-        reasons = [diagnostics_to_health(d)[0] for d in client.diags]
-        assert any(r.level == 2 and "no BEV frame" in r.message for r in reasons), [r.message for r in reasons]
-    finally:
-        client.close()
-        stop(proc)

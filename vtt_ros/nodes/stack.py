@@ -6,9 +6,9 @@ loop that made the one-process stack collapse at 20 Hz input (Jazzy's rclpy re-q
 --isolated runs them as three processes instead (what a launch file does): the nodes then no longer share
 one Python interpreter lock and one executor's wake-ups, which costs the one-process stack latency and CPU on
 two cores (bench/bench_stack_latency.py measures both). Ctrl-C / SIGTERM stops all three. A node that dies is
-restarted like launch's ``respawn`` (controller_node first when several are down), after a delay that doubles
-with each restart (``--respawn-delay``, at most ``MAX_RESPAWN_DELAY_S``) and at most ``--respawn-max`` times
-(the count starts over once a node stayed up ``RESPAWN_RESET_S``); the other nodes keep running meanwhile - the
+restarted like launch's respawn (controller_node first when several are down), after a delay that doubles
+with each restart (--respawn-delay, at most MAX_RESPAWN_DELAY_S) and at most --respawn-max times
+(the count starts over once a node stayed up RESPAWN_RESET_S); the other nodes keep running meanwhile - the
 controller brakes on its plan deadline while the planner is down. A node past its limit stays down (the
 controller never goes down because another node died); when that node is the controller, everything stops and
 its exit code is returned, so that an outer supervisor notices. Otherwise the exit code is 0, or after Ctrl-C the
@@ -160,7 +160,7 @@ def run_one_process(names: list[str], rcl_args: list[str], executor_kind: str = 
 
 @dataclass(frozen=True)
 class RespawnPolicy:
-    """launch's ``respawn`` with a limit: ``max_restarts`` in a row, the first after ``delay_s``, doubling up to
+    """launch's respawn with a limit: ``max_restarts`` in a row, the first after ``delay_s``, doubling up to
     ``max_delay_s``; a node that stayed up ``reset_after_s`` starts counting again."""
 
     max_restarts: int = 5
