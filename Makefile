@@ -26,10 +26,10 @@ $(DEV_STAMP): $(STAMP) requirements-dev.txt
 	touch $@
 
 # The main job: the whole stack (bev_node + planner_node with the shipped checkpoint + controller_node) drives the
-# ego closed-loop (log-sim) through the bundled sample bags; VTT next to the constant-velocity planner and the
-# expert. Writes out/metrics.json, out/summary.md, out/figures/*.png and the output bags.
+# ego closed-loop (log-sim) through the bundled sample bags: the hybrid planner (default), VTT with its gate, the rules
+# baseline, constant velocity and the expert. Writes out/metrics.json, out/summary.md, out/figures/*.png, output bags.
 demo: $(STAMP)
-	$(BIN)/vtt-replay bags/ --mode log-sim --out out/ --planners vtt constant_velocity expert
+	$(BIN)/vtt-replay bags/ --mode log-sim --out out/ --planners hybrid vtt rules constant_velocity expert
 
 test: $(DEV_STAMP)
 	$(BIN)/ruff check .

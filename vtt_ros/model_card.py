@@ -136,6 +136,43 @@ def with_dagger_section(card_text: str, section: str) -> str:
     return card_text[:start] + section + ("" if end < 0 else "\n" + card_text[end + 1:])
 
 
+CLOSED_LOOP_HEADING = "## Closed loop: the planner backends"
+
+
+def closed_loop_rows(metrics: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per planner of a ``vtt-replay`` metrics.json: {planner, ds_pct, rc_pct, progress_pct,
+    collision_rate_pct (routes with any collision), safe_stop_frames_pct, per_scenario {type: ds_pct}}."""
+    rows = []
+    for planner, result in metrics.items():
+        overall, episodes = result["overall"], result.get("episodes", [])
+        collided = sum(1 for e in episodes if sum(e["collisions"].values()) > 0)
+        rows.append({"planner": planner, "ds_pct": overall["driving_score_pct"],
+                     "rc_pct": overall["route_completion_pct"], "progress_pct": overall.get("progress_pct"),
+                     "collision_rate_pct": 100.0 * collided / len(episodes) if episodes else None,
+                     "safe_stop_frames_pct": overall.get("safe_stop_frames_pct"),
+                     "per_scenario": {s: v["driving_score_pct"] for s, v in result.get("per_scenario", {}).items()}})
+    return rows
+
+
+def closed_loop_section(rows: list[dict[str, Any]], notes: str = "") -> str:
+    """The closed-loop table (``closed_loop_rows``) as a card section, per-scenario DS included."""
+    scenarios = sorted({s for r in rows for s in r["per_scenario"]})
+    header = ["planner", "DS %", "RC %", "progress %", "collision routes %", "safe-stop frames %", *scenarios]
+    table = [[r["planner"], r["ds_pct"], r["rc_pct"], r["progress_pct"], r["collision_rate_pct"],
+              r["safe_stop_frames_pct"], *(r["per_scenario"].get(s) for s in scenarios)] for r in rows]
+    return "\n".join([CLOSED_LOOP_HEADING, "", markdown_table(header, table, {h: "{:.1f}" for h in header}),
+                      notes.strip(), ""])
+
+
+def with_section(card_text: str, heading: str, section: str) -> str:
+    """``card_text`` with the section under ``heading`` replaced by ``section`` (appended when it has none)."""
+    start = card_text.find(heading)
+    if start < 0:
+        return card_text.rstrip("\n") + "\n\n" + section
+    end = card_text.find("\n## ", start + len(heading))
+    return card_text[:start] + section + ("" if end < 0 else "\n" + card_text[end + 1:])
+
+
 def _epoch_one(meta: dict[str, Any]) -> float:
     history = meta.get("history", [])
     return float(history[0]["fde_6s_m"]) if history else float("nan")
@@ -149,7 +186,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--dagger-table", type=Path, help="table.json of `python -m vtt_ros.dagger.evaluate table`")
     parser.add_argument("--dagger-notes", type=Path, help="Markdown under the DAgger table")
+    parser.add_argument("--closed-loop", type=Path, help="metrics.json of a `vtt-replay` run of the planner backends: "
+                        "(re)writes the card's closed_loop rows and section only")
+    parser.add_argument("--closed-loop-notes", type=Path, help="Markdown under the closed-loop table")
     args = parser.parse_args(argv)
+    if args.closed_loop is not None:
+        rows = closed_loop_rows(json.loads(args.closed_loop.read_text()))
+        notes = args.closed_loop_notes.read_text() if args.closed_loop_notes else ""
+        args.out.write_text(with_section(args.out.read_text(), CLOSED_LOOP_HEADING, closed_loop_section(rows, notes)))
+        card_json = args.out.with_suffix(".json")
+        payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
+        payload["closed_loop"] = rows
+        card_json.write_text(json.dumps(payload, indent=2))
+        print(f"wrote the closed-loop section of {args.out}")
+        return 0
     if args.dagger_table is not None and not args.checkpoints:  # only (re)write the DAgger section
         table = json.loads(args.dagger_table.read_text())
         notes = args.dagger_notes.read_text() if args.dagger_notes else ""
