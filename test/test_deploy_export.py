@@ -15,11 +15,11 @@ from vtt_ros.deploy.export import (
     check_parity,
     compare_outputs,
     export_onnx,
-    main,
     sample_frames,
     set_metadata,
     torch_outputs,
 )
+from vtt_ros.deploy.export_cli import main  # the vtt-export entry point
 from vtt_ros.deploy.graph import ConvSoftValueIteration, ExportGraph, output_names
 from vtt_ros.deploy.runtime import GRAPH_VERSION, META_GRAPH_VERSION, TEMPERATURE_INPUT, OnnxPlanner
 from vtt_ros.model.config import ModelConfig

@@ -116,3 +116,15 @@ def test_flat_geometry_in_train_model_overrides_sets_the_model_bev():
     cfg = TrainConfig.from_dict({"model_preset": "tiny", "model_overrides": {"ego_row": 80, "goal_channel": 11}})
     model_cfg = model_config(cfg, bev_preset("fast"))
     assert model_cfg.bev == bev_preset("fast", ego_row=80) and model_cfg.ego_row == 80
+
+
+def test_old_names_of_the_kinematic_bounds_are_read_under_the_one_name():
+    """max_accel_mps2 / max_curvature_1pm everywhere (safety gate, traj, nodes); older dicts said it the other way."""
+    from vtt_ros.model.config import ModelConfig
+    from vtt_ros.model.config import preset as model_preset
+
+    old = model_preset("tiny").to_dict()
+    old["accel_max_mps2"], old["curvature_max_1pm"] = old.pop("max_accel_mps2"), old.pop("max_curvature_1pm") / 2
+    cfg = ModelConfig.from_dict(old)
+    assert cfg.max_accel_mps2 == model_preset("tiny").max_accel_mps2
+    assert cfg.max_curvature_1pm == model_preset("tiny").max_curvature_1pm / 2

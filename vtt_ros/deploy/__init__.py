@@ -9,5 +9,8 @@
 
 Layering: deploy imports model / train (checkpoints, the sample cache) only; planning's backends and
 ``vtt_ros.planning.evaluate`` sit above it. ``onnx`` / ``onnxruntime`` are imported inside the functions that
-need them (heavy; the torch runtime, planner_node's default, never loads them).
+need them (heavy; the torch runtime, planner_node's default, never loads them). The ``vtt-export`` command line
+is :mod:`vtt_ros.deploy.export_cli` (argparse only, so that --help is fast); its work is ``export.run``.
 """
+
+DEFAULT_OPSET = 17  # onnxruntime >= 1.14 runs it; LayerNormalization is native from 17

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from vtt_ros.bev import BevConfig
-from vtt_ros.deploy.export_cli import DEFAULT_OPSET, build_parser
+from vtt_ros.deploy import DEFAULT_OPSET
 from vtt_ros.deploy.graph import ExportGraph, output_names, sample_frames
 from vtt_ros.deploy.quantize import calibration_frames, quantize_int8
 from vtt_ros.deploy.runtime import (
@@ -129,15 +129,6 @@ def check_parity(model: PlannerModel, onnx_path: Path | str, frames: int = 4, se
     return compare_outputs(reference, candidate, tolerance or PARITY_TOLERANCE)
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    return build_parser().parse_args(argv)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``vtt-export`` with ``argv``: see :func:`run`."""
-    return run(parse_args(argv))
-
-
 def run(args: argparse.Namespace) -> int:
     """Export, check parity (exit 1 on failure), optionally quantise; prints a JSON report."""
     torch.set_num_threads(1)
@@ -155,6 +146,3 @@ def run(args: argparse.Namespace) -> int:
     print()
     return 0 if parity.passed else 1
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -12,8 +12,7 @@ import argparse
 from pathlib import Path
 
 from vtt_ros.cli_format import HelpFormatter
-
-DEFAULT_OPSET = 17  # onnxruntime >= 1.14 runs it; LayerNormalization is native from 17
+from vtt_ros.deploy import DEFAULT_OPSET  # the package's __init__ is light: no torch, no onnx
 
 
 def build_parser() -> argparse.ArgumentParser:

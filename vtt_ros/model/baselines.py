@@ -62,7 +62,7 @@ class P2tModel(PlannerModel):
         steps = self.step_embed.expand(bev.shape[0], -1, -1) + state[:, None]
         hidden, _ = self.decoder(steps, h0)
         cfg = self.cfg
-        controls = bound_controls(self.control_out(hidden), cfg.accel_max_mps2, cfg.curvature_max_1pm)
+        controls = bound_controls(self.control_out(hidden), cfg.max_accel_mps2, cfg.max_curvature_1pm)
         waypoints = rollout(controls, states[:, 0], cfg.dt_s)
         return PlannerOutput(waypoints=waypoints, controls=controls, reward=high.reward, value=high.value,
                              log_policy=high.log_policy, svf=high.svf)

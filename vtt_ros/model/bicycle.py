@@ -13,10 +13,10 @@ from __future__ import annotations
 import torch
 
 
-def bound_controls(raw: torch.Tensor, accel_max_mps2: float, curvature_max_1pm: float) -> torch.Tensor:
+def bound_controls(raw: torch.Tensor, max_accel_mps2: float, max_curvature_1pm: float) -> torch.Tensor:
     """``raw [..., 2]`` (unbounded) -> (accel_mps2, curvature_1pm) with |a| <= a_max, |kappa| <= kappa_max (tanh)."""
     assert raw.shape[-1] == 2, raw.shape
-    bounds = raw.new_tensor([accel_max_mps2, curvature_max_1pm])
+    bounds = raw.new_tensor([max_accel_mps2, max_curvature_1pm])
     return torch.tanh(raw) * bounds
 
 

@@ -31,6 +31,8 @@ from vtt_ros.bev.config import BevConfig, bev_preset
 from vtt_ros.model.grid import GridGeometry
 
 MODEL_KINDS = ("vtt", "vtn", "p2t", "bc")
+# old field name -> new (one name per quantity across the project); older checkpoints and ONNX metadata use the old
+RENAMED_FIELDS = {"accel_max_mps2": "max_accel_mps2", "curvature_max_1pm": "max_curvature_1pm"}
 DEFAULT_BEV_PRESET = "fast"  # the BEV of ModelConfig() and of the 'default' / 'tiny' presets
 # Flat geometry fields of model config dicts written before ModelConfig held a BevConfig -> BevConfig field
 FLAT_GEOMETRY = {"bev_height_px": "height_px", "bev_width_px": "width_px", "resolution_m": "resolution_m",
@@ -109,8 +111,8 @@ class ModelConfig:
     num_waypoints: int = 12
     dt_s: float = 0.5
     rnn_hidden: int = 64
-    accel_max_mps2: float = 4.0
-    curvature_max_1pm: float = 0.2
+    max_accel_mps2: float = 4.0
+    max_curvature_1pm: float = 0.2
     # --- losses ---
     aux_raster_stride: int = 2  # default 64x64 @ 1.6 m for the fast BEV
     footprint_sigma_scale: float = 0.5  # Gaussian sigma = scale * half length / half width
@@ -148,8 +150,8 @@ class ModelConfig:
             problems.append(f"state_scale needs {self.state_dim} positive values")
         if self.goal_miss_value > 0 or self.obstacle_penalty < 0:
             problems.append("goal_miss_value must be <= 0 and obstacle_penalty >= 0")
-        if self.dt_s <= 0 or self.accel_max_mps2 <= 0 or self.curvature_max_1pm <= 0:
-            problems.append("dt_s, accel_max_mps2 and curvature_max_1pm must be > 0")
+        if self.dt_s <= 0 or self.max_accel_mps2 <= 0 or self.max_curvature_1pm <= 0:
+            problems.append("dt_s, max_accel_mps2 and max_curvature_1pm must be > 0")
         if problems:
             raise ValueError("invalid model config: " + "; ".join(problems))
 
@@ -243,7 +245,7 @@ class ModelConfig:
         Flat geometry fields of older dicts are converted (:func:`upgrade_flat_geometry`; ``bev``: the BEV the
         dict was written with, e.g. a checkpoint's ``bev_config``).
         """
-        values = upgrade_flat_geometry(values, bev)
+        values = {RENAMED_FIELDS.get(k, k): v for k, v in upgrade_flat_geometry(values, bev).items()}
         _reject_unknown(cls, values, "model")
         return cls(**values)
 

@@ -122,7 +122,7 @@ def compute_losses(output: PlannerOutput, batch: dict[str, torch.Tensor], cfg: M
     valid = batch.get("waypoint_valid", torch.ones(b, t, dtype=torch.bool, device=waypoints.device)).bool()
     zero = waypoints.new_zeros(())
     losses = dict.fromkeys(LOSS_NAMES, zero)
-    bounds = (cfg.accel_max_mps2, cfg.curvature_max_1pm)
+    bounds = (cfg.max_accel_mps2, cfg.max_curvature_1pm)
 
     if w.policy_nll > 0 and output.log_policy is not None:
         losses["policy_nll"] = policy_nll(output.log_policy, batch["grid_cells"], batch["grid_actions"],

@@ -72,7 +72,7 @@ class TrajectoryHead(nn.Module):
         self.control_out = nn.Linear(hidden, 2)
         nn.init.normal_(self.control_out.weight, std=1e-3)  # start near constant velocity, straight
         nn.init.zeros_(self.control_out.bias)
-        self.dt_s, self.a_max, self.k_max = cfg.dt_s, cfg.accel_max_mps2, cfg.curvature_max_1pm
+        self.dt_s, self.a_max, self.k_max = cfg.dt_s, cfg.max_accel_mps2, cfg.max_curvature_1pm
 
     def forward(self, queries: torch.Tensor, tokens: torch.Tensor, state_embed: torch.Tensor,
                 speed0_mps: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

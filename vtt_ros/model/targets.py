@@ -100,8 +100,8 @@ def footprint_targets(expert_waypoints: np.ndarray, grid: GridGeometry, length_m
     return covered.astype(np.float32)
 
 
-def expert_controls(expert_waypoints: np.ndarray, speed0_mps: float, dt_s: float, accel_max_mps2: float,
-                    curvature_max_1pm: float, min_speed_mps: float = 0.5) -> np.ndarray:
+def expert_controls(expert_waypoints: np.ndarray, speed0_mps: float, dt_s: float, max_accel_mps2: float,
+                    max_curvature_1pm: float, min_speed_mps: float = 0.5) -> np.ndarray:
     """float32 ``[T, 2]`` (accel_mps2, curvature_1pm), inverse of ``bicycle.rollout`` on the speeds and yaws:
     a_t = (v_{t+1} - v_t) / dt, kappa_t = wrap(yaw_{t+1} - yaw_t) / (v_t dt) (0 below ``min_speed_mps``),
     with v_0 = speed0, yaw_0 = 0; clipped to the bounds."""
@@ -113,8 +113,8 @@ def expert_controls(expert_waypoints: np.ndarray, speed0_mps: float, dt_s: float
     dyaw = wrap_angle(np.diff(yaws))
     v_prev = speeds[:-1]
     curvature = np.where(v_prev >= min_speed_mps, dyaw / (np.maximum(v_prev, min_speed_mps) * dt_s), 0.0)
-    return np.stack([np.clip(accel, -accel_max_mps2, accel_max_mps2),
-                     np.clip(curvature, -curvature_max_1pm, curvature_max_1pm)], axis=-1).astype(np.float32)
+    return np.stack([np.clip(accel, -max_accel_mps2, max_accel_mps2),
+                     np.clip(curvature, -max_curvature_1pm, max_curvature_1pm)], axis=-1).astype(np.float32)
 
 
 def build_targets(expert_waypoints: np.ndarray, speed0_mps: float, cfg: ModelConfig,
@@ -129,8 +129,8 @@ def build_targets(expert_waypoints: np.ndarray, speed0_mps: float, cfg: ModelCon
                                       stopped=bool(expert_waypoints[-1, 3] < stop_speed_mps))
     return {
         "expert_waypoints": expert_waypoints,
-        "expert_controls": expert_controls(expert_waypoints, speed0_mps, cfg.dt_s, cfg.accel_max_mps2,
-                                           cfg.curvature_max_1pm),
+        "expert_controls": expert_controls(expert_waypoints, speed0_mps, cfg.dt_s, cfg.max_accel_mps2,
+                                           cfg.max_curvature_1pm),
         "grid_cells": cells,
         "grid_actions": actions,
         "grid_valid": valid,
