@@ -96,3 +96,27 @@ def test_write_report_metrics_json_is_strict_json(tmp_path, scored):
     assert data["slow"]["open_loop"]["svf_diff_pct"] == 0.7
     assert data["runs_red"]["overall"]["red_lights"] == 2
     assert data["runs_red"]["episodes"][0]["red_light_events"][0]["stop_line_id"] == 201
+
+
+def test_figures_carry_a_start_marker_direction_arrows_and_a_cost_colour_bar(tmp_path, monkeypatch):
+    from matplotlib.quiver import Quiver
+
+    import vtt_ros.metrics.figures as figures
+
+    saved = []
+    real_save = figures._save
+    monkeypatch.setattr(figures, "_save", lambda fig, path, dpi: saved.append(fig) or real_save(fig, path, dpi))
+    ep = _episode("e", ("cruise",), 8.0)
+    episode_figure(tmp_path / "ep.png", ep, evaluate_episode(ep))
+    ax = saved[-1].axes[0]
+    assert "start" in [line.get_label() for line in ax.get_lines()]
+    assert any(isinstance(c, Quiver) for c in ax.collections)  # which way the ego drove
+    stride = 4
+    h, w = CFG.height_px // stride, CFG.width_px // stride
+    out = BackendOutput(np.zeros((12, 4)), cost_maps=np.random.default_rng(1).random((12, h, w)),
+                        route_svf=np.zeros((h, w)), grid_stride_px=stride, svf_stride_px=stride)
+    raster = BevRasterizer(CFG).rasterize(BevScene(ego=ex.ego_approaching(),
+                                                   lane_map=PreparedMap(ex.intersection_map())))
+    frame_figure(tmp_path / "frame.png", raster, CFG, out)
+    labels = [a.get_ylabel() for a in saved[-1].axes]
+    assert "cost (0..1)" in labels and len(saved[-1].axes) == 3 + 12 + 1  # panels, thumbnails, one colour bar

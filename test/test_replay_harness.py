@@ -137,3 +137,16 @@ def test_a_world_sim_episode_ends_when_the_route_is_done():
     assert not done(EgoState(0, 50.0, 0.0, 0.0)) and not done(EgoState(0, 96.0, 0.0, 0.0))
     assert done(EgoState(0, 97.5, 1.0, 0.0)) and done(EgoState(0, 104.0, 0.0, 0.0))
     assert not done(EgoState(0, 99.0, 8.0, 0.0))  # beside the end, not on the route
+
+
+def test_a_replay_can_run_in_a_chosen_domain_to_be_watched(tmp_path, capsys):
+    from vtt_ros.harness.cli import build_parser
+    from vtt_ros.harness.evaluation import Evaluation
+
+    args = build_parser().parse_args([str(tmp_path), "--out", str(tmp_path / "o"), "--domain", "42"])
+    assert Evaluation(args).stack_options("vtt").domain_id == 42
+    default = build_parser().parse_args([str(tmp_path), "--out", str(tmp_path / "o")])
+    assert Evaluation(default).stack_options("vtt").domain_id is None  # a private, reserved domain
+    with pytest.raises(SystemExit):
+        main([str(tmp_path), "--out", str(tmp_path / "o"), "--domain", "300"])
+    assert "--domain must be a ROS domain id" in capsys.readouterr().err

@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--frames-in-flight", type=int, default=2,
                         help="open-loop: frames published ahead of their plan, 1..8 (1 = strict lock-step; the "
                              "plans are the same, more overlaps BEV drawing with inference)")
+    parser.add_argument("--domain", type=int, default=None, metavar="ID",
+                        help="ROS domain of the stacks and the harness, e.g. your ROS_DOMAIN_ID, to watch a replay "
+                             "in RViz / Foxglove (default: a private domain reserved for this run, so that "
+                             "concurrent replays never see each other)")
     parser.add_argument("--timeout-factor", type=float, default=WORLD_SIM_TIMEOUT_FACTOR,
                         help="world-sim: an episode ends when the expert's route is done or after this x the "
                              "expert's time (CARLA / nuPlan timeout; the SUMO world runs past the log's end)")
@@ -85,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 1 <= args.frames_in_flight <= 8:
         parser.error(f"--frames-in-flight must be 1..8 (the stack's queues hold 8 frames), not {args.frames_in_flight}")
+    if args.domain is not None and not 0 <= args.domain <= 232:
+        parser.error(f"--domain must be a ROS domain id 0..232, not {args.domain}")
     if not args.timeout_factor >= 1.0:
         parser.error(f"--timeout-factor must be >= 1 (the expert's own time), not {args.timeout_factor}")
     from vtt_ros.harness.evaluation import run_replay

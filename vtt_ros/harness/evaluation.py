@@ -95,8 +95,9 @@ class Evaluation:
 
     def stack_options(self, planner: str) -> StackOptions:
         params = [str(p) for p in self.args.params] if self.args.params else []
+        domain = getattr(self.args, "domain", None)
         return StackOptions(backend=planner, checkpoint=self.args.checkpoint or "", params_files=params,
-                            num_threads=self.args.threads, isolated=self.args.isolated)
+                            num_threads=self.args.threads, isolated=self.args.isolated, domain_id=domain)
 
     def run(self, logs: list[Path]) -> None:
         planners = [p for p in self.args.planners if not (p == "expert" and self.args.mode == "open-loop")]

@@ -70,29 +70,38 @@ def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: PlanOut
         ax.set_yticks([])
     if plan is not None or expert_ego is not None:
         top[0].legend(loc="lower left", fontsize=7)
+    thumbnails = []
     for k in range(n_maps):
         ax = fig.add_subplot(grid[1, k])
-        _draw_grid(ax, costs[k], output.grid_stride_px, cfg, f"{0.5 * (k + 1):g} s", None, fontsize=7)
+        image = _draw_grid(ax, costs[k], output.grid_stride_px, cfg, f"{0.5 * (k + 1):g} s", None, fontsize=7)
         ax.set_xticks([])
         ax.set_yticks([])
+        thumbnails.append(ax)
+    if thumbnails and image is not None:  # one colour bar for the row: every thumbnail shares the 0..1 scale
+        bar = fig.colorbar(image, ax=thumbnails, fraction=0.02, pad=0.01)
+        bar.set_label("cost (0..1)", fontsize=7)
+        bar.ax.tick_params(labelsize=6)
     if title:
         fig.suptitle(title)
     return _save(fig, path, dpi)
 
 
 def _draw_grid(ax: Axes, values: np.ndarray | None, stride_px: float, cfg: BevConfig, title: str,
-               underlay: np.ndarray | None, fontsize: int = 10) -> None:
-    """A coarse BEV-layout grid ``[h, w]`` (``stride_px`` BEV pixels per cell) over the BEV extent."""
+               underlay: np.ndarray | None, fontsize: int = 10) -> object | None:
+    """A coarse BEV-layout grid ``[h, w]`` (``stride_px`` BEV pixels per cell) over the BEV extent, on the fixed
+    0..1 scale of the cost maps and the SVF (so that colours compare across panels); returns the image."""
     if underlay is not None:
         ax.imshow(underlay, alpha=0.35)
+    image = None
     if values is not None:
         h, w = values.shape
         extent = (-0.5, w * stride_px - 0.5, h * stride_px - 0.5, -0.5)
-        ax.imshow(values, cmap="magma", extent=extent, alpha=0.8 if underlay is not None else 1.0,
-                  interpolation="nearest")
+        image = ax.imshow(values, cmap="magma", extent=extent, alpha=0.8 if underlay is not None else 1.0,
+                          interpolation="nearest", vmin=0.0, vmax=1.0)
     else:
         ax.text(0.5, 0.5, "n/a", transform=ax.transAxes, ha="center", va="center", color="gray")
     ax.set_title(title, fontsize=fontsize)
+    return image
 
 
 def _draw_paths(ax: Axes, plan: np.ndarray | None, expert: np.ndarray | None, cfg: BevConfig) -> None:
@@ -136,6 +145,8 @@ def episode_figure(path: Path, episode: ClosedLoopEpisode, metrics: EpisodeMetri
         ax.plot(*lane.centerline.T, color="0.6", linewidth=0.6, zorder=1)
     ax.plot(*episode.route.points.T, color="magenta", linewidth=2, alpha=0.5, label="route", zorder=2)
     ax.plot(*xy[:end].T, color="tab:blue", linewidth=1.5, label="ego (counted)", zorder=3)
+    ax.plot(*xy[0], marker="o", markersize=8, color="tab:green", linestyle="none", label="start", zorder=4)
+    _direction_arrows(ax, xy[:end])
     if end < len(xy):
         ax.plot(*xy[end - 1:].T, color="tab:blue", linewidth=1, linestyle=":", label="after the end", zorder=3)
     if metrics is not None:
@@ -149,6 +160,21 @@ def episode_figure(path: Path, episode: ClosedLoopEpisode, metrics: EpisodeMetri
     ax.set_aspect("equal")
     ax.legend(fontsize=7, loc="best")
     return _save(fig, path, dpi)
+
+
+def _direction_arrows(ax: Axes, xy: np.ndarray, every_m: float = 15.0) -> None:
+    """Arrows along the driven path every ``every_m`` of travel, pointing the way it was driven."""
+    if len(xy) < 2:
+        return
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    arc = np.concatenate([[0.0], np.cumsum(step)])
+    picks = [int(np.searchsorted(arc, s)) for s in np.arange(every_m / 2, arc[-1], every_m)]
+    picks = [k for k in picks if 0 < k < len(xy) and step[k - 1] > 1e-6]
+    if picks:
+        base, tip = xy[[k - 1 for k in picks]], xy[picks]
+        direction = (tip - base) / np.hypot(*(tip - base).T)[:, None]
+        ax.quiver(base[:, 0], base[:, 1], direction[:, 0], direction[:, 1], color="tab:blue", angles="xy",
+                  scale_units="xy", scale=0.25, width=0.004, zorder=4)
 
 
 def _mark_events(ax: Axes, xy: np.ndarray, t: np.ndarray, metrics: EpisodeMetrics) -> None:
