@@ -52,7 +52,10 @@ def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: PlanOut
     plan = None if output is None else output.trajectory_ego
     n_maps = 0 if costs is None else len(costs)
     fig = plt.figure(figsize=(12, 5.5 if n_maps else 4.5))
-    grid = fig.add_gridspec(2 if n_maps else 1, max(n_maps, 3), height_ratios=[4, 1] if n_maps else [1])
+    columns = max(n_maps, 3)
+    # one narrow extra column holds the thumbnails' colour bar
+    grid = fig.add_gridspec(2 if n_maps else 1, columns + 1, height_ratios=[4, 1] if n_maps else [1],
+                            width_ratios=[1.0] * columns + [0.08])
     span = max(n_maps, 3) // 3
     top = [fig.add_subplot(grid[0, k * span:(k + 1) * span]) for k in range(3)]
     rgb = render_rgb(raster, cfg)
@@ -78,7 +81,7 @@ def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: PlanOut
         ax.set_yticks([])
         thumbnails.append(ax)
     if thumbnails and image is not None:  # one colour bar for the row: every thumbnail shares the 0..1 scale
-        bar = fig.colorbar(image, ax=thumbnails, fraction=0.02, pad=0.01)
+        bar = fig.colorbar(image, cax=fig.add_subplot(grid[1, columns]))
         bar.set_label("cost (0..1)", fontsize=7)
         bar.ax.tick_params(labelsize=6)
     if title:
