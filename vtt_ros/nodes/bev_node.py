@@ -17,8 +17,7 @@ from typing import Any
 
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
-from rclpy.duration import Duration
+from rclpy.clock import Clock, ClockType, TimeJump
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.timer import Timer
@@ -30,7 +29,7 @@ from vtt_ros import topics
 from vtt_ros.bev import BevInputLimits, BevInputs, BevRasterizer, state_vector
 from vtt_ros.bev.render import render_rgb
 from vtt_ros.bev.states import EgoPose
-from vtt_ros.nodes.common import WarningThrottle, create_output_publisher, guarded, qos_of, run_node
+from vtt_ros.nodes.common import WarningThrottle, create_output_publisher, guarded, on_clock_jump, qos_of, run_node
 from vtt_ros.nodes.params import (
     BEV_GEOMETRY,
     Param,
@@ -104,10 +103,7 @@ class BevNode(Node):
         # flag; the next input or timer callback resets the caches
         self._time_jumped = False
         self._resets_logged = 0
-        jump_ns = int(self.param("time_jump_s") * NS_PER_S)
-        self._jump_handle = self.get_clock().create_jump_callback(
-            JumpThreshold(min_forward=Duration(nanoseconds=jump_ns), min_backward=Duration(nanoseconds=-jump_ns),
-                          on_clock_change=True), post_callback=self._on_time_jump)
+        self._jump_handle = on_clock_jump(self, self.param("time_jump_s"), self._on_time_jump)
 
     # -- time jumps ---------------------------------------------------------------------------------------
     def _on_time_jump(self, jump: TimeJump) -> None:

@@ -13,6 +13,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from rclpy.clock import JumpHandle, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
@@ -87,6 +89,15 @@ def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:
             return None
 
     return wrapper
+
+
+def on_clock_jump(node: Node, threshold_s: float, callback: Callable[[Any], None]) -> JumpHandle:
+    """Call ``callback(jump)`` when the node's ROS clock jumps by more than ``threshold_s`` either way, or changes
+    source (use_sim_time: the first /clock, a bag played again or looped). Keep the returned handle alive."""
+    jump_ns = int(threshold_s * NS_PER_S)
+    return node.get_clock().create_jump_callback(
+        JumpThreshold(min_forward=Duration(nanoseconds=jump_ns), min_backward=Duration(nanoseconds=-jump_ns),
+                      on_clock_change=True), post_callback=callback)
 
 
 def create_output_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile | int) -> Publisher:

@@ -39,8 +39,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import JumpThreshold, TimeJump
-from rclpy.duration import Duration
+from rclpy.clock import TimeJump
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -65,6 +64,7 @@ from vtt_ros.nodes.common import (
     WarningThrottle,
     create_output_publisher,
     guarded,
+    on_clock_jump,
     qos_of,
     run_node,
     throttle_key,
@@ -200,10 +200,7 @@ class ControllerNode(Node):
         # set by the clock's jump callback (it runs in the /clock subscription, maybe on another executor
         # thread); the next callback of this node drops the latched state
         self._time_jumped = False
-        jump_ns = int(self.param("time_jump_s") * 1e9)
-        self._jump_handle = self.get_clock().create_jump_callback(
-            JumpThreshold(min_forward=Duration(nanoseconds=jump_ns), min_backward=Duration(nanoseconds=-jump_ns),
-                          on_clock_change=True), post_callback=self._on_time_jump)
+        self._jump_handle = on_clock_jump(self, self.param("time_jump_s"), self._on_time_jump)
         # a volatile subscription, as before (the plan is published latched for late-joining visualisers)
         self.create_subscription(Path, topics.TRAJECTORY.name, self.on_trajectory, STREAM_QOS)
         self.create_subscription(Odometry, topics.ODOMETRY.name, self.on_odometry, qos_of(topics.ODOMETRY))

@@ -39,8 +39,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import JumpThreshold
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile
@@ -58,6 +56,7 @@ from vtt_ros.nodes.common import (
     create_output_publisher,
     freeze_startup_objects,
     guarded,
+    on_clock_jump,
     qos_of,
     run_node,
 )
@@ -228,10 +227,7 @@ class PlannerNode(Node):
         self.watchdog_timer = self.create_timer(self.watchdog.config.stop_period_s, self.on_watchdog)
         # a clock jump (use_sim_time: the first /clock, a bag played again or looped) starts a new time line: the
         # watchdog forgets the old one instead of counting the jump as starvation
-        jump = Duration(nanoseconds=int(TIME_JUMP_S * 1e9))
-        self._jump_handle = self.get_clock().create_jump_callback(
-            JumpThreshold(min_forward=jump, min_backward=Duration(nanoseconds=-jump.nanoseconds),
-                          on_clock_change=True), post_callback=lambda _jump: self.watchdog.reset())
+        self._jump_handle = on_clock_jump(self, TIME_JUMP_S, lambda _jump: self.watchdog.reset())
 
     def _subscribe_bev(self) -> list[Any]:
         # Only the image queue is shortened: with both at depth 1 the two topics skip to different stamps and
