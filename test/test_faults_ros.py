@@ -152,8 +152,10 @@ def controller(tmp_path_factory):
     harness = Harness()
     planner = start_planner(harness.t0_ns)
     try:
-        ok = harness.wait_for(lambda: sum(not c.braking for c in harness.commands) >= 10 or proc.poll() is not None,
-                              30.0)
+        # the harness must see the plans too (its own subscription may match the planner later than the
+        # controller's does on a loaded machine), or the latency measures have no plan to start from
+        ok = harness.wait_for(lambda: (sum(not c.braking for c in harness.commands) >= 10 and len(harness.plans) >= 5)
+                              or proc.poll() is not None, 30.0)
         assert ok and proc.poll() is None, f"controller_node never tracked; log:\n{log.read_text()}"
         yield proc, harness, planner, log
     finally:
