@@ -428,7 +428,7 @@ def test_a_bag_played_twice_into_one_running_stack_gives_plans_both_times(tmp_pa
         for _ in range(2):
             started_s = time.monotonic()
             player = subprocess.Popen([sys.executable, "-m", "vtt_ros.harness.play", str(BAG), "--quiet", "--clock",
-                                       "--rate", "2", "--start-offset", "13", "--wait-for-subscribers", "40"],
+                                       "--rate", "1", "--start-offset", "13", "--wait-for-subscribers", "40"],
                                       env=node_env(), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
             harness.wait_for(lambda p=player: p.poll() is not None, 60.0)
             harness.spin(0.5)
