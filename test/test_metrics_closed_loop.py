@@ -65,6 +65,32 @@ def test_route_completion_counts_from_the_start_and_is_monotone():
     assert back.progress_m == pytest.approx(50.0)
 
 
+def test_a_car_two_lanes_beside_the_route_that_changes_over_late_keeps_its_progress():
+    # the route names one lane of a 3-lane road; the ego starts two 3.2 m lanes to its left and changes over
+    # between 30 and 40 m (beyond the 15 m search window): progress must count all along, not stay at 0
+    t = times(20.0)
+    x = 5.0 * t
+    y = np.interp(x, [0.0, 30.0, 40.0, 100.0], [6.4, 6.4, 0.0, 0.0])
+    wide = LaneMap(lanes=[Lane(k, [[-50.0, 3.2 * k], [300.0, 3.2 * k]], width_m=3.2) for k in range(3)])
+    late = evaluate_episode(episode(egos(x, y), lane_map=wide))
+    assert late.status == "completed" and late.route_completion == 1.0
+    beside = evaluate_episode(episode(egos(x, np.full_like(x, 6.4)), lane_map=wide))  # never changes over
+    assert beside.route_completion == 1.0
+
+
+def test_progress_does_not_count_off_the_routes_road_but_resumes_where_the_car_is():
+    t = times(20.0)
+    x = 5.0 * t
+    y = np.where((x > 20.0) & (x < 60.0), 12.0, 0.0)  # on a parallel road 12 m to the side (beyond
+    two_roads = LaneMap(lanes=[ROAD.lanes[0], Lane(2, [[-50.0, 12.0], [300.0, 12.0]], width_m=3.5)])  # route_lateral_m)
+    away = evaluate_episode(episode(egos(x, y), lane_map=two_roads))
+    assert away.route_completion == 1.0  # back on the route at 60 m: progress follows the car again
+    t_half = times(8.0)  # 0 -> 40 m, the last 20 m of it 12 m to the side
+    x_half = 5.0 * t_half
+    stray = evaluate_episode(episode(egos(x_half, np.where(x_half > 20.0, 12.0, 0.0)), lane_map=two_roads))
+    assert stray.progress_m == pytest.approx(20.0, abs=0.6)
+
+
 def test_progress_at_the_experts_time_is_reported_beside_route_completion():
     slow = episode(egos(2.5 * times(20.0)))  # 0 -> 50 m in 20 s; the expert took 10 s for the 100 m
     metrics = evaluate_episode(dataclasses.replace(slow, expert_duration_s=10.0))

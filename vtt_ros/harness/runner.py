@@ -47,6 +47,7 @@ from vtt_ros.geometry import arc_lengths, project
 from vtt_ros.harness.player import BagPlayer, read_raw
 from vtt_ros.harness.recorder import BagRecorder
 from vtt_ros.logs.reader import LogData
+from vtt_ros.metrics.episode import ClosedLoopConfig
 from vtt_ros.nodes.common import QOS_BY_ROLE, STREAM_QOS, freeze_startup_objects
 from vtt_ros.scene import EgoState, ObjectsFrame, Route, TrafficLightsFrame, Trajectory, VehicleGeometry
 from vtt_ros.units import NS_PER_S
@@ -54,8 +55,8 @@ from vtt_ros.units import NS_PER_S
 SIM_STEP_NS = NS_PER_S // 10
 # controller_node in replays: one command per plan at the plan's stamp, no wall-time limit on a solve
 PLANNER_STATUS = "vtt_ros/planner_node"  # planner_node's DiagnosticStatus name
-ROUTE_DONE_M = 3.0  # = ClosedLoopConfig.route_end_tolerance_m: the route is done this close to its end
-ROUTE_DONE_LATERAL_M = 6.0  # ... with the rear axle this close to the route (= route_lateral_m)
+ROUTE_DONE_M = ClosedLoopConfig.route_end_tolerance_m  # the route is done this close to its end
+ROUTE_DONE_LATERAL_M = ClosedLoopConfig.route_lateral_m  # ... with the rear axle this close to the route
 REPORT_QOS = QoSProfile(depth=100)  # volatile like /diagnostics itself, deep enough for pipelined frames
 REPORT_WAIT_S = 5.0  # the planner's per-frame report follows its plan at once; this only bounds a lost one
 REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0",

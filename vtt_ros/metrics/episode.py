@@ -35,7 +35,9 @@ class ClosedLoopConfig:
     route_end_tolerance_m: float = 3.0  # progress within this of the route end completes it
     route_window_back_m: float = 5.0  # progress search window behind the current progress
     route_window_ahead_m: float = 15.0  # ... and ahead of it (per step; 10 Hz)
-    route_lateral_m: float = 6.0  # the rear axle must be this close to the route for progress to count
+    # progress counts while the rear axle is this close to the route's lane: that lane and two 3.2 m lanes on either
+    # side plus half a lane, i.e. anywhere on a multi-lane road the route follows (routes name one lane per road)
+    route_lateral_m: float = 8.0
     max_route_deviation_m: float = 30.0  # farther from the route ends it
     collision_merge_s: float = 1.0  # contacts with the same object closer in time are one collision
     object_radius_m: float = 40.0  # objects farther from the ego are not looked at

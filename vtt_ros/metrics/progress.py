@@ -10,22 +10,32 @@ from vtt_ros.scene import LightState, Route, VehicleGeometry, light_states
 
 
 def calculate_progress(track: Track, route: Route, cfg: ClosedLoopConfig) -> tuple[np.ndarray, np.ndarray, float]:
-    """Progress ``[T]`` (m from the start projection, monotone), distance to the route ``[T]`` and remaining length."""
+    """Progress ``[T]`` (m from the start projection, monotone), distance to the route ``[T]`` and remaining length.
+
+    Two pointers walk the route: ``tracked`` follows the ego's projection inside a window around it at every step,
+    whatever the ego's lateral offset, so that the search never loses the ego (a car that starts a few lanes away from
+    the route's lane and changes over later used to keep its progress at 0 for the whole route: the window stayed at
+    the start while the car drove on); ``progress`` takes the tracked value only on steps where the ego is within
+    ``route_lateral_m`` of the route, i.e. on the route's road, as nuPlan counts progress along the route's
+    roadblocks, whatever the lane.
+    """
     line = route.points
     if len(line) < 2:
         raise ValueError("the route needs at least 2 points")
     s_seg, d_seg = segment_projections(track.xy, line)  # [T, S]
     start_s = float(project(track.xy[:1], line)[0][0])
     progress = np.zeros(len(track.xy))
-    current = start_s
+    tracked = counted = start_s
     back_m, ahead_m = cfg.route_window_back_m, cfg.route_window_ahead_m
     for step in range(len(track.xy)):
-        window = (s_seg[step] >= current - back_m) & (s_seg[step] <= current + ahead_m)
-        dist = np.where(window, d_seg[step], np.inf)
-        best = int(np.argmin(dist))
-        if dist[best] <= cfg.route_lateral_m:
-            current = max(current, float(s_seg[step, best]))
-        progress[step] = current - start_s
+        window = (s_seg[step] >= tracked - back_m) & (s_seg[step] <= tracked + ahead_m)
+        if window.any():
+            dist = np.where(window, d_seg[step], np.inf)
+            best = int(np.argmin(dist))
+            tracked = max(tracked, float(s_seg[step, best]))
+            if dist[best] <= cfg.route_lateral_m:
+                counted = tracked
+        progress[step] = counted - start_s
     return progress, d_seg.min(axis=1), float(arc_lengths(line)[-1] - start_s)
 
 
