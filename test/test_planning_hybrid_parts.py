@@ -148,3 +148,27 @@ def test_creeping_into_a_standing_car_is_at_fault_standing_still_is_not():
     creep = _straight(0.4)
     stand = _straight(0.0)
     assert no_at_fault_collision(_to_map(np.stack([creep, stand]), ctx), ctx, ScoreWeights()).tolist() == [0.0, 1.0]
+
+
+def _crossing_car(track_id: int, x_m: float, y0_m: float, speed_mps: float) -> ObjectState:
+    """A car driving north (+y) across the east-west road, off every lane (forecast at constant velocity)."""
+    return ObjectState(track_id, "car", x_m, y0_m, math.pi / 2, 4.5, 1.9, 1.5, speed_mps)
+
+
+def test_a_faster_car_crossing_into_the_egos_side_is_at_fault_not_a_rear_end():
+    # at first contact (t ~ 1.75 s) the crossing car's centre is behind the ego's centre and it is faster than
+    # the ego: that used to pass as "hit from behind"; it is a side impact of a car going the other way
+    ctx = _context(ego(5.0), objects(_crossing_car(1, 9.0, -20.0, 10.0)))
+    trajs = np.stack([_straight(5.0), _straight(0.0)])
+    assert no_at_fault_collision(_to_map(trajs, ctx), ctx, ScoreWeights()).tolist() == [0.0, 1.0]
+
+
+def test_a_fast_crossing_car_between_two_waypoints_is_still_a_collision():
+    # at 20 m/s it is 6 m short of the ego's path at t = 2.0 s and 4 m past it at 2.5 s: only between the
+    # 0.5 s waypoints do the boxes overlap
+    ctx = _context(ego(10.0), objects(_crossing_car(1, 23.9, -46.0, 20.0)))
+    trajs = np.stack([_straight(10.0)])
+    kin = _to_map(trajs, ctx)
+    assert no_at_fault_collision(kin, ctx, ScoreWeights()).tolist() == [0.0]
+    coarse = ScoreWeights(collision_substeps=1)
+    assert no_at_fault_collision(kin, ctx, coarse).tolist() == [1.0]  # what the waypoints alone would say

@@ -51,6 +51,8 @@ class ScoreWeights:
     progress_min_m: float = 5.0  # when no admissible proposal gets this far, progress scores 1 for all
     stopped_mps: float = 0.5  # an ego slower than this ends standing (selection) and has no time to collision
     standing_mps: float = 0.05  # an ego slower than this at first contact did not cause it (creeping does)
+    rear_end_heading_rad: float = math.pi / 4  # a hit from behind is not at fault only from an object going this way
+    collision_substeps: int = 4  # collision boxes per waypoint interval (0.125 s at 0.5 s waypoints)
     ttc_horizons_s: tuple[float, ...] = (0.5, 1.0)
     wrong_way_ok_m: float = 2.0  # driving-direction: 1 below this distance against the lane ...
     wrong_way_max_m: float = 6.0  # ... 0.5 below this, else 0
@@ -195,26 +197,65 @@ def overlaps(ego_boxes: np.ndarray, obj_boxes: np.ndarray) -> np.ndarray:
 def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) -> np.ndarray:
     """0 when the proposal collides through its own fault, else 1. ``[P]``
 
+    Checked on a finer timeline than the waypoints (``collision_substeps`` boxes per waypoint interval, from now):
+    at 0.5 s steps a crossing car (two boxes closing at 10 m/s move 5 m a step) slips between two samples.
     Judged at each object's first contact. Not the ego's fault: touching while standing, being hit from behind
-    while slower than the object, and objects that already overlap the ego now (nothing the plan can change)."""
+    (an object behind the ego, heading the ego's way within ``rear_end_heading_rad``, faster than the ego) and
+    objects that already overlap the ego now (nothing the plan can change). A car crossing the ego's path that
+    meets the ego's side is not "from behind", whatever its speed."""
     fc = ctx.forecast
-    hit = overlaps(kin.boxes, fc.boxes)  # [P, T, N]
+    if not len(fc):
+        return np.ones(len(kin.v))
+    ego_now = _ego_box_now(ctx)
+    ego_boxes = _densify(np.concatenate([np.broadcast_to(ego_now, (len(kin.v), 1, 5)), kin.boxes], axis=1),
+                         weights.collision_substeps)
+    obj_boxes = _densify(np.concatenate([fc.current[:, None], fc.boxes], axis=1), weights.collision_substeps)
+    speed = _densify_speed(np.concatenate([np.full((len(kin.v), 1), ctx.ego.speed_mps), kin.v], axis=1),
+                           weights.collision_substeps)
+    hit = overlaps(ego_boxes[:, 1:], obj_boxes[:, 1:])  # [P, T', N]: the current boxes are judged by ``now``
     if not hit.any():
         return np.ones(len(kin.v))
-    now = rectangles_overlap(_ego_box_now(ctx), fc.current)
+    now = rectangles_overlap(ego_now, fc.current)
     hit &= ~now[None, None, :]
     # each object's first contact decides (afterwards the boxes pass through each other in the forecast)
     ip, io = np.nonzero(hit.any(axis=1))
     it = np.argmax(hit[ip, :, io], axis=1)
-    ego = kin.boxes[ip, it]
-    rel = fc.boxes[io, it, :2] - ego[:, :2]
+    ego = ego_boxes[ip, it + 1]
+    obj = obj_boxes[io, it + 1]
+    rel = obj[:, :2] - ego[:, :2]
     along = np.cos(ego[:, 2]) * rel[:, 0] + np.sin(ego[:, 2]) * rel[:, 1]  # object centre ahead of the ego's (+)
-    standing = kin.v[ip, it] < weights.standing_mps
-    rear_ended = (along < 0.0) & (kin.v[ip, it] <= fc.speed_mps[io])
+    v_ego = speed[ip, it + 1]
+    standing = v_ego < weights.standing_mps
+    same_way = np.abs(wrap_angle(obj[:, 2] - ego[:, 2])) < weights.rear_end_heading_rad
+    rear_ended = (along < 0.0) & same_way & (v_ego <= fc.speed_mps[io])
     fault = ~(standing | rear_ended)
     out = np.ones(len(kin.v))
     out[ip[fault]] = 0.0
     return out
+
+
+def _densify(boxes: np.ndarray, substeps: int) -> np.ndarray:
+    """Boxes ``[M, K, 5]`` at K equally spaced times -> ``[M, (K - 1) * substeps + 1, 5]`` (position and yaw
+    interpolated linearly, the shortest way round; sizes kept)."""
+    if substeps <= 1:
+        return boxes
+    frac = (np.arange(substeps) / substeps)[None, None, :, None]  # [1, 1, s, 1]
+    a, b = boxes[:, :-1, None], boxes[:, 1:, None]  # [M, K - 1, 1, 5]
+    step = b - a
+    step[..., 2] = wrap_angle(step[..., 2])
+    mid = a + frac * step
+    mid[..., 3:] = a[..., 3:]
+    m, k = boxes.shape[:2]
+    return np.concatenate([mid.reshape(m, (k - 1) * substeps, 5), boxes[:, -1:]], axis=1)
+
+
+def _densify_speed(v: np.ndarray, substeps: int) -> np.ndarray:
+    """Speeds ``[M, K]`` -> ``[M, (K - 1) * substeps + 1]``, linearly, as :func:`_densify`."""
+    if substeps <= 1:
+        return v
+    frac = (np.arange(substeps) / substeps)[None, None, :]
+    mid = v[:, :-1, None] + frac * (v[:, 1:, None] - v[:, :-1, None])
+    return np.concatenate([mid.reshape(len(v), -1), v[:, -1:]], axis=1)
 
 
 def drivable_area(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) -> np.ndarray:
