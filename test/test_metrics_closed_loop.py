@@ -374,3 +374,23 @@ def test_lane_follow_baseline_stops_at_a_red_light():
     assert ego[-1].speed_mps < 0.05 and -ex.JUNCTION_M - 3.0 < front_y < -ex.JUNCTION_M
     m = evaluate_episode(episode(ego, route, m_map, lights=lights))
     assert m.red_light_violations == 0 and m.status == "log_ended"
+
+
+# --- free-road speed -----------------------------------------------------------------------------------------------
+
+def test_free_road_speed_is_the_top_speed_over_the_limit_on_long_free_stretches():
+    t = times(16.0)
+    speed = np.minimum(1.0 * t, 9.0)  # accelerates at 1 m/s^2 to 9 m/s on a 10 m/s road
+    x = np.concatenate([[0.0], np.cumsum(speed[:-1] * DT_S)])
+    long_route = Route(0, [[0.0, 0.0], [300.0, 0.0]])
+    free = evaluate_episode(episode(egos(x, speed=speed), route=long_route))
+    assert free.free_road_speed_ratio == pytest.approx(0.9)
+    # a standing car 20 m ahead of the bumper all along: never free, so no value (the ego is not blamed)
+    lead = [ObjectsFrame(e.stamp_ns, [ObjectState(7, "car", e.x_m + 25.0, 0.0, 0.0, 4.5, 1.9)])
+            for e in egos(x, speed=speed)]
+    held = evaluate_episode(episode(egos(x, speed=speed), route=long_route, objects=lead))
+    assert held.free_road_speed_ratio is None
+    short = evaluate_episode(episode(egos(x[:60], speed=speed[:60]), route=long_route))  # 6 s: too short to count
+    assert short.free_road_speed_ratio is None
+    summary = score([free, held])["overall"]
+    assert summary["free_road_speed_pct"] == pytest.approx(90.0) and summary["free_road_episodes"] == 1

@@ -141,7 +141,8 @@ CLOSED_LOOP_HEADING = "## Closed loop: the planner backends"
 
 def closed_loop_rows(metrics: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per planner of a ``vtt-replay`` metrics.json: {planner, ds_pct, rc_pct, progress_pct,
-    collision_rate_pct (routes with any collision), safe_stop_frames_pct, per_scenario {type: ds_pct}}."""
+    collision_rate_pct (routes with any collision), safe_stop_frames_pct, free_road_speed_pct, per_scenario
+    {type: ds_pct}}."""
     rows = []
     for planner, result in metrics.items():
         overall, episodes = result["overall"], result.get("episodes", [])
@@ -150,6 +151,7 @@ def closed_loop_rows(metrics: dict[str, Any]) -> list[dict[str, Any]]:
                      "rc_pct": overall["route_completion_pct"], "progress_pct": overall.get("progress_pct"),
                      "collision_rate_pct": 100.0 * collided / len(episodes) if episodes else None,
                      "safe_stop_frames_pct": overall.get("safe_stop_frames_pct"),
+                     "free_road_speed_pct": overall.get("free_road_speed_pct"),
                      "per_scenario": {s: v["driving_score_pct"] for s, v in result.get("per_scenario", {}).items()}})
     return rows
 
@@ -157,9 +159,11 @@ def closed_loop_rows(metrics: dict[str, Any]) -> list[dict[str, Any]]:
 def closed_loop_section(rows: list[dict[str, Any]], notes: str = "") -> str:
     """The closed-loop table (``closed_loop_rows``) as a card section, per-scenario DS included."""
     scenarios = sorted({s for r in rows for s in r["per_scenario"]})
-    header = ["planner", "DS %", "RC %", "progress %", "collision routes %", "safe-stop frames %", *scenarios]
+    header = ["planner", "DS %", "RC %", "progress %", "collision routes %", "safe-stop frames %",
+              "free-road speed % of limit", *scenarios]
     table = [[r["planner"], r["ds_pct"], r["rc_pct"], r["progress_pct"], r["collision_rate_pct"],
-              r["safe_stop_frames_pct"], *(r["per_scenario"].get(s) for s in scenarios)] for r in rows]
+              r["safe_stop_frames_pct"], r.get("free_road_speed_pct"), *(r["per_scenario"].get(s) for s in scenarios)]
+             for r in rows]
     return "\n".join([CLOSED_LOOP_HEADING, "", markdown_table(header, table, {h: "{:.1f}" for h in header}),
                       notes.strip(), ""])
 

@@ -47,6 +47,7 @@ from vtt_ros.metrics.episode import (
     run_durations,
     step_durations,
 )
+from vtt_ros.metrics.free_road import free_road_speed_ratio
 from vtt_ros.metrics.infractions import (
     calculate_collisions,
     calculate_offroad_steps,
@@ -88,7 +89,8 @@ def evaluate_episode(episode: ClosedLoopEpisode, cfg: ClosedLoopConfig | None = 
         blocked_max_s=float(max(0.0, run_durations(blocked, track.t_s)[upto].max())),
         speed_excess_mean_mps=float(np.sum(speed_excess * dt_s[upto]) / max(dt_s[upto].sum(), 1e-9)),
         speed_excess_max_mps=float(speed_excess.max()), speeding_time_s=float(dt_s[upto][speed_excess > 0].sum()),
-        progress_at_expert_time=at_expert, **comfort)
+        progress_at_expert_time=at_expert,
+        free_road_speed_ratio=free_road_speed_ratio(track, episode, nearby, end, cfg), **comfort)
 
 
 def _progress_at(t_s: np.ndarray, progress_m: np.ndarray, end: int, route_length_m: float,

@@ -52,6 +52,11 @@ class ClosedLoopConfig:
     red_wait_lateral_m: float = 3.0
     lead_gap_m: float = 12.0  # object ahead within this of the front bumper: queueing, not blocked
     lead_lateral_m: float = 2.0
+    free_gap_m: float = 35.0  # free road: no object ahead within this of the front bumper (in the corridor) ...
+    free_lateral_m: float = 2.5
+    free_light_m: float = 50.0  # ... no red / yellow stop line within this ahead ...
+    free_max_curvature_1pm: float = 0.01  # ... a path straighter than this (100 m radius) ...
+    free_min_run_s: float = 8.0  # ... for at least this long
     lane_search_m: float = 5.0  # no speed limit when no lane centerline is this close
     speed_tolerance_mps: float = 0.0  # excess above limit + tolerance counts
     comfort_window_steps: int = 5  # Savitzky-Golay window (odd, samples) for the derivatives
@@ -129,6 +134,8 @@ class EpisodeMetrics:
     comfortable: bool  # all nuPlan comfort thresholds met
     # progress along the route when the expert had finished it (0..1; None: the expert's time is unknown)
     progress_at_expert_time: float | None = None
+    # highest speed / lane limit on free road (metrics.free_road; None: no free stretch long enough)
+    free_road_speed_ratio: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)

@@ -43,30 +43,35 @@ def calculate_blocked_steps(track: Track, episode: ClosedLoopEpisode, nearby: Ne
                              cfg: ClosedLoopConfig) -> np.ndarray:
     """bool ``[T]``: slower than ``blocked_speed_mps`` and neither waiting at a light nor queueing behind an object."""
     slow = track.speed < cfg.blocked_speed_mps
-    return slow & ~_waiting_at_light(track, episode, cfg) & ~_behind_lead(track, nearby, episode.geometry, cfg)
+    waiting = waiting_at_light(track, episode, cfg.red_wait_distance_m, cfg.red_wait_lateral_m)
+    return slow & ~waiting & ~lead_within(track, nearby, episode.geometry, cfg.lead_gap_m, cfg.lead_lateral_m)
 
 
-def _waiting_at_light(track: Track, episode: ClosedLoopEpisode, cfg: ClosedLoopConfig) -> np.ndarray:
+def waiting_at_light(track: Track, episode: ClosedLoopEpisode, distance_m: float, lateral_m: float) -> np.ndarray:
+    """bool ``[T]``: a red or yellow signalised stop line within ``distance_m`` ahead of the rear axle (and
+    ``lateral_m`` to the side)."""
     stops = [s for s in episode.lane_map.stop_lines if s.signalised]
     if not stops or not episode.lights:
         return np.zeros(len(track.t_s), dtype=bool)
     centres = np.array([s.center for s in stops])  # [L, 2]
     rel = poses_to_frames(centres[None], track.xy[:, None], track.yaw[:, None])  # [T, L, 2]
-    ahead = ((rel[..., 0] >= 0) & (rel[..., 0] <= cfg.red_wait_distance_m)
-             & (np.abs(rel[..., 1]) <= cfg.red_wait_lateral_m))
+    ahead = (rel[..., 0] >= 0) & (rel[..., 0] <= distance_m) & (np.abs(rel[..., 1]) <= lateral_m)
     states = light_states(episode.lights, track.stamps_ns, [s.stop_line_id for s in stops])
     stopping = (states == LightState.RED) | (states == LightState.YELLOW)
     return np.any(ahead & stopping, axis=1)
 
 
-def _behind_lead(track: Track, nearby: Nearby, geometry: VehicleGeometry, cfg: ClosedLoopConfig) -> np.ndarray:
+def lead_within(track: Track, nearby: Nearby, geometry: VehicleGeometry, gap_m: float,
+                lateral_m: float) -> np.ndarray:
+    """bool ``[T]``: an object ahead with its centre within ``gap_m`` (+ half its length) of the front bumper and
+    ``lateral_m`` of the ego's axis."""
     out = np.zeros(len(track.t_s), dtype=bool)
     if len(nearby.step) == 0:
         return out
     rel = poses_to_frames(nearby.box[:, :2], track.xy[nearby.step], track.yaw[nearby.step])  # [R, 2]
     front_m = geometry.length_m - geometry.rear_overhang_m
-    reach = front_m + cfg.lead_gap_m + nearby.box[:, 3] / 2
-    lead = (rel[:, 0] > 0) & (rel[:, 0] <= reach) & (np.abs(rel[:, 1]) <= cfg.lead_lateral_m)
+    reach = front_m + gap_m + nearby.box[:, 3] / 2
+    lead = (rel[:, 0] > 0) & (rel[:, 0] <= reach) & (np.abs(rel[:, 1]) <= lateral_m)
     out[nearby.step[lead]] = True
     return out
 

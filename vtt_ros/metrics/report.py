@@ -33,6 +33,7 @@ CLOSED_LOOP_COLUMNS = (
     ("blocked_end_pct", "blocked end %", "{:.1f}"),
     ("offroad_time_pct", "off-road time %", "{:.2f}"),
     ("speeding_time_pct", "speeding %", "{:.1f}"),
+    ("free_road_speed_pct", "free-road speed % of limit", "{:.0f}"),
     ("mean_max_abs_lon_accel_mps2", "max a_lon m/s2", "{:.2f}"),
     ("mean_max_abs_lon_jerk_mps3", "max jerk m/s3", "{:.2f}"),
     ("mean_max_abs_lat_accel_mps2", "max a_lat m/s2", "{:.2f}"),

@@ -121,6 +121,8 @@ def summarize(episodes: Sequence[EpisodeMetrics], driving: np.ndarray, penalty: 
     for key in ("max_abs_lon_accel_mps2", "max_abs_lon_jerk_mps3", "max_abs_lat_accel_mps2"):
         out[f"mean_{key}"] = float(np.mean([getattr(e, key) for e in episodes]))
     out["comfortable_pct"] = _pct(e.comfortable for e in episodes)
+    out["free_road_speed_pct"] = _mean_pct([e.free_road_speed_ratio for e in episodes])
+    out["free_road_episodes"] = sum(e.free_road_speed_ratio is not None for e in episodes)
     return out
 
 
