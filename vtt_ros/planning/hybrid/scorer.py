@@ -197,65 +197,84 @@ def overlaps(ego_boxes: np.ndarray, obj_boxes: np.ndarray) -> np.ndarray:
 def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) -> np.ndarray:
     """0 when the proposal collides through its own fault, else 1. ``[P]``
 
-    Checked on a finer timeline than the waypoints (``collision_substeps`` boxes per waypoint interval, from now):
-    at 0.5 s steps a crossing car (two boxes closing at 10 m/s move 5 m a step) slips between two samples.
+    Checked between the waypoints too (:func:`first_contacts`, ``collision_substeps`` boxes per interval, from
+    now): at 0.5 s steps a crossing car (two boxes closing at 10 m/s move 5 m a step) slips between two samples.
     Judged at each object's first contact. Not the ego's fault: touching while standing, being hit from behind
     (an object behind the ego, heading the ego's way within ``rear_end_heading_rad``, faster than the ego) and
     objects that already overlap the ego now (nothing the plan can change). A car crossing the ego's path that
     meets the ego's side is not "from behind", whatever its speed."""
     fc = ctx.forecast
-    if not len(fc):
-        return np.ones(len(kin.v))
+    out = np.ones(len(kin.v))
+    if not len(fc) or not len(kin.v):
+        return out
     ego_now = _ego_box_now(ctx)
-    ego_boxes = _densify(np.concatenate([np.broadcast_to(ego_now, (len(kin.v), 1, 5)), kin.boxes], axis=1),
-                         weights.collision_substeps)
-    obj_boxes = _densify(np.concatenate([fc.current[:, None], fc.boxes], axis=1), weights.collision_substeps)
-    speed = _densify_speed(np.concatenate([np.full((len(kin.v), 1), ctx.ego.speed_mps), kin.v], axis=1),
-                           weights.collision_substeps)
-    hit = overlaps(ego_boxes[:, 1:], obj_boxes[:, 1:])  # [P, T', N]: the current boxes are judged by ``now``
-    if not hit.any():
-        return np.ones(len(kin.v))
-    now = rectangles_overlap(ego_now, fc.current)
-    hit &= ~now[None, None, :]
-    # each object's first contact decides (afterwards the boxes pass through each other in the forecast)
-    ip, io = np.nonzero(hit.any(axis=1))
-    it = np.argmax(hit[ip, :, io], axis=1)
-    ego = ego_boxes[ip, it + 1]
-    obj = obj_boxes[io, it + 1]
+    ego_boxes = np.concatenate([np.broadcast_to(ego_now, (len(kin.v), 1, 5)), kin.boxes], axis=1)  # [P, T+1, 5]
+    obj_boxes = np.concatenate([fc.current[:, None], fc.boxes], axis=1)  # [N, T+1, 5]
+    speed = np.concatenate([np.full((len(kin.v), 1), ctx.ego.speed_mps), kin.v], axis=1)  # [P, T+1]
+    ip, io, ego, obj, v_ego = first_contacts(ego_boxes, obj_boxes, speed, weights.collision_substeps)
+    keep = ~rectangles_overlap(ego_now, fc.current)[io]  # overlapping now: nothing the plan can change
+    ip, io, ego, obj, v_ego = ip[keep], io[keep], ego[keep], obj[keep], v_ego[keep]
     rel = obj[:, :2] - ego[:, :2]
     along = np.cos(ego[:, 2]) * rel[:, 0] + np.sin(ego[:, 2]) * rel[:, 1]  # object centre ahead of the ego's (+)
-    v_ego = speed[ip, it + 1]
     standing = v_ego < weights.standing_mps
     same_way = np.abs(wrap_angle(obj[:, 2] - ego[:, 2])) < weights.rear_end_heading_rad
     rear_ended = (along < 0.0) & same_way & (v_ego <= fc.speed_mps[io])
     fault = ~(standing | rear_ended)
-    out = np.ones(len(kin.v))
     out[ip[fault]] = 0.0
     return out
 
 
-def _densify(boxes: np.ndarray, substeps: int) -> np.ndarray:
-    """Boxes ``[M, K, 5]`` at K equally spaced times -> ``[M, (K - 1) * substeps + 1, 5]`` (position and yaw
-    interpolated linearly, the shortest way round; sizes kept)."""
-    if substeps <= 1:
-        return boxes
-    frac = (np.arange(substeps) / substeps)[None, None, :, None]  # [1, 1, s, 1]
-    a, b = boxes[:, :-1, None], boxes[:, 1:, None]  # [M, K - 1, 1, 5]
+def first_contacts(ego_boxes: np.ndarray, obj_boxes: np.ndarray, speed_mps: np.ndarray,
+                   substeps: int) -> tuple[np.ndarray, ...]:
+    """Each (proposal, object) pair's first contact after now, between the samples too.
+
+    ``ego_boxes [P, K, 5]``, ``obj_boxes [N, K, 5]`` at the same K times (index 0 = now, not tested), the ego
+    ``speed_mps [P, K]``. Inside each interval the boxes move linearly and are tested at ``substeps`` fractions
+    (1 = the samples only). Only pairs whose bounding circles come close enough during an interval (closest
+    approach of the linearly moving centres) are tested, so the sub-step tests cost little.
+    Returns ``ip, io [C]`` (the pairs that touch), the ego and object boxes ``[C, 5]`` and the ego speed ``[C]`` at
+    first contact.
+    """
+    dx = ego_boxes[:, None, :, 0] - obj_boxes[None, :, :, 0]  # [P, N, K]; x and y apart: contiguous and fast
+    dy = ego_boxes[:, None, :, 1] - obj_boxes[None, :, :, 1]
+    x0, y0 = dx[..., :-1], dy[..., :-1]
+    mx, my = dx[..., 1:] - x0, dy[..., 1:] - y0  # change of the offset over each interval
+    u = np.clip(-(x0 * mx + y0 * my) / np.maximum(mx * mx + my * my, 1e-12), 0.0, 1.0)
+    closest = np.hypot(x0 + u * mx, y0 + u * my)  # [P, N, K - 1]
+    reach = 0.5 * (np.hypot(ego_boxes[:, None, 1:, 3], ego_boxes[:, None, 1:, 4])
+                   + np.hypot(obj_boxes[None, :, 1:, 3], obj_boxes[None, :, 1:, 4]))
+    ip, io, ik = np.nonzero(closest <= reach)
+    empty = np.zeros(0, dtype=int)
+    if not len(ip):
+        return empty, empty, np.zeros((0, 5)), np.zeros((0, 5)), np.zeros(0)
+    frac = np.arange(1, substeps + 1) / substeps  # [S]: the interval's end is the next sample
+    ego = _lerp_boxes(ego_boxes[ip, ik], ego_boxes[ip, ik + 1], frac)  # [C, S, 5]
+    obj = _lerp_boxes(obj_boxes[io, ik], obj_boxes[io, ik + 1], frac)
+    touch = rectangles_overlap(ego, obj)  # [C, S]
+    hit = touch.any(axis=1)
+    if not hit.any():
+        return empty, empty, np.zeros((0, 5)), np.zeros((0, 5)), np.zeros(0)
+    ip, io, ik, touch, ego, obj = ip[hit], io[hit], ik[hit], touch[hit], ego[hit], obj[hit]
+    js = np.argmax(touch, axis=1)
+    when = ik * substeps + js  # sub-step index of the contact: the smallest one per pair decides
+    order = np.lexsort((when, io, ip))
+    ip, io, ik, js, ego, obj = ip[order], io[order], ik[order], js[order], ego[order], obj[order]
+    first = np.ones(len(ip), dtype=bool)
+    first[1:] = (ip[1:] != ip[:-1]) | (io[1:] != io[:-1])
+    ip, io, ik, js, ego, obj = ip[first], io[first], ik[first], js[first], ego[first], obj[first]
+    rows = np.arange(len(ip))
+    v = speed_mps[ip, ik] + frac[js] * (speed_mps[ip, ik + 1] - speed_mps[ip, ik])
+    return ip, io, ego[rows, js], obj[rows, js], v
+
+
+def _lerp_boxes(a: np.ndarray, b: np.ndarray, frac: np.ndarray) -> np.ndarray:
+    """Boxes ``[C, 5]`` -> ``[C, S, 5]`` at fractions ``frac [S]`` from ``a`` to ``b`` (yaw the shortest way round,
+    sizes of ``a``)."""
     step = b - a
-    step[..., 2] = wrap_angle(step[..., 2])
-    mid = a + frac * step
-    mid[..., 3:] = a[..., 3:]
-    m, k = boxes.shape[:2]
-    return np.concatenate([mid.reshape(m, (k - 1) * substeps, 5), boxes[:, -1:]], axis=1)
-
-
-def _densify_speed(v: np.ndarray, substeps: int) -> np.ndarray:
-    """Speeds ``[M, K]`` -> ``[M, (K - 1) * substeps + 1]``, linearly, as :func:`_densify`."""
-    if substeps <= 1:
-        return v
-    frac = (np.arange(substeps) / substeps)[None, None, :]
-    mid = v[:, :-1, None] + frac * (v[:, 1:, None] - v[:, :-1, None])
-    return np.concatenate([mid.reshape(len(v), -1), v[:, -1:]], axis=1)
+    step[:, 2] = wrap_angle(step[:, 2])
+    out = a[:, None] + frac[None, :, None] * step[:, None]
+    out[..., 3:] = a[:, None, 3:]
+    return out
 
 
 def drivable_area(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) -> np.ndarray:
