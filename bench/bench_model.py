@@ -138,10 +138,7 @@ def suite_rows(repeats: int, results_path: Path) -> None:
             suite.add(rows, "BEV rasterization", cfg_name, "ms", {"torch": stack["raster_ms"]}, "runtime-independent")
             for stage, values in stages.items():
                 suite.add(rows, stage, cfg_name, "ms", *suite.stage_columns(values))
-            suite.add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"],
-                      "raster+states+planner+gate+MPC")
-            suite.add(rows, "full stack (in-process)", cfg_name, "Hz",
-                      {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
+            suite.add_stack_rows(rows, cfg_name, stack)
             cfg = suite.ModelConfig.from_bev_config(suite.bev_presets.bev_preset(suite.CONFIGS[cfg_name]), cfg_name)
             extra[f"soft_vi_bound_{cfg_name}"] = suite.vi_bound_row(cfg, suite.vi_measured_ms(stages))
         for cfg_name in suite.CONFIGS:  # the soft VI's backward is in every training step too

@@ -61,6 +61,8 @@ TARGETS = {  # (row, config) -> (runtime, bound, unit, "max" | "min")
     ("full stack (in-process)", "default", "torch"): (20.0, "Hz", "min"),
     ("full stack (in-process)", "default", "onnx"): (20.0, "Hz", "min"),
     ("full stack (in-process)", "default", "int8"): (50.0, "Hz", "min"),
+    ("full stack hybrid (in-process)", "default", "torch"): (20.0, "Hz", "min"),
+    ("full stack hybrid (in-process)", "default", "onnx"): (20.0, "Hz", "min"),
     ("model (whole graph)", "paper", "torch"): (100.0, "ms", "max"),
     ("model (whole graph)", "paper", "onnx"): (100.0, "ms", "max"),
     ("model (whole graph)", "paper", "int8"): (100.0, "ms", "max"),
@@ -246,26 +248,32 @@ def make_backends(checkpoint: Path, split: bool = True) -> dict[str, object]:
 
 
 def bench_full_stack(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str, float]:
-    """Median ms of raster + states + planner (+ safety gate) + one MPC solve, per runtime (no DDS)."""
+    """Median ms of raster + states + planner (+ safety gate) + one MPC solve, per runtime (no DDS): ``stack_ms``
+    with the VTT gate (``mode="vtt"``), ``hybrid_stack_ms`` with planner_node's default, the hybrid planner
+    (proposals scored with the learned cost maps; same scene, 60+ objects), interleaved in one loop."""
     inputs = busy_inputs(CONFIGS[cfg_name])
     rasterizer = BevRasterizer(inputs.cfg)
     scene, _ = inputs.scene(10 * S)
     backends = make_backends(checkpoint)
     pipelines = {rt: PlanningPipeline(b, inputs.cfg) for rt, b in backends.items()}
+    pipelines.update({f"{rt}+hybrid": PlanningPipeline(b, inputs.cfg, mode="hybrid") for rt, b in backends.items()})
     controller = MpcController()
+    objects = scene.object_frames[0] if scene.object_frames else None
 
     def cycle(pipeline: PlanningPipeline) -> Callable[[], object]:
         def run() -> object:
             raster = rasterizer.rasterize(scene)
             states = state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, inputs.cfg)
             pose = EgoPose(scene.ego.x_m, scene.ego.y_m, scene.ego.yaw_rad)
-            result = pipeline.plan(raster, states, pose, scene.ego.stamp_ns)
+            result = pipeline.plan(raster, states, pose, scene.ego.stamp_ns, objects, scene.lane_map.lane_map,
+                                   scene.route, scene.lights)
             return controller.control(scene.ego, result.trajectory, scene.ego.stamp_ns)
         return run
 
-    stack = interleaved_ms({rt: cycle(p) for rt, p in pipelines.items()}, repeats)
+    both = interleaved_ms({rt: cycle(p) for rt, p in pipelines.items()}, repeats)
     raster_ms = interleaved_ms({"raster": lambda: rasterizer.rasterize(scene)}, repeats)["raster"]
-    return {"stack_ms": stack, "raster_ms": raster_ms}
+    return {"stack_ms": {rt: both[rt] for rt in backends},
+            "hybrid_stack_ms": {rt: both[f"{rt}+hybrid"] for rt in backends}, "raster_ms": raster_ms}
 
 
 def bench_training(cfg_name: str, batch_size: int, repeats: int) -> float:
@@ -621,12 +629,21 @@ def run_config(cfg_name: str, folder: Path, repeats: int, rows: list[dict], extr
     add(rows, "BEV rasterization", cfg_name, "ms", {"torch": stack["raster_ms"]}, "runtime-independent")
     for stage, values in stages.items():
         add(rows, stage, cfg_name, "ms", *stage_columns(values))
-    add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"], "raster+states+planner+gate+MPC")
-    add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
+    add_stack_rows(rows, cfg_name, stack)
     if replay:
         add_replay_rows(rows, extra, cfg_name, checkpoint, stages["model (whole graph)"])
     cfg = ModelConfig.from_bev_config(bev_presets.bev_preset(CONFIGS[cfg_name]), cfg_name)
     extra[f"soft_vi_bound_{cfg_name}"] = vi_bound_row(cfg, vi_measured_ms(stages))
+
+
+def add_stack_rows(rows: list[dict], cfg_name: str, stack: dict) -> None:
+    """The in-process full-stack rows (ms and Hz) of :func:`bench_full_stack`: VTT + gate and hybrid."""
+    add(rows, "full stack (in-process)", cfg_name, "ms", stack["stack_ms"], "raster+states+planner+gate+MPC")
+    add(rows, "full stack (in-process)", cfg_name, "Hz", {rt: 1e3 / v for rt, v in stack["stack_ms"].items()})
+    add(rows, "full stack hybrid (in-process)", cfg_name, "ms", stack["hybrid_stack_ms"],
+        "raster+states+model+hybrid proposals/scoring+MPC (planner_node's default backend)")
+    add(rows, "full stack hybrid (in-process)", cfg_name, "Hz",
+        {rt: 1e3 / v for rt, v in stack["hybrid_stack_ms"].items()})
 
 
 REPLAY_ROWS = ("input stamp -> plan (stack, DDS)", "replay throughput", "replay overhead beyond inference",
