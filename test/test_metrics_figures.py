@@ -120,3 +120,22 @@ def test_figures_carry_a_start_marker_direction_arrows_and_a_cost_colour_bar(tmp
     frame_figure(tmp_path / "frame.png", raster, CFG, out)
     labels = [a.get_ylabel() for a in saved[-1].axes]
     assert "cost (0..1)" in labels and len(saved[-1].axes) == 3 + 12 + 1  # panels, thumbnails, one colour bar
+
+
+def test_frame_figure_draws_the_hybrid_candidates_coloured_by_score_and_the_winner(tmp_path, monkeypatch):
+    import vtt_ros.metrics.figures as figures
+
+    saved = []
+    real_save = figures._save
+    monkeypatch.setattr(figures, "_save", lambda fig, path, dpi: saved.append(fig) or real_save(fig, path, dpi))
+    raster = BevRasterizer(CFG).rasterize(BevScene(ego=ex.ego_approaching(),
+                                                   lane_map=PreparedMap(ex.intersection_map())))
+    trajs = np.stack([np.stack([v * T, 0.0 * T, 0.0 * T, np.full_like(T, v)], axis=1) for v in (2.0, 5.0, 8.0)])
+    candidates = figures.Candidates(trajs, np.array([0.2, 0.9, 0.5]), winner=1)
+    path = frame_figure(tmp_path / "frame.png", raster, CFG, candidates=candidates)
+    assert _is_png(path)
+    bev = saved[-1].axes[0]
+    winner = [line for line in bev.get_lines() if line.get_label().startswith("hybrid winner")]
+    assert len(winner) == 1 and winner[0].get_linewidth() > 2.0
+    np.testing.assert_allclose(winner[0].get_xydata()[1:], figures.ego_to_pixel(trajs[1, :, :2], CFG))
+    assert len(bev.get_lines()) == 3  # two losers + the winner (no plan, no expert given)

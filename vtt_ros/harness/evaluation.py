@@ -18,6 +18,8 @@ import numpy as np
 from tqdm import tqdm
 
 from vtt_ros.bev import bev_preset
+from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.states import EgoPose
 from vtt_ros.geometry import arc_lengths, point_at, project, world_to_ego, wrap_angle
 from vtt_ros.harness.runner import (
     Harness,
@@ -30,12 +32,13 @@ from vtt_ros.harness.runner import (
 )
 from vtt_ros.logs.reader import LogData, LogError, read_log
 from vtt_ros.metrics.closed_loop import ClosedLoopEpisode, evaluate_episode
-from vtt_ros.metrics.figures import episode_figure, frame_figure, scenario_bars
+from vtt_ros.metrics.figures import Candidates, episode_figure, frame_figure, scenario_bars
 from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, csv_table, markdown_table, summary_markdown, write_report
 from vtt_ros.metrics.score import score
 from vtt_ros.model.grid import GridGeometry
 from vtt_ros.model.targets import footprint_targets
+from vtt_ros.planning.pipeline import PlanningPipeline
 from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.scene import EgoState, Route, Trajectory
 from vtt_ros.train.dataset import unpack_occupancy
@@ -245,9 +248,29 @@ def _frame_figures(evaluation: Evaluation, logs: list[Path], figures_dir: Path) 
             continue
         i = len(samples["stamp_ns"]) // 2
         output = backend.infer(samples["bev"][i], samples["states"][i])
+        candidates = _hybrid_candidates(backend, evaluation.bev_cfg, log, samples, i)
         paths.append(frame_figure(figures_dir / f"frame_{log_path.name}.png", samples["bev"][i], evaluation.bev_cfg,
-                                  output, samples["future"][i], title=f"{log_path.name} t={i * 0.5 + 2:.1f} s"))
+                                  output, samples["future"][i], title=f"{log_path.name} t={i * 0.5 + 2:.1f} s",
+                                  candidates=candidates))
     return paths
+
+
+def _hybrid_candidates(backend: TorchBackend, bev_cfg: BevConfig, log: LogData, samples: dict,
+                       i: int) -> Candidates | None:
+    """The hybrid planner's proposals and scores at sample ``i`` (the log's newest inputs at its stamp)."""
+    stamp = int(samples["stamp_ns"][i])
+    pose = samples["pose"][i]
+
+    def newest(frames: list) -> object | None:
+        before = [f for f in frames if f.stamp_ns <= stamp]
+        return before[-1] if before else None
+
+    pipeline = PlanningPipeline(backend, bev_cfg, mode="hybrid")
+    result = pipeline.plan(samples["bev"][i], samples["states"][i], EgoPose(*map(float, pose[:3])), stamp,
+                           newest(log.objects), log.lane_map, log.route, newest(log.lights))
+    if result.hybrid is None:
+        return None
+    return Candidates(result.hybrid.candidates, result.hybrid.total, result.hybrid.index)
 
 
 def write_open_loop_report(out: Path, open_loop: dict[str, dict[str, float]]) -> str:

@@ -6,6 +6,7 @@ Every function saves a PNG and returns its path.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -27,6 +28,16 @@ PLAN_STYLE = {"color": "cyan", "marker": "o", "markersize": 3, "linewidth": 1.5,
 EXPERT_STYLE = {"color": "orange", "marker": "x", "markersize": 3, "linewidth": 1.5, "label": "expert future"}
 
 
+@dataclass
+class Candidates:
+    """The hybrid planner's proposals of one frame, as the frame figure draws them: ``trajectories [P, T, >=2]``
+    (ego frame, m), ``total [P]`` scores (0..1), ``winner`` the index of the selected one."""
+
+    trajectories: np.ndarray
+    total: np.ndarray
+    winner: int
+
+
 class PlanOutput(Protocol):
     """What ``frame_figure`` draws of a plan: the fields of ``vtt_ros.planning.backends.BackendOutput`` (named
     here, not imported: the metrics sit below the planning layer)."""
@@ -39,14 +50,16 @@ class PlanOutput(Protocol):
 
 
 def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: PlanOutput | None = None,
-                 expert_ego: np.ndarray | None = None, title: str = "", dpi: int = 100) -> Path:
+                 expert_ego: np.ndarray | None = None, title: str = "", dpi: int = 100,
+                 candidates: Candidates | None = None) -> Path:
     """BEV, max over the cost maps and the route SVF, each with the plan and the expert future; the cost maps
-    one by one underneath.
+    one by one underneath. With ``candidates`` the BEV panel also shows every hybrid proposal coloured by its
+    total score (dark: low, bright: high) and the winner wide.
 
     Args:
         raster: ``uint8 [C, H, W]`` BEV; output: the backend's plan (``trajectory_ego [T, 4]``), cost maps
         ``[T, h, w]`` and route SVF ``[h', w']`` (either may be None); expert_ego: ``[T, >=2]`` ego-frame
-        expert waypoints (m).
+        expert waypoints (m); candidates: ``trajectories [P, T, >=2]`` ego frame (m), ``total [P]``, ``winner``.
     """
     costs = None if output is None else output.cost_maps
     plan = None if output is None else output.trajectory_ego
@@ -65,6 +78,8 @@ def frame_figure(path: Path, raster: np.ndarray, cfg: BevConfig, output: PlanOut
                "cost maps (max over t)", rgb)
     _draw_grid(top[2], None if output is None else output.route_svf, output.svf_stride_px if output else 1, cfg,
                "route SVF", rgb)
+    if candidates is not None:
+        _draw_candidates(top[0], candidates, cfg)
     for ax in top:
         _draw_paths(ax, plan, expert_ego, cfg)
         ax.set_xlim(-0.5, cfg.width_px - 0.5)
@@ -105,6 +120,21 @@ def _draw_grid(ax: Axes, values: np.ndarray | None, stride_px: float, cfg: BevCo
         ax.text(0.5, 0.5, "n/a", transform=ax.transAxes, ha="center", va="center", color="gray")
     ax.set_title(title, fontsize=fontsize)
     return image
+
+
+def _draw_candidates(ax: Axes, candidates: Candidates, cfg: BevConfig) -> None:
+    """Each proposal a thin line coloured by its total score on 0..1 (viridis), the winner wide in red."""
+    colours = plt.get_cmap("viridis")
+    trajs = np.asarray(candidates.trajectories)
+    for k in np.argsort(candidates.total):  # best drawn last, on top
+        if k == candidates.winner:
+            continue
+        pix = ego_to_pixel(np.vstack([[0.0, 0.0], trajs[k, :, :2]]), cfg)
+        ax.plot(pix[:, 0], pix[:, 1], color=colours(float(np.clip(candidates.total[k], 0.0, 1.0))),
+                linewidth=0.7, alpha=0.8)
+    pix = ego_to_pixel(np.vstack([[0.0, 0.0], trajs[candidates.winner, :, :2]]), cfg)
+    ax.plot(pix[:, 0], pix[:, 1], color="red", linewidth=2.5, alpha=0.9,
+            label=f"hybrid winner ({len(trajs)} proposals)")
 
 
 def _draw_paths(ax: Axes, plan: np.ndarray | None, expert: np.ndarray | None, cfg: BevConfig) -> None:
