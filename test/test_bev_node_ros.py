@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections import Counter
 from pathlib import Path as FsPath
 
 import numpy as np
@@ -76,7 +77,7 @@ class Harness(ClientNode):
 def running(tmp_path_factory):
     log = tmp_path_factory.mktemp("bev_node") / "bev_node.log"
     params_file = FsPath(__file__).resolve().parents[1] / "params" / "bev.yaml"
-    proc = start_node("vtt_ros.nodes.bev_node", {"trigger": "odometry", "max_odometry_age_s": 5.0}, log, params_file)
+    proc = start_node("vtt_ros.nodes.bev_node", {"max_odometry_age_s": 5.0}, log, params_file)  # default trigger
     harness = Harness()
     try:
         harness.publish_static()
@@ -115,6 +116,38 @@ def test_image_and_states_are_paired_and_shaped(running):
     assert values[0] == pytest.approx(examples.ego_approaching().speed_mps)
     assert (pose.x_m, pose.y_m) == pytest.approx((examples.ego_approaching().x_m, examples.ego_approaching().y_m))
     assert raster[10].max() == 255 and raster[0].max() == 255 and raster[11].max() == 255  # ego, drivable, goal
+
+
+def test_every_odometry_stamp_yields_exactly_one_frame(running):
+    """The default trigger at ~20 Hz: perception before its odometry, perception after it, and the next odometry
+    overtaking a stamp whose perception never came: each stamp is drawn once, none is lost or drawn twice."""
+    _, harness, _ = running
+    spin_until(harness.executor, lambda: False, 0.3)
+
+    def send(stamp: int, odometry_first: bool = False, perception: bool = True) -> None:
+        odom = ma.ego_to_odometry(examples.ego_approaching(stamp), F)
+        if odometry_first:
+            harness.odom_pub.publish(odom)
+        if perception:
+            harness.objects_pub.publish(ma.objects_to_markers(examples.traffic(stamp, 0.0), F))
+            harness.lights_pub.publish(ma.lights_to_markers(examples.lights(stamp), F))
+        if not odometry_first:
+            harness.odom_pub.publish(odom)
+
+    sent: list[int] = []
+    for _ in range(15):
+        for odometry_first, perception in ((False, True), (True, True), (True, False), (True, True)):
+            sent.append(harness.now_ns())
+            send(sent[-1], odometry_first, perception)
+            spin_until(harness.executor, lambda: False, 0.05 if perception else 0.02)
+
+    def drawn() -> list[int]:
+        return [ma.stamp_to_ns(i.header.stamp) for i in harness.images]
+
+    spin_until(harness.executor, lambda: set(sent) <= set(drawn()), 10.0)
+    counts = Counter(s for s in drawn() if s in set(sent))
+    assert [s for s in sent if counts[s] != 1] == [], f"stamps not drawn exactly once: {len(sent) - len(counts)} " \
+        f"lost, {sum(c > 1 for c in counts.values())} twice, of {len(sent)}"
 
 
 def test_a_viewer_gets_the_bev_rendered_as_rgb8_for_the_same_stamp(running):

@@ -4,6 +4,10 @@ Subscribes ``/map/lanes``, ``/planning/route`` (transient-local), ``/perception/
 ``/perception/traffic_lights``, ``/localization/odometry``; publishes ``/planning/bev`` (sensor_msgs/Image)
 and ``/planning/bev_states`` (sensor_msgs/JointState) with identical headers. All math is in vtt_ros.bev.
 
+Trigger: one frame per new odometry stamp, drawn once the perception and lights of that stamp are in
+(``trigger: odometry``, the default: no frame lost at any input rate); ``trigger: timer`` draws the newest odometry
+at ``raster_rate_hz`` instead, to thin out a faster odometry stream (at matched rates it aliases and loses frames).
+
 Time: inputs stamped more than ``max_future_s`` ahead of the node clock are refused; a jump of the ROS clock by
 more than ``time_jump_s`` (``use_sim_time``: a bag replayed again or looped), or an input older than the cache
 while the cache lies ahead of the clock, resets the stamped caches (ego, lights, object history) so that the
@@ -49,9 +53,11 @@ PARAMETERS: ParameterTable = {
     # not "rate_hz": params files apply to every node of vtt-stack, and controller_node.rate_hz differs
     "raster_rate_hz": Param(10.0, "BEV frames per second with trigger=timer, Hz (a change restarts the timer)",
                             (0.1, 100.0)),
-    "trigger": Param("timer", "'timer': draw at raster_rate_hz; 'odometry': draw for every new odometry message, "
-                     "once the perception and lights of the same stamp are in (or sync_timeout_s passed)",
-                     choices=("timer", "odometry")),
+    "trigger": Param("odometry", "'odometry': draw one frame for every new odometry stamp, once the perception and "
+                     "lights of that stamp are in (or sync_timeout_s passed, or the next odometry came); 'timer': "
+                     "draw the newest odometry at raster_rate_hz, to thin out odometry that comes faster than the "
+                     "planner needs (at matched rates a timer aliases: stamps that fall into one period are lost)",
+                     choices=("odometry", "timer")),
     "sync_timeout_s": Param(0.2, "trigger=odometry: wall time to wait for same-stamp perception before drawing "
                             "without it, s", (0.0, 5.0)),
     "map_frame": Param("map", "fixed frame every input must be in (REP 105); other frames are rejected"),
@@ -212,6 +218,7 @@ class BevNode(Node):
             ego = ma.ego_from_odometry(msg, self.param("map_frame"), self.param("base_frame"))
         except ma.AdapterError as err:
             return self._warn(f"odometry rejected: {err}")
+        self._flush_pending(ego.stamp_ns)
         warning = self.inputs.update_ego(ego, self._now_ns())
         self._warn(warning)
         self._now_ns()  # log a reset the update itself made
@@ -227,6 +234,16 @@ class BevNode(Node):
         # before the perception of stamp t. Wait for it (ExactTime-like), but never longer than sync_timeout_s.
         if self._pending_since_ns is not None and self.inputs.inputs_caught_up() and self.publish_frame():
             self._done_pending()
+
+    def _flush_pending(self, next_stamp_ns: int) -> None:
+        """A newer odometry came while a frame still waits for its perception: draw that frame now with what is
+        in (as sync_timeout_s would), so that every odometry stamp yields its frame; the cache keeps only the
+        newest ego, so waiting longer would lose the older stamp."""
+        pending = self.inputs.ego
+        if self._pending_since_ns is None or pending is None or next_stamp_ns <= pending.stamp_ns:
+            return
+        self.publish_frame()
+        self._done_pending()  # drawn, or not drawable (no map, stale): the newer stamp replaces it either way
 
     def _done_pending(self) -> None:
         self._pending_since_ns = None
