@@ -48,9 +48,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "bev_node = vtt_ros.nodes.bev_node:main",
-            "controller_node = vtt_ros.nodes.controller_node:main",
-            "planner_node = vtt_ros.nodes.planner_node:main",
+            "bev_node = vtt_ros.nodes.node_help:bev_node",
+            "controller_node = vtt_ros.nodes.node_help:controller_node",
+            "planner_node = vtt_ros.nodes.node_help:planner_node",
             "vtt-stack = vtt_ros.nodes.stack:main",
             "vtt-replay = vtt_ros.harness.cli:main",
             "vtt-play = vtt_ros.harness.play:main",

@@ -8,6 +8,7 @@ import importlib
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -132,6 +133,31 @@ def test_node_help_lists_its_parameters_with_defaults_and_ranges(node):
             assert f"range [{param.range[0]}, {param.range[1]}]" in line
         for choice in param.choices:
             assert choice in line
+
+
+@pytest.mark.parametrize("node", ["bev_node", "planner_node", "controller_node"])
+def test_node_console_script_answers_help_without_importing_the_node(node):
+    """The console script (setup.py -> vtt_ros.nodes.node_help) prints the same help as the node module, listing
+    every parameter, from the generated copy of the tables: no rclpy, torch, numpy or node module imported."""
+    code = (f"import sys\nfrom vtt_ros.nodes import node_help\ntry:\n    node_help.{node}()\n"
+            f"except SystemExit:\n    pass\n"
+            f"print('IMPORTED', sorted(x for x in {HEAVY + ('numpy', 'vtt_ros.nodes.' + node)!r} if x in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    text, imported = result.stdout.rsplit("IMPORTED ", 1)
+    assert imported.strip() == "[]", f"{node} --help imported {imported.strip()}"
+    full = subprocess.run([sys.executable, "-m", f"vtt_ros.nodes.{node}", "--help"], capture_output=True, text=True,
+                          timeout=60)
+    assert full.returncode == 0, full.stderr
+    assert text.replace("usage: -c", f"usage: {node}") == full.stdout
+    names = {line.split(" (")[0].strip() for line in text.splitlines() if line.startswith("  ") and " (" in line}
+    assert set(importlib.import_module(f"vtt_ros.nodes.{node}").PARAMETERS) <= names
+
+
+def test_node_console_scripts_are_the_light_entry_points():
+    text = (Path(__file__).resolve().parents[1] / "setup.py").read_text()
+    for node in ("bev_node", "planner_node", "controller_node"):
+        assert f'"{node} = vtt_ros.nodes.node_help:{node}"' in text
 
 
 def test_an_undeclared_parameter_is_refused_with_its_name_and_a_suggestion():

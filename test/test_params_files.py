@@ -10,8 +10,9 @@ import pytest
 from vtt_ros.bev import BevConfig, BevInputLimits, bev_preset
 from vtt_ros.control import ControlInputLimits, MpcConfig
 from vtt_ros.nodes import bev_node, controller_node, planner_node
+from vtt_ros.nodes.node_help import HELP_TABLES
 from vtt_ros.nodes.params import bev_config_from_values, check_choices, read_config, unbound_fields
-from vtt_ros.nodes.write_params import FILES, render
+from vtt_ros.nodes.write_params import FILES, render, render_help
 from vtt_ros.planning.safety import SafetyLimits
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, read_checkpoint
 
@@ -22,6 +23,11 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_params_file_is_what_write_params_generates(name):
     assert (ROOT / "params" / name).read_text() == render(name), \
         f"params/{name} is out of sync with its table: run `python -m vtt_ros.nodes.write_params`"
+
+
+def test_the_help_copy_of_the_tables_is_what_write_params_generates():
+    assert HELP_TABLES.read_text() == render_help(), \
+        f"{HELP_TABLES.name} is out of sync with the tables: run `python -m vtt_ros.nodes.write_params`"
 
 
 @pytest.mark.parametrize("config, table", [

@@ -5,8 +5,9 @@ Subscribes ``/map/lanes``, ``/planning/route`` (transient-local), ``/perception/
 and ``/planning/bev_states`` (sensor_msgs/JointState) with identical headers. All math is in vtt_ros.bev.
 
 Trigger: one frame per new odometry stamp, drawn once the perception and lights of that stamp are in
-(``trigger: odometry``, the default: no frame lost at any input rate); ``trigger: timer`` draws the newest odometry
-at ``raster_rate_hz`` instead, to thin out a faster odometry stream (at matched rates it aliases and loses frames).
+(``trigger: odometry``, the default: no stamp is skipped, whatever the input rate); ``trigger: timer`` draws
+the newest odometry at ``raster_rate_hz`` instead, to thin out a faster odometry stream (at matched rates a
+timer aliases: it loses frames).
 
 Time: inputs stamped more than ``max_future_s`` ahead of the node clock are refused; a jump of the ROS clock by
 more than ``time_jump_s`` (``use_sim_time``: a bag replayed again or looped), or an input older than the cache

@@ -156,35 +156,28 @@ def explain_undeclared_parameters(node: Node) -> None:
     node._check_undeclared_parameters = types.MethodType(check, node)
 
 
-def node_help_epilog(node_factory: Callable[[], Node]) -> str:
-    """The parameter list for a node's ``--help``: the ``PARAMETERS`` table of the module that defines the node
-    class (every node shell declares its parameters there, vtt_ros.nodes.params), plus how to set them."""
-    from vtt_ros.dds import PROFILE_ENV
-    from vtt_ros.nodes.params import parameters_help
+def _help_rows(node_factory: Callable[[], Node]) -> list[dict[str, str]] | None:
+    """The ``--help`` rows of the ``PARAMETERS`` table of the module that defines the node class (every node shell
+    declares its parameters there, vtt_ros.nodes.params); None without one."""
+    from vtt_ros.nodes.params import help_rows
 
     table = getattr(sys.modules.get(getattr(node_factory, "__module__", ""), None), "PARAMETERS", None)
-    text = "ROS arguments follow --ros-args, e.g. --ros-args --params-file params/bev.yaml -p name:=value\n" \
-           f"DDS: uses the SHM-only Fast DDS profile unless {PROFILE_ENV} is already set."
-    if table:
-        text = ("parameters (name (type) = default, range or choices; set with -p name:=value, a params file, or at "
-                "run time):\n" + parameters_help(table) + "\n\n" + text)
-    return text
+    return help_rows(table) if table else None
 
 
 def run_node(node_factory: Callable[[], Node], args: list[str] | None = None, description: str = "") -> None:
     """Jazzy-style main: parse --help, confine DDS, init, spin until Ctrl-C / shutdown, always clean up."""
-    import argparse
-
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
 
     from vtt_ros.dds import confine_this_process
+    from vtt_ros.nodes.node_help import build_parser
 
     argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(
-        prog=Path(argv[0]).name.removesuffix(".py"), description=description.replace("``", ""),  # no RST markup
-        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=node_help_epilog(node_factory))
+    # the console scripts answer --help before importing the node (vtt_ros.nodes.node_help); this is the same help
+    # from the live table, for ``python -m vtt_ros.nodes.<node>``
+    parser = build_parser(Path(argv[0]).name.removesuffix(".py"), description, _help_rows(node_factory))
     parser.parse_args(remove_ros_args(argv)[1:])
     confine_this_process()
     rclpy.init(args=argv)

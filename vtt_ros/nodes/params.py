@@ -190,16 +190,21 @@ def params_yaml(table: ParameterTable, header: list[str], values: Mapping[str, A
     return "\n".join(lines) + "\n"
 
 
-def parameters_help(table: ParameterTable, width: int = 110) -> str:
-    """The parameters of ``table`` for a node's ``--help``: one entry per parameter, ``name (type) = default``
-    with the range or the choices, then the description (indented, wrapped to ``width``)."""
-    import textwrap
-
-    lines = []
+def help_rows(table: ParameterTable) -> list[dict[str, str]]:
+    """The parameters of ``table`` as a node's ``--help`` lists them (vtt_ros.nodes.node_help): name, type,
+    default as in a params file, the range or the choices, and the description; all strings (JSON-ready)."""
+    rows = []
     for name, param in table.items():
-        kind = type(param.default).__name__
         bounds = f"  range [{param.range[0]}, {param.range[1]}]" if param.range else \
             (f"  one of {' | '.join(param.choices)}" if param.choices else "")
-        lines.append(f"  {name} ({kind}) = {yaml_value(param.default)}{bounds}")
-        lines += textwrap.wrap(param.description, width, initial_indent="      ", subsequent_indent="      ")
-    return "\n".join(lines)
+        rows.append({"name": name, "type": type(param.default).__name__, "default": yaml_value(param.default),
+                     "bounds": bounds, "description": param.description})
+    return rows
+
+
+def parameters_help(table: ParameterTable) -> str:
+    """The parameters of ``table`` for a node's ``--help``: one entry per parameter, ``name (type) = default``
+    with the range or the choices, then the description (indented, wrapped)."""
+    from vtt_ros.nodes.node_help import format_parameters
+
+    return format_parameters(help_rows(table))

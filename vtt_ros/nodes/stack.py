@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vtt_ros.cli_format import HelpFormatter
+from vtt_ros.nodes.node_help import split_ros_args
 
 DEFAULT_FILES = ("bev.yaml", "bev_fast.yaml", "planner.yaml", "controller.yaml")
 CONTROLLER = "controller_node"
@@ -56,23 +57,6 @@ def params_dir() -> Path:
         if all((candidate / name).is_file() for name in DEFAULT_FILES):
             return candidate
     raise FileNotFoundError(f"no vtt_ros params directory among {[str(c) for c in candidates]}")
-
-
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """``argv`` (without the program name) -> (own arguments, ROS arguments): as rcl reads them, every
-    ``--ros-args`` starts ROS arguments up to a ``--`` or the end (rclpy-free, so that --help stays fast)."""
-    own, ros = [], []
-    in_ros = False
-    for arg in argv:
-        if arg == "--ros-args":
-            in_ros = True
-        elif in_ros and arg == "--":
-            in_ros = False
-        elif in_ros:
-            ros.append(arg)
-        else:
-            own.append(arg)
-    return own, ros
 
 
 def build_parser() -> argparse.ArgumentParser:
