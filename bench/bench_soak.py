@@ -26,12 +26,15 @@ import argparse
 import json
 import os
 import platform
+import re
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from rclpy.qos import QoSProfile
 
 import msg_adapters as ma
 from bench.bench_stack_latency import VEHICLE_OUTPUTS, publish_frame, stack_options
@@ -39,6 +42,7 @@ from vtt_ros import topics
 from vtt_ros.harness.runner import Harness, StackProcess
 from vtt_ros.logs.reader import read_log
 from vtt_ros.nodes import bev_node, controller_node
+from vtt_ros.nodes.common import throttle_key
 from vtt_ros.units import NS_PER_MS, NS_PER_S
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,6 +99,11 @@ def soak(minutes: float, rate_hz: float, stack_kind: str, trigger: str, bag: Pat
     factory = ma.RclpyFactory()
     command_ns: list[int] = []  # receive wall time of each command
     command_stamps: list[int] = []  # its stamp: the controller's wall clock when it computed it
+    # bev_node's frames, on a deep queue of its own: the harness's stream subscription (depth 10) drops some when
+    # the soak process itself waits for the CPU, and a frame the soak missed is not a frame bev_node lost
+    harness.node.create_subscription(ma.factory.rclpy_class(topics.BEV_STATES.msg_type), topics.BEV_STATES.name,
+                                     lambda m: harness.drawn_stamps.add(ma.stamp_to_ns(m.header.stamp)),
+                                     QoSProfile(depth=1000))
     harness.node.create_subscription(ma.factory.rclpy_class(topics.ACTUATION.msg_type), topics.ACTUATION.name,
                                      lambda m: (command_ns.append(time.time_ns()),
                                                 command_stamps.append(ma.stamp_to_ns(m.header.stamp))), 50)
@@ -133,11 +142,26 @@ def soak(minutes: float, rate_hz: float, stack_kind: str, trigger: str, bag: Pat
         harness.close()
         stack.stop()
     result = summarise(sent, harness, command_ns, rss, alive, folder / "stack.log", rate_hz, stack_kind, trigger)
+    result["warnings"] = warning_kinds(folder / "stack.log")
     result["stages"]["controller"] = controller_stage(sent, harness.plan_received_ns, command_stamps)
     loads = [v for _, v in load]
     result["load_average_1min"] = {"mean": float(np.mean(loads)) if loads else None,
                                    "max": max(loads) if loads else None, "samples": load}
     return result
+
+
+def warning_kinds(stack_log: Path) -> dict[str, dict[str, int]]:
+    """Per node, how often each kind of warning (numbers as ``#``) was logged. The nodes throttle each kind to one
+    line per 2 s, so these are not counts of frames, but a kind that is missing here did not happen: it tells
+    why a stage lost frames."""
+    kinds: dict[str, Counter] = {}
+    if not stack_log.exists():
+        return {}
+    for line in stack_log.read_text(errors="replace").splitlines():
+        match = re.match(r"\[(WARN|ERROR)\] \[[0-9.]+\] \[(\w+)\]: (.*)", line)
+        if match:
+            kinds.setdefault(match[2], Counter())[throttle_key(match[3])] += 1
+    return {node: dict(counter.most_common()) for node, counter in kinds.items()}
 
 
 def stage(name: str, reached: list[int], passed: list[int]) -> dict:
@@ -213,6 +237,9 @@ def print_table(result: dict) -> None:
               f"{result['machine']['cpus']} CPUs")
     print(f"input -> plan: p50 {fmt(lat['p50_ms'])} ms, p95 {fmt(lat['p95_ms'])} ms, p99 {fmt(lat['p99_ms'])} ms, "
           f"max {fmt(lat['max_ms'])} ms; commands {result['commands_per_s']:.1f}/s")
+    for node, kinds in sorted(result.get("warnings", {}).items()):
+        print(f"{node} warnings (log lines, throttled to one per kind per 2 s): "
+              + "; ".join(f"{n} x {kind}" for kind, n in list(kinds.items())[:4]))
     print(f"restarts {result['restarts']}, alive at the end: {result['alive_at_end']}; targets: "
           + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in result["targets_met"].items()))
 
