@@ -21,8 +21,11 @@ from vtt_ros import topics
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-# setup.py's console scripts: name -> module
-SCRIPTS = dict(re.findall(r'"([\w-]+) = ([\w.]+):main"', (ROOT / "setup.py").read_text()))
+# setup.py's console scripts: name -> module (the nodes' scripts answer --help from vtt_ros.nodes.node_help, then
+# run the node module)
+_SETUP = (ROOT / "setup.py").read_text()
+SCRIPTS = {**dict(re.findall(r'"([\w-]+) = ([\w.]+):main"', _SETUP)),
+           **{node: f"vtt_ros.nodes.{node}" for node in re.findall(r'"(\w+) = vtt_ros\.nodes\.node_help:\w+"', _SETUP)}}
 FLAG = re.compile(r"(?<![\w-])(--[a-z0-9][a-z0-9-]*)")
 
 
