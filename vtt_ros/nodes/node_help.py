@@ -3,11 +3,12 @@
 imported, then the node.
 
 Why a copy: the tables take their defaults from the core's config dataclasses, whose modules import numpy, OSQP
-or cv2, and the node modules import rclpy and the message packages: importing them took 0.7-2.6 s on the loaded
-2-core machine, only to print a help. ``vtt_ros/resources/node_parameters.json`` holds each node's description and
-parameter rows; ``python -m vtt_ros.nodes.write_params`` writes it from the tables (with the params files), and
-test/test_params_files.py fails when it is out of sync. ``python -m vtt_ros.nodes.<node> --help`` still builds the
-same help from the live table (test/test_cli_help.py checks that the two are identical).
+or cv2, and the node modules import rclpy and the message packages: importing them took 0.8-1.5 s on the
+2-core machine (2-5 s at load 9), only to print a help (bench/bench_cli_help.py times both paths).
+``vtt_ros/resources/node_parameters.json`` holds each node's description and parameter rows;
+``python -m vtt_ros.nodes.write_params`` writes it from the tables (with the params files), and
+test/test_params_files.py fails when it is out of sync. ``python -m vtt_ros.nodes.<node> --help`` still builds
+the same help from the live table (test/test_cli_help.py checks that the two are identical).
 
 Stdlib only: this module must stay cheap to import.
 """

@@ -201,10 +201,3 @@ def help_rows(table: ParameterTable) -> list[dict[str, str]]:
                      "bounds": bounds, "description": param.description})
     return rows
 
-
-def parameters_help(table: ParameterTable) -> str:
-    """The parameters of ``table`` for a node's ``--help``: one entry per parameter, ``name (type) = default``
-    with the range or the choices, then the description (indented, wrapped)."""
-    from vtt_ros.nodes.node_help import format_parameters
-
-    return format_parameters(help_rows(table))
