@@ -68,10 +68,10 @@ def measure(repeats: int) -> dict:
 
 
 def print_table(result: dict) -> None:
-    print(f"{'command --help':>42} | {'median s':>8} | {'max s':>6} | target < {TARGET_S:g} s")
+    print(f"{'command --help':>46} | {'median s':>8} | {'max s':>6} | target < {TARGET_S:g} s")
     for name, row in result["rows"].items():
         met = "-" if row["target_met"] is None else ("met" if row["target_met"] else "MISSED")
-        print(f"{name:>42} | {row['median_s']:>8.2f} | {row['max_s']:>6.2f} | {met}")
+        print(f"{name:>46} | {row['median_s']:>8.2f} | {row['max_s']:>6.2f} | {met}")
     load = result["load_average_1min"]
     print(f"{result['repeats']} runs each, interleaved; load average (1 min) mean {load['mean']:.1f}, max "
           f"{load['max']:.1f} on {result['machine']['cpus']} CPUs")
