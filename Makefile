@@ -43,6 +43,7 @@ lint: $(DEV_STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench_bev.py
 	$(BIN)/python bench/bench_mpc.py
+	$(BIN)/python bench/bench_cli_help.py
 	OMP_NUM_THREADS=1 $(BIN)/python -m bench.bench_suite
 	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_stack_latency.py --runtime torch int8
 	OMP_NUM_THREADS=1 $(BIN)/python bench/bench_stack_latency.py --harness vehicle --rate-hz 30 \
