@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vtt_ros.scene import LaneMap
 from vtt_ros.sim.net import NetSpec, generate_net, lane_map_from_net, offset_polyline, read_net, sample_net_spec
 from vtt_ros.sim.sumo_env import SimError
 
@@ -141,3 +142,79 @@ def test_mixed_speed_limits_per_street(tmp_path):
         assert all(abs(t.getSpeed() - edge.getSpeed()) < 1e-6 for t in twin)
     lane_map, _ = lane_map_from_net(net)
     assert {round(lane.speed_limit_mps, 2) for lane in lane_map.lanes if not lane.name.startswith(":")} == speeds
+
+
+def _bus_lane_net(tmp_path: Path) -> object:
+    """Two junctions, one two-way street: eastbound has a bus lane (index 0, allow="bus"), a car lane and a
+    lane closed to cars (disallow="passenger"); a sidewalk on the westbound edge."""
+    from vtt_ros.sim.net import _run_tool
+    from vtt_ros.sim.sumo_env import sumo_binary
+
+    (tmp_path / "n.nod.xml").write_text('<nodes><node id="a" x="0" y="0"/><node id="b" x="200" y="0"/>'
+                                        '<node id="c" x="400" y="0"/></nodes>')
+    (tmp_path / "e.edg.xml").write_text(
+        '<edges>'
+        '<edge id="ab" from="a" to="b" numLanes="3" speed="13.89">'
+        '<lane index="0" allow="bus"/><lane index="2" disallow="passenger"/></edge>'
+        '<edge id="bc" from="b" to="c" numLanes="1" speed="13.89"/>'
+        '<edge id="ba" from="b" to="a" numLanes="2" speed="13.89"><lane index="0" allow="pedestrian"/></edge>'
+        '</edges>')
+    out = tmp_path / "bus.net.xml"
+    _run_tool([sumo_binary("netconvert"), "-n", str(tmp_path / "n.nod.xml"), "-e", str(tmp_path / "e.edg.xml"),
+               "--no-warnings", "-o", str(out)], "netconvert")
+    return read_net(out)
+
+
+def test_bus_and_restricted_lanes_are_drivable_area_but_not_lanes(tmp_path):
+    from vtt_ros.geometry import on_road
+
+    net = _bus_lane_net(tmp_path)
+    lane_map, index = lane_map_from_net(net)
+    names = {lane.name for lane in lane_map.lanes}
+    assert "ab_1" in names and "ab_0" not in names and "ab_2" not in names  # planners route on car lanes only
+    assert index.restricted_lanes["ab_0"] == ["bus"]
+    assert "passenger" not in index.restricted_lanes["ab_2"] and "bus" in index.restricted_lanes["ab_2"]
+    assert "ba_0" not in index.restricted_lanes  # a sidewalk is not road surface
+    bus = np.asarray(net.getLane("ab_0").getShape())[:, :2]
+    middle = bus[0] + 0.5 * (bus[-1] - bus[0])
+    width = net.getLane("ab_0").getWidth()
+    points = np.array([middle, middle + [0.0, -0.4 * width], np.asarray(net.getLane("ab_2").getShape())[0, :2]
+                       + [5.0, 0.0]])
+    assert on_road(lane_map, points).all(), "bus lane and restricted lane are road surface"
+    sidewalk = np.asarray(net.getLane("ba_0").getShape())[:, :2].mean(axis=0)
+    assert not on_road(lane_map, sidewalk[None])[0]
+    # the outer road edge (right of the bus lane) is a boundary
+    outer = offset_polyline(bus, -width / 2)
+    assert min(np.min(np.hypot(*(b.points - outer[0]).T)) for b in lane_map.boundaries) < 1e-9
+
+
+def test_conversion_warnings_are_collected_and_logged(tmp_path, caplog):
+    from vtt_ros.sim.net import MapIndex, _add_area
+
+    lane_map, index = LaneMap(), MapIndex()
+    bow_tie = np.array([[0.0, 0.0], [4.0, 4.0], [4.0, 0.0], [0.0, 1.0]])
+    quads = [np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])]
+    _add_area(lane_map, index, bow_tie, "edge x", quads)
+    _add_area(lane_map, index, np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), "junction j")
+    assert len(lane_map.drivable_areas) == 1 and np.allclose(lane_map.drivable_areas[0].ring, quads[0])
+    assert index.warnings == ["invalid drivable area: edge x is a self-intersecting polygon, replaced by 1 quads",
+                              "invalid drivable area: junction j is a polygon with zero area (0 m^2), skipped"]
+    assert index.warning_summary() == "2 x invalid drivable area"
+    net = _bus_lane_net(tmp_path)
+    net.getLane("bc_0").setShape([(*net.getLane("bc_0").getShape()[0], 0.0)])  # a lane without a centerline
+    with caplog.at_level("WARNING", logger="vtt_ros.sim.net"):
+        lane_map, index = lane_map_from_net(net)
+    assert "lane without a centerline: bc_0 has 1 points" in index.warnings
+    assert "bc_0" not in {lane.name for lane in lane_map.lanes}
+    assert [r.message for r in caplog.records if "SUMO net conversion" in r.message] == [
+        f"SUMO net conversion: {len(index.warnings)} warnings ({index.warning_summary()})"]
+
+
+def test_generate_reports_the_conversion_of_a_user_net(tmp_path):
+    from vtt_ros.logs.cli import report_map_conversion
+
+    _, index = lane_map_from_net(_bus_lane_net(tmp_path))
+    assert {"ab_0", "ab_2"} <= set(index.restricted_lanes)  # and their junction-internal continuations
+    lines = report_map_conversion(tmp_path / "bus.net.xml")
+    assert lines[0] == (f"map bus.net.xml: {len(index.restricted_lanes)} road lanes closed to cars (bus, bicycle, "
+                        "...) are drivable area, not routed on")

@@ -64,6 +64,24 @@ def _check_generate(args: argparse.Namespace) -> None:
             raise SimError(f"{flag}: file not found: {path}")
 
 
+def report_map_conversion(net_path: Path, shown: int = 5) -> list[str]:
+    """Convert a user's net once up front and return the lines ``generate`` prints: warning counts, the
+    first ``shown`` warnings and how many road lanes closed to cars (bus lanes ...) became drivable area."""
+    from vtt_ros.sim.net import lane_map_from_net, read_net
+
+    _, index = lane_map_from_net(read_net(net_path), log_warnings=False)
+    lines = []
+    if index.restricted_lanes:
+        lines.append(f"map {net_path.name}: {len(index.restricted_lanes)} road lanes closed to cars (bus, bicycle, "
+                     "...) are drivable area, not routed on")
+    if index.warnings:
+        lines.append(f"map {net_path.name}: {len(index.warnings)} conversion warnings ({index.warning_summary()})")
+        lines += [f"  {text}" for text in index.warnings[:shown]]
+        if len(index.warnings) > shown:
+            lines.append(f"  ... and {len(index.warnings) - shown} more")
+    return lines
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     """Run ``generate``; prints the output summary."""
     from vtt_ros.logs.generate import plan_jobs, run_jobs, write_manifest
@@ -72,6 +90,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from vtt_ros.sim.scenario import RecordingOptions
 
     _check_generate(args)
+    if args.net or args.sumocfg:
+        from vtt_ros.sim.world import spec_from_sumocfg
+
+        net_path = args.net or Path(spec_from_sumocfg(args.sumocfg).net_file)
+        for line in report_map_conversion(net_path):
+            print(line, file=sys.stderr)
     maps = 1 if (args.net or args.sumocfg) else args.maps
     options = RecordingOptions(max_log_s=args.log_seconds, pedestrian_period_s=4.0 if args.pedestrians else None,
                                sensor=SensorModel(

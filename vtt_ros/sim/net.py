@@ -8,16 +8,24 @@ Turn geometry matters for the expert: ``--junctions.internal-link-detail`` and a
 from __future__ import annotations
 
 import hashlib
+import logging
 import subprocess
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from vtt_ros.geometry import segments_cross
 from vtt_ros.scene import Lane, LaneMap, Polygon, Polyline, StopLine
 from vtt_ros.sim.sumo_env import SimError, strip_generation_date, sumo_binary, sumo_home
 
 LAYOUTS = ("grid", "spider", "rand")
+# vehicle classes that drive on the road surface (a lane allowing any of them is part of the carriageway);
+# sidewalks (pedestrian), rails, ships and aircraft are not
+ROAD_CLASSES = frozenset({"passenger", "private", "taxi", "bus", "coach", "delivery", "truck", "trailer",
+                          "emergency", "authority", "army", "vip", "hov", "custom1", "custom2", "motorcycle",
+                          "moped", "evehicle", "bicycle", "scooter"})
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass
@@ -171,6 +179,18 @@ class MapIndex:
 
     lane_id_by_sumo: dict[str, int] = field(default_factory=dict)
     stop_line_by_lane: dict[str, int] = field(default_factory=dict)  # controlled SUMO lane id -> stop line id
+    # road-surface lanes closed to passenger cars (bus, bicycle, taxi-only ...): SUMO lane id -> allowed classes.
+    # They are in the drivable area and the boundaries, never in ``LaneMap.lanes`` (what planners route on).
+    restricted_lanes: dict[str, list[str]] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)  # what the conversion skipped or repaired, one line each
+
+    def warning_summary(self) -> str:
+        """One line with the number of warnings of each kind (the text before the first ':'), '' when none."""
+        counts: dict[str, int] = {}
+        for text in self.warnings:
+            kind = text.split(":")[0]
+            counts[kind] = counts.get(kind, 0) + 1
+        return "; ".join(f"{count} x {kind}" for kind, count in sorted(counts.items()))
 
 
 def is_vehicle_lane(lane: object) -> bool:
@@ -178,16 +198,27 @@ def is_vehicle_lane(lane: object) -> bool:
     return bool(lane.allows("passenger"))
 
 
-def lane_map_from_net(net: object) -> tuple[LaneMap, MapIndex]:
+def is_road_lane(lane: object) -> bool:
+    """True for lanes of the road surface: any road vehicle class may use them (bus, bicycle lanes included)."""
+    return bool(ROAD_CLASSES & set(lane.getPermissions()))
+
+
+def lane_map_from_net(net: object, log_warnings: bool = True) -> tuple[LaneMap, MapIndex]:
     """Convert a sumolib network into a LaneMap.
 
     - lanes: every passenger lane (normal and junction-internal) with its centerline in travel direction,
       width and speed limit; ``name`` is the SUMO lane id.
-    - boundaries: left and right edges of each normal lane (lane width / 2 off the centerline).
-    - drivable_areas: one ring per normal edge (its passenger lanes' outer boundaries) and every junction shape.
+    - boundaries: left and right edges of each normal road-surface lane (lane width / 2 off the centerline),
+      restricted lanes (bus, bicycle ...) included.
+    - drivable_areas: one ring per normal edge (the outer boundaries of all its road-surface lanes, so bus and
+      other restricted lanes are drivable area, sidewalks are not) and every junction shape.
     - stop_lines: across the end of each lane whose connections are signal-controlled (``signalised=True``),
       and of lanes entering stop / allway-stop junctions (``signalised=False``).
     - crosswalks: the shapes of SUMO ``crossing`` edges.
+
+    Road lanes closed to cars are listed in ``MapIndex.restricted_lanes``. What the conversion skipped or
+    repaired is in ``MapIndex.warnings``; with ``log_warnings`` a summary (counts per kind) is logged as a
+    warning of this module's logger.
     """
     lane_map, index = LaneMap(), MapIndex()
     for edge in sorted(net.getEdges(), key=lambda e: e.getID()):
@@ -201,10 +232,60 @@ def lane_map_from_net(net: object) -> tuple[LaneMap, MapIndex]:
             continue
         _add_edge(lane_map, index, edge, internal=function == "internal")
     for node in sorted(net.getNodes(), key=lambda n: n.getID()):
-        shape = np.asarray(node.getShape(), dtype=float).reshape(-1, 3 if _has_z(node.getShape()) else 2)[:, :2]
-        if len(shape) >= 3:
-            lane_map.drivable_areas.append(Polygon(len(lane_map.drivable_areas), _open(shape)))
+        _add_junction(lane_map, index, node)
+    if log_warnings and index.warnings:
+        _LOG.warning("SUMO net conversion: %d warnings (%s)", len(index.warnings), index.warning_summary())
     return lane_map, index
+
+
+def _add_junction(lane_map: LaneMap, index: MapIndex, node: object) -> None:
+    """The junction's shape as a drivable area (invalid shapes are skipped with a warning: a junction with
+    internal lanes is still covered by its lanes' rings through :func:`_add_area`)."""
+    raw = node.getShape()
+    if not raw:
+        return
+    shape = _open(np.asarray(raw, dtype=float).reshape(-1, 3 if _has_z(raw) else 2)[:, :2])
+    if len(shape) < 3:
+        if len(raw) >= 3:  # a closed ring of two distinct points: a degenerate shape SUMO wrote
+            index.warnings.append(f"degenerate junction shape: {node.getID()} has {len(shape)} distinct points")
+        return
+    _add_area(lane_map, index, shape, f"junction {node.getID()}")
+
+
+def _add_area(lane_map: LaneMap, index: MapIndex, ring: np.ndarray, what: str,
+              pieces: list[np.ndarray] | None = None) -> None:
+    """Add ``ring`` as a drivable area; when it has no area or crosses itself (a tight curve folds the offset
+    boundary), add the convex ``pieces`` instead (or nothing) and record a warning."""
+    problem = ring_problem(ring)
+    if problem is None:
+        lane_map.drivable_areas.append(Polygon(len(lane_map.drivable_areas), ring))
+        return
+    kept = [piece for piece in pieces or [] if ring_problem(piece) is None]
+    for piece in kept:
+        lane_map.drivable_areas.append(Polygon(len(lane_map.drivable_areas), piece))
+    index.warnings.append(f"invalid drivable area: {what} is {problem}"
+                          + (f", replaced by {len(kept)} quads" if pieces else ", skipped"))
+
+
+MIN_RING_AREA_M2 = 1e-3
+
+
+def ring_problem(ring: np.ndarray) -> str | None:
+    """Why an open ring ``[N, 2]`` cannot be a polygon, or None (the check the map reader applies: fewer than
+    3 points, zero area, self-intersecting)."""
+    if len(ring) < 3:
+        return f"a ring of {len(ring)} points"
+    x, y = ring[:, 0], ring[:, 1]
+    area_m2 = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    if not area_m2 >= MIN_RING_AREA_M2:
+        return f"a polygon with zero area ({area_m2:.2g} m^2)"
+    start, end = ring, np.roll(ring, -1, axis=0)
+    index = np.arange(len(ring))
+    gap = np.abs(index[:, None] - index[None, :])
+    adjacent = (gap <= 1) | (gap == len(ring) - 1)  # neighbouring edges share a vertex
+    if np.any(segments_cross(start, end, start, end) & ~adjacent):
+        return "a self-intersecting polygon"
+    return None
 
 
 def _has_z(shape: list) -> bool:
@@ -216,10 +297,20 @@ def _open(ring: np.ndarray) -> np.ndarray:
 
 
 def _add_edge(lane_map: LaneMap, index: MapIndex, edge: object, internal: bool) -> None:
-    lanes = [lane for lane in edge.getLanes() if is_vehicle_lane(lane)]
+    road = [lane for lane in edge.getLanes() if is_road_lane(lane)]
+    lanes = [lane for lane in road if is_vehicle_lane(lane)]
+    for lane in road:
+        if not is_vehicle_lane(lane):
+            index.restricted_lanes[lane.getID()] = sorted(ROAD_CLASSES & set(lane.getPermissions()))
+            if not internal and len(lane.getShape()) >= 2:
+                centerline = np.asarray(lane.getShape(), dtype=float)[:, :2]
+                for side in (-1.0, 1.0):
+                    lane_map.boundaries.append(Polyline(len(lane_map.boundaries),
+                                                        offset_polyline(centerline, side * lane.getWidth() / 2)))
     for lane in lanes:
         centerline = np.asarray(lane.getShape(), dtype=float)[:, :2]
         if len(centerline) < 2:
+            index.warnings.append(f"lane without a centerline: {lane.getID()} has {len(centerline)} points")
             continue
         lane_id = len(lane_map.lanes)
         lane_map.lanes.append(Lane(lane_id, centerline, float(lane.getWidth()), float(lane.getSpeed()),
@@ -231,10 +322,14 @@ def _add_edge(lane_map: LaneMap, index: MapIndex, edge: object, internal: bool) 
             lane_map.boundaries.append(Polyline(len(lane_map.boundaries),
                                                 offset_polyline(centerline, side * lane.getWidth() / 2)))
         _add_stop_line(lane_map, index, lane, lane_id, centerline)
-    if not internal and lanes:
-        right = offset_polyline(np.asarray(lanes[0].getShape(), float)[:, :2], -lanes[0].getWidth() / 2)
-        left = offset_polyline(np.asarray(lanes[-1].getShape(), float)[:, :2], lanes[-1].getWidth() / 2)
-        lane_map.drivable_areas.append(Polygon(len(lane_map.drivable_areas), np.vstack([right, left[::-1]])))
+    road = [lane for lane in road if len(lane.getShape()) >= 2]
+    if not internal and road:
+        road.sort(key=lambda lane: lane.getIndex())  # index 0 is the rightmost lane
+        right = offset_polyline(np.asarray(road[0].getShape(), float)[:, :2], -road[0].getWidth() / 2)
+        left = offset_polyline(np.asarray(road[-1].getShape(), float)[:, :2], road[-1].getWidth() / 2)
+        quads = [np.vstack([right[i:i + 2], left[i:i + 2][::-1]]) for i in range(min(len(right), len(left)) - 1)]
+        _add_area(lane_map, index, np.vstack([right, left[::-1]]), f"edge {edge.getID()}",
+                  quads if len(right) == len(left) else None)
 
 
 def _add_stop_line(lane_map: LaneMap, index: MapIndex, lane: object, lane_id: int, centerline: np.ndarray) -> None:
