@@ -294,3 +294,16 @@ def test_box_overlap_helper():
     box = _corners(0.0, 0.0, 0.3, 4.8, 1.9)
     assert _overlap(box, _corners(1.0, 0.5, -0.2, 4.6, 1.8))
     assert not _overlap(box, _corners(0.0, 3.0, 0.3, 4.8, 1.9))
+
+
+def test_demand_and_expert_style_are_recorded(dataset):
+    out, manifest = dataset
+    densities = [m["demand"]["density_vphpkm"] for m in manifest["maps"].values()]
+    assert all(40.0 <= d <= 400.0 for d in densities) and len(set(densities)) == 2, "each map its own density"
+    assert all(m["demand"]["traffic_mix"]["seed"] for m in manifest["maps"].values())
+    for entry in manifest["logs"]:
+        log = read_log(out / entry["log"])
+        assert log.world["world"]["ego_type"] == entry["ego_type"] and entry["ego_type"]["per_vehicle"]
+        assert float(log.metadata["ego_speed_factor"]) == entry["ego_type"]["speed_factor"]
+        vtypes = (out / "maps" / entry["map_id"] / "vtypes.add.xml").read_text()
+        assert "bg_bicycle_0" in vtypes and "Krauss" in vtypes

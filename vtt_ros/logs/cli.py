@@ -43,6 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--dropout", type=float, default=0.0, help="probability that an object is missed per frame")
     gen.add_argument("--pedestrians", action="store_true",
                      help="generated maps get sidewalks + crosswalks and walking persons")
+    gen.add_argument("--demand", default="mixed",
+                     help="background demand: sparse | medium | dense | mixed (each map draws 40-400) or a number, "
+                          "departures per hour and km of lane; with it every map gets its own varied vehicle "
+                          "types (cars IDM / Krauss, trucks, buses, bicycles) and every log its own expert style")
+    gen.add_argument("--uniform-traffic", action="store_true",
+                     help="the older uniform demand: one departure every 2 s, three fixed types, one expert style")
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     samples = sub.add_parser("samples", help="re-create the small sample logs (bags/)", formatter_class=HelpFormatter,
                              description="Re-create the three sample logs of bags/ (byte-identical).")
@@ -59,6 +65,13 @@ def _check_generate(args: argparse.Namespace) -> None:
         raise SimError("--workers must be at least 1")
     if not 0.0 <= args.dropout < 1.0:
         raise SimError("--dropout must be in [0, 1)")
+    if args.demand not in ("sparse", "medium", "dense", "mixed"):
+        try:
+            if float(args.demand) <= 0:
+                raise ValueError
+        except ValueError:
+            raise SimError(f"--demand must be sparse, medium, dense, mixed or a positive number, got "
+                           f"'{args.demand}'") from None
     for flag, path in (("--net", args.net), ("--sumocfg", args.sumocfg)):
         if path is not None and not path.is_file():
             raise SimError(f"{flag}: file not found: {path}")
@@ -101,7 +114,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
                                sensor=SensorModel(
         range_m=args.sensor_range_m, position_noise_m=args.position_noise_m, dropout_prob=args.dropout))
     args.out.mkdir(parents=True, exist_ok=True)
-    jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg)
+    demand = None if (args.uniform_traffic or args.sumocfg) else args.demand
+    jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg, demand)
     for job in jobs:
         if job.net_spec is not None and args.pedestrians:
             job.net_spec.sidewalks_and_crossings = True

@@ -20,7 +20,7 @@ import shutil
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from queue import Empty
 
@@ -32,6 +32,8 @@ from vtt_ros.sim.routes import EgoPlan
 from vtt_ros.sim.scenario import (
     RecordedEpisode,
     RecordingOptions,
+    demand_record,
+    map_options,
     prepare_generated_world,
     prepare_net_world,
     prepare_sumocfg_world,
@@ -72,8 +74,9 @@ def assign_splits(map_count: int, rng: np.random.Generator, test_fraction: float
 
 
 def plan_jobs(out_dir: Path, maps: int, minutes: float, seed: int, options: RecordingOptions,
-              net_file: Path | None = None, sumocfg: Path | None = None) -> list[MapJob]:
-    """Deterministic per-map jobs (seeds spawned from ``seed``)."""
+              net_file: Path | None = None, sumocfg: Path | None = None,
+              demand: str | float | None = None) -> list[MapJob]:
+    """Deterministic per-map jobs (seeds spawned from ``seed``); ``demand`` see :func:`map_options`."""
     rng = np.random.default_rng(seed)
     splits = assign_splits(maps, rng)
     seeds = np.random.SeedSequence(seed).generate_state(maps)
@@ -82,7 +85,8 @@ def plan_jobs(out_dir: Path, maps: int, minutes: float, seed: int, options: Reco
         map_seed = int(seeds[i] % (2**31 - 1))
         net_spec = None if (net_file or sumocfg) else sample_net_spec(np.random.default_rng(map_seed))
         jobs.append(MapJob(f"map_{i:03d}", str(out_dir), map_seed, minutes * 60.0, splits[i], net_spec,
-                           str(net_file) if net_file else None, str(sumocfg) if sumocfg else None, options))
+                           str(net_file) if net_file else None, str(sumocfg) if sumocfg else None,
+                           map_options(options, map_seed, demand)))
     return jobs
 
 
@@ -113,6 +117,8 @@ def _write_episode(bag_dir: Path, out_dir: Path, world_dir: Path, spec: WorldSpe
     if bag_dir.exists():
         shutil.rmtree(bag_dir)
     bag_dir.parent.mkdir(parents=True, exist_ok=True)
+    if episode.ego_type is not None:  # the expert's own driving style re-creates this episode
+        spec = replace(spec, ego_type=episode.ego_type)
     world_info = {
         "map_id": job.map_id, "map_dir": _relative(world_dir, bag_dir), "world": spec.to_dict(),
         "seed": job.seed, "state_file": "state.xml.gz", "ego_id": EGO_ID, "ego_plan": asdict(episode.plan),
@@ -121,14 +127,15 @@ def _write_episode(bag_dir: Path, out_dir: Path, world_dir: Path, spec: WorldSpe
     }
     custom = {"map_id": job.map_id, "split": job.split, "seed": str(job.seed),
               "scenario_types": ",".join(episode.labels), "target": episode.plan.target,
-              "generator": "vtt-data (SUMO + libsumo)"}
+              "generator": "vtt-data (SUMO + libsumo)", "ego_speed_factor": f"{spec.ego_type.speed_factor:g}"}
     write_log(bag_dir, episode.frames, custom, world_info)
     shutil.move(str(episode.state_file), bag_dir / "state.xml.gz")
     return {"log": _relative(bag_dir, out_dir), "map_id": job.map_id, "split": job.split,
             "duration_s": round(episode.frames.duration_s, 2), "scenario_types": episode.labels,
             "target": episode.plan.target, "end_reason": episode.end_reason,
             "max_deviation_from_sumo_m": round(episode.max_deviation_m, 3),
-            "motion_peaks": {k: round(v, 3) for k, v in episode.motion_peaks.items()}}
+            "motion_peaks": {k: round(v, 3) for k, v in episode.motion_peaks.items()},
+            "ego_type": asdict(spec.ego_type)}
 
 
 def _relative(path: Path, start: Path) -> str:
@@ -198,7 +205,8 @@ def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed:
         "seed": seed,
         "maps": {job.map_id: {"split": job.split, "dir": f"maps/{job.map_id}",
                               "net_spec": asdict(job.net_spec) if job.net_spec else None,
-                              "net_file": job.net_file, "sumocfg": job.sumocfg} for job in jobs},
+                              "net_file": job.net_file, "sumocfg": job.sumocfg,
+                              "demand": demand_record(job.options)} for job in jobs},
         "logs": sorted(entries, key=lambda e: e["log"]),
         "scenario_counts": dict(sorted(counts.items())),
         "total_duration_s": round(sum(e["duration_s"] for e in entries), 2),

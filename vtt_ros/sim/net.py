@@ -46,6 +46,7 @@ class NetSpec:
     internal_link_detail: int = 20
     sidewalks_and_crossings: bool = False
     mixed_speed_limits: bool = False  # each street gets 0.6 / 0.8 / 1.0 / 1.2 x speed_limit_mps (8.3..19.4 m/s)
+    irregular: bool = False  # rand: junctions placed freely (no --rand.grid), streets at any angle >= 60 deg
 
     def netgenerate_args(self) -> list[str]:
         """Layout-specific netgenerate arguments (without output / tls selection)."""
@@ -61,14 +62,14 @@ class NetSpec:
             return ["--rand", "--rand.iterations", str(10 * self.junctions_per_side),
                     "--rand.min-distance", f"{min(self.block_x_m, self.block_y_m):.1f}",
                     "--rand.max-distance", f"{max(self.block_x_m, self.block_y_m) * 1.5:.1f}",
-                    "--rand.min-angle", "60", "--rand.grid"]
+                    "--rand.min-angle", "60", *([] if self.irregular else ["--rand.grid"])]
         raise SimError(f"unknown net layout '{self.layout}' (expected one of {LAYOUTS})")
 
 
 def sample_net_spec(rng: np.random.Generator, layout: str | None = None) -> NetSpec:
     """A random but drivable network spec: 1-3 lanes, 80-200 m blocks, 8.3-16.7 m/s, mixed junction control."""
     lanes = int(rng.choice([1, 2, 3], p=[0.2, 0.45, 0.35]))  # lane changes and U-turns need >= 2 lanes
-    return NetSpec(
+    spec = NetSpec(
         layout=layout or str(rng.choice(LAYOUTS, p=[0.6, 0.2, 0.2])),
         seed=int(rng.integers(0, 2**31 - 1)),
         junctions_per_side=int(rng.integers(3, 5)),
@@ -82,6 +83,8 @@ def sample_net_spec(rng: np.random.Generator, layout: str | None = None) -> NetS
         turnarounds=str(rng.choice(["all", "unsignalised", "none"], p=[0.3, 0.5, 0.2])),
         mixed_speed_limits=bool(rng.random() < 0.5),
     )
+    spec.irregular = bool(spec.layout == "rand" and rng.random() < 0.7)  # drawn last: earlier draws unchanged
+    return spec
 
 
 def generate_net(spec: NetSpec, out_path: Path) -> Path:

@@ -8,14 +8,14 @@ from __future__ import annotations
 import json
 import shutil
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from vtt_ros.geometry import boxes_corners, boxes_overlap, footprint_boxes, on_road
 from vtt_ros.scene import LaneMap, VehicleGeometry
-from vtt_ros.sim.demand import generate_pedestrians, generate_trips, write_vehicle_types
+from vtt_ros.sim.demand import TrafficMix, generate_pedestrians, generate_trips, write_vehicle_types
 from vtt_ros.sim.episode import (
     Episode,
     LogFrames,
@@ -29,7 +29,7 @@ from vtt_ros.sim.episode import (
 from vtt_ros.sim.net import NetSpec, file_sha256, generate_net, lane_map_from_net, read_net, spec_dict
 from vtt_ros.sim.routes import TARGETS, EgoPlan, check_route, plan_route
 from vtt_ros.sim.sumo_env import SimError
-from vtt_ros.sim.world import SumoWorld, WorldSpec, spec_from_sumocfg
+from vtt_ros.sim.world import EgoType, SumoWorld, WorldSpec, sample_ego_type, spec_from_sumocfg
 from vtt_ros.traj.feasible import KinematicTrajectory, measure_motion
 
 WORLD_JSON = "world.json"
@@ -45,6 +45,10 @@ class RecordingOptions:
     max_log_s: float = 60.0
     min_log_s: float = 5.0
     demand_period_s: float = 2.0
+    # departures per hour and km of lane (randomTrips --insertion-density); overrides demand_period_s when set
+    demand_density_vphpkm: float | None = None
+    traffic_mix: TrafficMix | None = None  # varied background types (None: the fixed three-type mix)
+    ego_variety: bool = False  # each episode's expert drawn by sample_ego_type (speed factor, accel, tau ...)
     pedestrian_period_s: float | None = None  # walking persons on sidewalks (needs a net with sidewalks)
     route_min_length_m: float = 250.0
     max_deviation_m: float = 20.0  # reject logs whose feasible expert strays further from SUMO's ego
@@ -81,18 +85,51 @@ def prepare_sumocfg_world(world_dir: Path, cfg_file: Path, seed: int) -> WorldSp
 
 def _finish_world(world_dir: Path, net_name: str, seed: int, duration_s: float, options: RecordingOptions,
                   extra: dict) -> WorldSpec:
-    write_vehicle_types(world_dir / "vtypes.add.xml")
+    write_vehicle_types(world_dir / "vtypes.add.xml", options.traffic_mix)
     generate_trips(world_dir / net_name, world_dir / "background.rou.xml", world_dir / "vtypes.add.xml", seed,
-                   duration_s, options.demand_period_s)
+                   duration_s, options.demand_period_s, options.demand_density_vphpkm)
     route_files = ["vtypes.add.xml", "background.rou.xml"]
     if options.pedestrian_period_s:
         generate_pedestrians(world_dir / net_name, world_dir / "pedestrians.rou.xml", seed, duration_s,
                              options.pedestrian_period_s)
         route_files.append("pedestrians.rou.xml")
     spec = WorldSpec(net_file=net_name, route_files=route_files, seed=seed)
-    info = {"world": spec.to_dict(), "net_sha256": file_sha256(world_dir / net_name), **extra}
+    info = {"world": spec.to_dict(), "net_sha256": file_sha256(world_dir / net_name), **extra,
+            "demand": demand_record(options)}
     (world_dir / WORLD_JSON).write_text(json.dumps(info, indent=2, sort_keys=True))
     return spec
+
+
+DEMAND_LEVELS_VPHPKM = {"sparse": 50.0, "medium": 150.0, "dense": 350.0}
+MIXED_DEMAND_VPHPKM = (40.0, 400.0)  # 'mixed': each map draws its density log-uniformly from this range
+
+
+def map_options(options: RecordingOptions, map_seed: int, demand: str | float | None) -> RecordingOptions:
+    """One map's recording options: its own traffic mix (seeded by the map) and demand density.
+
+    ``demand``: None keeps ``options`` (fixed period, as before); 'sparse' / 'medium' / 'dense' or a number
+    (departures per hour and km of lane); 'mixed' draws log-uniformly from :data:`MIXED_DEMAND_VPHPKM`.
+    Deterministic for a given ``map_seed``.
+    """
+    if demand is None:
+        return options
+    rng = np.random.default_rng([map_seed, 14])
+    if demand == "mixed":
+        low, high = np.log(MIXED_DEMAND_VPHPKM)
+        density = float(np.exp(rng.uniform(low, high)))
+    else:
+        density = DEMAND_LEVELS_VPHPKM.get(str(demand)) or float(demand)
+    return replace(options, demand_density_vphpkm=round(density, 1),
+                   traffic_mix=TrafficMix(seed=int(rng.integers(2**31 - 1))), ego_variety=True)
+
+
+def demand_record(options: RecordingOptions) -> dict:
+    """What the background demand was made of (world.json, manifest): rate, traffic mix, expert variety."""
+    return {"period_s": None if options.demand_density_vphpkm else options.demand_period_s,
+            "density_vphpkm": options.demand_density_vphpkm,
+            "traffic_mix": options.traffic_mix.to_dict() if options.traffic_mix else None,
+            "ego_variety": options.ego_variety,
+            "pedestrian_period_s": options.pedestrian_period_s}
 
 
 class ScenarioBalancer:
@@ -128,6 +165,7 @@ class RecordedEpisode:
     state_file: Path
     max_deviation_m: float
     motion_peaks: dict[str, float]
+    ego_type: EgoType | None = None  # the expert's driving style in this episode
 
 
 def record_episodes(world_dir: Path, spec: WorldSpec, total_s: float, seed: int, options: RecordingOptions,
@@ -152,6 +190,8 @@ def record_episodes(world_dir: Path, spec: WorldSpec, total_s: float, seed: int,
             if plan is None:
                 break
             state_file = state_dir / f"state_{count:04d}.xml.gz"
+            if options.ego_variety:  # drawn from the world's rng: deterministic by seed
+                world.spec = replace(world.spec, ego_type=sample_ego_type(rng, spec.ego_type))
             try:
                 episode = drive_ego(world, plan, options.max_log_s, state_path=state_file)
             except SimError:
@@ -167,6 +207,7 @@ def record_episodes(world_dir: Path, spec: WorldSpec, total_s: float, seed: int,
                 state_file.unlink(missing_ok=True)
                 continue
             failures = 0
+            result.ego_type = world.spec.ego_type
             balancer.record(result.labels)
             recorded_s += result.frames.duration_s
             if on_progress is not None:

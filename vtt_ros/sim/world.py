@@ -34,6 +34,23 @@ class EgoType:
     max_speed_lat_mps: float = 0.8
     min_gap_m: float = 2.5
     speed_factor: float = 1.0
+    # per-episode expert variety (see :func:`sample_ego_type`): applied to the ego vehicle itself when set
+    tau_s: float | None = None  # IDM desired time headway
+    lc_assertive: float | None = None  # SL2015 lane-change assertiveness (accepts smaller gaps when > 1)
+    per_vehicle: bool = False  # accel / decel / minGap / tau / lcAssertive set on the vehicle at insertion
+
+
+def sample_ego_type(rng: np.random.Generator, base: EgoType | None = None) -> EgoType:
+    """An expert drawn from the background drivers' range, within what the expert may do: speed factor
+    N(0.97, 0.07) clipped to [0.8, 1.05] (about a third drive at the limit, the rest below, never much above),
+    accel 1.6-2.6 m/s^2, decel 2.5-3.5 m/s^2, minGap 1.8-3.2 m, tau 0.8-1.6 s, lcAssertive 0.7-1.5."""
+    base = base or EgoType()
+    return EgoType(length_m=base.length_m, width_m=base.width_m, accel_mps2=round(float(rng.uniform(1.6, 2.6)), 3),
+                   decel_mps2=round(float(rng.uniform(2.5, 3.5)), 3), emergency_decel_mps2=base.emergency_decel_mps2,
+                   max_speed_lat_mps=base.max_speed_lat_mps, min_gap_m=round(float(rng.uniform(1.8, 3.2)), 3),
+                   speed_factor=round(float(np.clip(rng.normal(0.97, 0.07), 0.8, 1.05)), 3),
+                   tau_s=round(float(rng.uniform(0.8, 1.6)), 3), lc_assertive=round(float(rng.uniform(0.7, 1.5)), 3),
+                   per_vehicle=True)
 
 
 @dataclass
@@ -219,12 +236,26 @@ class SumoWorld:
             sumo.vehicle.setSpeedMode(EGO_ID, 31)
             sumo.vehicle.setSpeedFactor(EGO_ID, self.spec.ego_type.speed_factor)
             sumo.vehicle.setLaneChangeMode(EGO_ID, 0b011001010101)
+            if self.spec.ego_type.per_vehicle:
+                self._apply_ego_variety(self.spec.ego_type)
         except Exception as err:
             raise SimError(f"cannot insert the ego on route {route_edges}: {err}") from err
         if not sumo.vehicle.isRouteValid(EGO_ID):
             sumo.vehicle.remove(EGO_ID)  # not yet subscribed
             raise SimError(f"route cannot be driven (edges not connected): {route_edges}")
         self._subscribe_context()
+
+    def _apply_ego_variety(self, ego: EgoType) -> None:
+        """The expert's own driving style (the vType stays shared; these make a vehicle-specific copy)."""
+        vehicle = self.sumo.vehicle
+        vehicle.setAccel(EGO_ID, ego.accel_mps2)
+        vehicle.setDecel(EGO_ID, ego.decel_mps2)
+        vehicle.setEmergencyDecel(EGO_ID, ego.emergency_decel_mps2)
+        vehicle.setMinGap(EGO_ID, ego.min_gap_m)
+        if ego.tau_s is not None:
+            vehicle.setTau(EGO_ID, ego.tau_s)
+        if ego.lc_assertive is not None:
+            vehicle.setParameter(EGO_ID, "laneChangeModel.lcAssertive", f"{ego.lc_assertive}")
 
     def remove_ego(self) -> None:
         """Take the ego out of the simulation (ends its context subscription first)."""
