@@ -33,6 +33,7 @@ from vtt_ros.sim.scenario import (
     RecordedEpisode,
     RecordingOptions,
     demand_record,
+    is_varied,
     map_options,
     prepare_generated_world,
     prepare_net_world,
@@ -127,15 +128,19 @@ def _write_episode(bag_dir: Path, out_dir: Path, world_dir: Path, spec: WorldSpe
     }
     custom = {"map_id": job.map_id, "split": job.split, "seed": str(job.seed),
               "scenario_types": ",".join(episode.labels), "target": episode.plan.target,
-              "generator": "vtt-data (SUMO + libsumo)", "ego_speed_factor": f"{spec.ego_type.speed_factor:g}"}
+              "generator": "vtt-data (SUMO + libsumo)"}
+    if episode.ego_type is not None:
+        custom["ego_speed_factor"] = f"{spec.ego_type.speed_factor:g}"
     write_log(bag_dir, episode.frames, custom, world_info)
     shutil.move(str(episode.state_file), bag_dir / "state.xml.gz")
-    return {"log": _relative(bag_dir, out_dir), "map_id": job.map_id, "split": job.split,
+    entry = {"log": _relative(bag_dir, out_dir), "map_id": job.map_id, "split": job.split,
             "duration_s": round(episode.frames.duration_s, 2), "scenario_types": episode.labels,
             "target": episode.plan.target, "end_reason": episode.end_reason,
             "max_deviation_from_sumo_m": round(episode.max_deviation_m, 3),
-            "motion_peaks": {k: round(v, 3) for k, v in episode.motion_peaks.items()},
-            "ego_type": asdict(spec.ego_type)}
+            "motion_peaks": {k: round(v, 3) for k, v in episode.motion_peaks.items()}}
+    if episode.ego_type is not None:
+        entry["ego_type"] = asdict(spec.ego_type)
+    return entry
 
 
 def _relative(path: Path, start: Path) -> str:
@@ -206,7 +211,8 @@ def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed:
         "maps": {job.map_id: {"split": job.split, "dir": f"maps/{job.map_id}",
                               "net_spec": asdict(job.net_spec) if job.net_spec else None,
                               "net_file": job.net_file, "sumocfg": job.sumocfg,
-                              "demand": demand_record(job.options)} for job in jobs},
+                              **({"demand": demand_record(job.options)} if is_varied(job.options) else {})}
+                 for job in jobs},
         "logs": sorted(entries, key=lambda e: e["log"]),
         "scenario_counts": dict(sorted(counts.items())),
         "total_duration_s": round(sum(e["duration_s"] for e in entries), 2),

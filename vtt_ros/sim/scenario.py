@@ -94,8 +94,9 @@ def _finish_world(world_dir: Path, net_name: str, seed: int, duration_s: float, 
                              options.pedestrian_period_s)
         route_files.append("pedestrians.rou.xml")
     spec = WorldSpec(net_file=net_name, route_files=route_files, seed=seed)
-    info = {"world": spec.to_dict(), "net_sha256": file_sha256(world_dir / net_name), **extra,
-            "demand": demand_record(options)}
+    info = {"world": spec.to_dict(), "net_sha256": file_sha256(world_dir / net_name), **extra}
+    if is_varied(options):  # (uniform worlds keep their older world.json byte for byte: the sample logs)
+        info["demand"] = demand_record(options)
     (world_dir / WORLD_JSON).write_text(json.dumps(info, indent=2, sort_keys=True))
     return spec
 
@@ -121,6 +122,11 @@ def map_options(options: RecordingOptions, map_seed: int, demand: str | float | 
         density = DEMAND_LEVELS_VPHPKM.get(str(demand)) or float(demand)
     return replace(options, demand_density_vphpkm=round(density, 1),
                    traffic_mix=TrafficMix(seed=int(rng.integers(2**31 - 1))), ego_variety=True)
+
+
+def is_varied(options: RecordingOptions) -> bool:
+    """True when demand density, traffic mix or expert style vary (what :func:`map_options` turns on)."""
+    return bool(options.demand_density_vphpkm or options.traffic_mix or options.ego_variety)
 
 
 def demand_record(options: RecordingOptions) -> dict:
@@ -207,7 +213,7 @@ def record_episodes(world_dir: Path, spec: WorldSpec, total_s: float, seed: int,
                 state_file.unlink(missing_ok=True)
                 continue
             failures = 0
-            result.ego_type = world.spec.ego_type
+            result.ego_type = world.spec.ego_type if options.ego_variety else None
             balancer.record(result.labels)
             recorded_s += result.frames.duration_s
             if on_progress is not None:

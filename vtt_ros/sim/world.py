@@ -93,8 +93,12 @@ class WorldSpec:
         return args
 
     def to_dict(self) -> dict:
-        """JSON-ready dict."""
-        return asdict(self)
+        """JSON-ready dict (an expert without per-vehicle style is written as before those fields existed)."""
+        data = asdict(self)
+        if not self.ego_type.per_vehicle:
+            for key in ("tau_s", "lc_assertive", "per_vehicle"):
+                data["ego_type"].pop(key)
+        return data
 
     @classmethod
     def from_dict(cls, data: dict) -> WorldSpec:
