@@ -91,3 +91,25 @@ def test_bad_input_is_rejected():
         feasible_trajectory(np.zeros((1, 2)), DT)
     with pytest.raises(ValueError, match="NaN"):
         feasible_trajectory(np.array([[0.0, 0.0], [np.nan, 1.0]]), DT)
+
+
+def test_sharp_corner_fit_does_not_swing_out():
+    # a 90-degree left corner far tighter than the curvature bound: the plain least-squares fit swings out to
+    # the right before the corner (so that it can turn later); the no-outward constraint only cuts the inside
+    ref = _corner()
+    plain = feasible_trajectory(ref, DT, pin_start=True)
+    bounded = feasible_trajectory(ref, DT, pin_start=True, no_outward_m=20.0)
+    assert plain.y_m.min() < -0.25
+    assert bounded.y_m.min() > -0.1 and bounded.x_m.max() < 40.1
+    _assert_within_bounds(bounded)
+    assert np.max(np.hypot(bounded.x_m - ref[:, 0], bounded.y_m - ref[:, 1])) < 6.0
+    mirrored = feasible_trajectory(ref * [1.0, -1.0], DT, pin_start=True, no_outward_m=20.0)  # a right corner
+    assert mirrored.y_m.max() < 0.1
+
+
+def test_no_outward_constraint_falls_back_when_it_cannot_hold():
+    ref = _corner()
+    ref[0] += [0.0, -1.0]  # the pinned start lies 1 m outside the turn: the constraint cannot hold there
+    traj = feasible_trajectory(ref, DT, pin_start=True, no_outward_m=20.0)
+    assert traj.y_m[0] == pytest.approx(-1.0, abs=1e-3)
+    _assert_within_bounds(traj)

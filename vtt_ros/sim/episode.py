@@ -103,15 +103,24 @@ def drive_ego(world: SumoWorld, plan: EgoPlan, max_duration_s: float, state_path
     return Episode(plan, records, start, reason)
 
 
+EXPERT_NO_OUTWARD_M = 20.0  # about 2 s at turning speeds: the part of a plan the turn-bulge measure looks at
+
+
 def expert_trajectory(records: list[StepRecord], dt_s: float,
                       limits: FeasibilityLimits | None = None) -> KinematicTrajectory:
-    """Closest feasible rear-axle trajectory to the recorded SUMO ego poses."""
+    """Closest feasible rear-axle trajectory to the recorded SUMO ego poses.
+
+    Around turns the fit may cut the inside but never swings out (``no_outward_m``): the plain least-squares
+    fit of a junction tighter than the curvature bound first moved away from the turn (up to 0.4 m on a sharp
+    90-degree corner, metres on real-city junctions), which a learned planner then copied as a bulge.
+    """
     xy = np.array([(r.ego_x_m, r.ego_y_m) for r in records], dtype=float)
     speed = np.array([r.ego_speed_mps for r in records], dtype=float)
     yaw = np.array([r.ego_yaw_rad for r in records], dtype=float)
     if len(records) < 2:
         raise SimError("episode too short to record (fewer than 2 samples)")
-    return feasible_trajectory(xy, dt_s, ref_speed_mps=speed, limits=limits, ref_yaw_rad=yaw, pin_start=True)
+    return feasible_trajectory(xy, dt_s, ref_speed_mps=speed, limits=limits, ref_yaw_rad=yaw, pin_start=True,
+                               no_outward_m=EXPERT_NO_OUTWARD_M)
 
 
 @dataclass

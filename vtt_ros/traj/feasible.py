@@ -112,12 +112,14 @@ def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
 
 def feasible_trajectory(ref_xy: np.ndarray, dt_s: float, ref_speed_mps: np.ndarray | None = None,
                         limits: FeasibilityLimits | None = None, ds_m: float = 0.5,
-                        pin_start: bool = False, ref_yaw_rad: np.ndarray | None = None) -> KinematicTrajectory:
+                        pin_start: bool = False, ref_yaw_rad: np.ndarray | None = None,
+                        no_outward_m: float | None = None) -> KinematicTrajectory:
     """Closest feasible trajectory to reference positions ``ref_xy`` [T, 2] m sampled every ``dt_s`` s.
 
     ``ref_speed_mps`` [T] (optional) adds a weak speed-tracking term; ``pin_start`` keeps the first position
-    exactly; ``ref_yaw_rad`` [T] gives the heading while the reference stands still. Returns a
-    :class:`KinematicTrajectory` with the same number of samples.
+    exactly; ``ref_yaw_rad`` [T] gives the heading while the reference stands still; ``no_outward_m`` keeps the
+    path from swinging out of turns (see :func:`smooth_path`). Returns a :class:`KinematicTrajectory` with the
+    same number of samples.
     """
     limits = limits or FeasibilityLimits()
     ref_xy = np.asarray(ref_xy, dtype=float)
@@ -129,7 +131,7 @@ def feasible_trajectory(ref_xy: np.ndarray, dt_s: float, ref_speed_mps: np.ndarr
     if ref_s[-1] < 2 * ds_m:
         return _standing(ref_xy, dt_s, ref_yaw_rad)
     path_ref = resample_path(ref_xy, ref_s, ds_m)
-    path = smooth_path(path_ref, ds_m, limits, pin_start=pin_start)
+    path = smooth_path(path_ref, ds_m, limits, pin_start=pin_start, no_outward_m=no_outward_m)
     path_s, heading, curvature = path_geometry(path)
     # path point i was fitted to path_ref point i, so map reference arc length through the point index
     ref_grid = np.linspace(0.0, ref_s[-1], len(path_ref))
@@ -164,14 +166,59 @@ def _second_difference(count: int) -> sp.csc_matrix:
 
 def smooth_path(path_ref: np.ndarray, ds_m: float, limits: FeasibilityLimits, pin_start: bool = False,
                 start_yaw_rad: float | None = None, iterations: int = 15, heading_weight: float = 100.0,
-                trust_rad: float = 0.6) -> np.ndarray:
+                trust_rad: float = 0.6, no_outward_m: float | None = None) -> np.ndarray:
     """Closest polyline [M, 2] to ``path_ref`` [M, 2] (uniformly spaced) with |curvature| <= the bound.
 
     Sequential QP in heading space. Variables: points ``p_i``, segment headings ``theta_i`` and one common
     segment length ``h``. Constraints: linearised ``p_{i+1} - p_i = h (cos theta_i, sin theta_i)`` and the exact
     linear curvature bound ``|theta_{i+1} - theta_i| <= kappa_max h``. The result is re-integrated from the
     headings, so the curvature bound holds exactly whatever the linearisation error.
+
+    ``no_outward_m``: where the reference turns within that many metres ahead (or half of it behind), the path
+    may cut the turn's inside but not leave the reference towards its outside (by more than
+    :data:`OUTWARD_TOLERANCE_M`). Without it the least-squares fit of a corner tighter than the curvature bound
+    swings out before the corner, so that it can turn later, and overshoots after it (the outward bulge a
+    learned planner then copies). When that constraint cannot be met (e.g. a start pinned outside), the path
+    is solved without it.
     """
+    if no_outward_m is not None:
+        signs = turn_signs_near(path_ref, no_outward_m)
+        if np.any(signs):
+            bounded = _smooth_path(path_ref, ds_m, limits, pin_start, start_yaw_rad, iterations, heading_weight,
+                                   trust_rad, signs)
+            if bounded is not None:
+                return bounded
+    return _smooth_path(path_ref, ds_m, limits, pin_start, start_yaw_rad, iterations, heading_weight, trust_rad,
+                        None)
+
+
+OUTWARD_TOLERANCE_M = 0.05
+MIN_TURN_AHEAD_RAD = 0.15
+
+
+def turn_signs_near(path_ref: np.ndarray, window_m: float) -> np.ndarray:
+    """Int [M]: +1 where the polyline [M, 2] (uniformly spaced) turns left by more than
+    :data:`MIN_TURN_AHEAD_RAD` between ``window_m / 2`` behind and ``window_m`` ahead of the point, -1 right,
+    0 neither (or both: an S-bend has no outside)."""
+    seg = np.diff(path_ref, axis=0)
+    theta = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+    step = max(float(np.mean(np.hypot(seg[:, 0], seg[:, 1]))), 1e-9)
+    ahead, behind = max(1, int(round(window_m / step))), max(1, int(round(0.5 * window_m / step)))
+    signs = np.zeros(len(path_ref), dtype=int)
+    for i in range(len(path_ref)):
+        window = theta[max(0, i - behind):min(len(theta), i + ahead + 1)]
+        turn = window[-1] - window[0]
+        # one-way rotation only: the heading range equals the net turn
+        if abs(turn) > MIN_TURN_AHEAD_RAD and np.ptp(window) <= abs(turn) + MIN_TURN_AHEAD_RAD:
+            signs[i] = int(np.sign(turn))
+    return signs
+
+
+def _smooth_path(path_ref: np.ndarray, ds_m: float, limits: FeasibilityLimits, pin_start: bool,
+                 start_yaw_rad: float | None, iterations: int, heading_weight: float, trust_rad: float,
+                 outward_signs: np.ndarray | None) -> np.ndarray | None:
+    """:func:`smooth_path` with (``outward_signs`` [M]) or without the no-outward constraint; None when the
+    constrained problem has no solution."""
     seg = np.diff(path_ref, axis=0)
     theta = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
     if start_yaw_rad is not None:
@@ -180,17 +227,30 @@ def smooth_path(path_ref: np.ndarray, ds_m: float, limits: FeasibilityLimits, pi
     origin = path_ref[0].copy()
     kappa_max = limits.max_curvature_1pm * limits.margin
     theta = _feasible_headings(theta, kappa_max * step, start_yaw_rad)
-    for _ in range(iterations):
+    for iteration in range(iterations):
         solution = _heading_qp(path_ref, theta, step, kappa_max, pin_start, start_yaw_rad, heading_weight,
-                               trust_rad)
+                               trust_rad, outward_signs)
         if solution is None:
+            if outward_signs is not None and iteration == 0:
+                return None
             break
         new_theta, new_step, origin = solution
         change = float(np.max(np.abs(new_theta - theta)))
         theta, step = new_theta, new_step
         if change < 1e-3:
             break
-    return _integrate(origin, clip_turns(theta, kappa_max * step), step)
+    path = _integrate(origin, clip_turns(theta, kappa_max * step), step)
+    if outward_signs is not None:
+        offset = _signed_offsets(path_ref, path)  # > 0 left of the reference
+        if np.any(outward_signs * offset < -(OUTWARD_TOLERANCE_M + 0.2)):
+            return None  # the SQP did not converge to a path that honours the constraint
+    return path
+
+
+def _signed_offsets(path_ref: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Signed normal offset [M] (m, > 0 left) of ``points`` [M, 2] from their nearest reference segment."""
+    _, normal, anchor = _nearest_reference(path_ref, points)
+    return np.sum(normal * (points - anchor), axis=1)
 
 
 def clip_turns(theta: np.ndarray, max_turn_rad: float) -> np.ndarray:
@@ -228,14 +288,7 @@ def _path_distance_cost(path_ref: np.ndarray, current: np.ndarray, index_weight:
     """Quadratic cost on points [M, 2]: squared normal distance to the nearest reference segment (free to
     slide along the path) plus a weak pull towards the same-index reference point. Returns (H, g) over
     ``[x_0..x_M-1, y_0..y_M-1]``."""
-    count = len(path_ref)
-    offsets = np.arange(-window, window + 1)
-    candidates = np.clip(np.arange(count)[:, None] + offsets[None, :], 0, count - 1)
-    dist = np.hypot(path_ref[candidates, 0] - current[:, :1], path_ref[candidates, 1] - current[:, 1:])
-    nearest = candidates[np.arange(count), np.argmin(dist, axis=1)]
-    _, ref_normal = _frames(path_ref)
-    normal = ref_normal[nearest]
-    anchor = path_ref[nearest]
+    _, normal, anchor = _nearest_reference(path_ref, current, window)
     nxx, nxy, nyy = normal[:, 0] ** 2, normal[:, 0] * normal[:, 1], normal[:, 1] ** 2
     hessian = sp.bmat([[sp.diags(nxx + index_weight), sp.diags(nxy)], [sp.diags(nxy), sp.diags(nyy + index_weight)]],
                       format="csc")
@@ -245,9 +298,37 @@ def _path_distance_cost(path_ref: np.ndarray, current: np.ndarray, index_weight:
     return hessian, gradient
 
 
+def _nearest_reference(path_ref: np.ndarray, current: np.ndarray,
+                       window: int = 40) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each point of ``current`` [M, 2]: index [M] of the nearest reference point (within ``window`` of
+    its own index), that point's unit left normal [M, 2] and position [M, 2]."""
+    count = len(path_ref)
+    offsets = np.arange(-window, window + 1)
+    candidates = np.clip(np.arange(count)[:, None] + offsets[None, :], 0, count - 1)
+    dist = np.hypot(path_ref[candidates, 0] - current[:, :1], path_ref[candidates, 1] - current[:, 1:])
+    nearest = candidates[np.arange(count), np.argmin(dist, axis=1)]
+    _, ref_normal = _frames(path_ref)
+    return nearest, ref_normal[nearest], path_ref[nearest]
+
+
+def _outward_rows(path_ref: np.ndarray, current: np.ndarray, signs: np.ndarray,
+                  nvar: int) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+    """Rows ``sign_i * n_i . p_i >= sign_i * n_i . a_i - tol`` for every point with a turn ahead (linearised
+    at ``current``: nearest reference point ``a_i`` and its normal ``n_i``)."""
+    count = len(path_ref)
+    _, normal, anchor = _nearest_reference(path_ref, current)
+    rows = np.flatnonzero(signs)
+    coef_x, coef_y = signs[rows] * normal[rows, 0], signs[rows] * normal[rows, 1]
+    matrix = sp.csc_matrix((np.concatenate([coef_x, coef_y]),
+                            (np.tile(np.arange(len(rows)), 2), np.concatenate([rows, count + rows]))),
+                           shape=(len(rows), nvar))
+    lower = signs[rows] * np.sum(normal[rows] * anchor[rows], axis=1) - OUTWARD_TOLERANCE_M
+    return matrix, lower, np.full(len(rows), np.inf)
+
+
 def _heading_qp(path_ref: np.ndarray, theta_lin: np.ndarray, step_lin: float, kappa_max: float, pin_start: bool,
-                start_yaw_rad: float | None, heading_weight: float,
-                trust_rad: float) -> tuple[np.ndarray, float, np.ndarray] | None:
+                start_yaw_rad: float | None, heading_weight: float, trust_rad: float,
+                outward_signs: np.ndarray | None = None) -> tuple[np.ndarray, float, np.ndarray] | None:
     count, segs = len(path_ref), len(path_ref) - 1
     ix, iy, it, ih = 0, count, 2 * count, 2 * count + segs  # variable offsets: x, y, theta, h
     nvar = ih + 1
@@ -277,9 +358,15 @@ def _heading_qp(path_ref: np.ndarray, theta_lin: np.ndarray, step_lin: float, ka
         lower_box[[ix, iy]] = upper_box[[ix, iy]] = path_ref[0]
     if start_yaw_rad is not None:
         lower_box[it] = upper_box[it] = theta_lin[0] + float(wrap_angle(start_yaw_rad - theta_lin[0]))
-    constraints = sp.vstack([dyn_x, dyn_y, curv_up, curv_down, box], format="csc")
+    blocks = [dyn_x, dyn_y, curv_up, curv_down, box]
     lower = np.concatenate([rhs_x, rhs_y, np.full(2 * (segs - 1), -np.inf), lower_box])
     upper = np.concatenate([rhs_x, rhs_y, np.zeros(2 * (segs - 1)), upper_box])
+    if outward_signs is not None:
+        rows, row_lower, row_upper = _outward_rows(path_ref, _integrate(path_ref[0], theta_lin, step_lin),
+                                                   outward_signs, nvar)
+        blocks.append(rows)
+        lower, upper = np.concatenate([lower, row_lower]), np.concatenate([upper, row_upper])
+    constraints = sp.vstack(blocks, format="csc")
     solution = _solve_qp(hessian, gradient, constraints, lower, upper)
     if solution is None:
         return None
