@@ -9,6 +9,7 @@ from vtt_ros.metrics.turns import (
     RIGHT,
     expert_futures,
     outward_excursions,
+    turn_bulge_metrics,
     turn_bulge_summary,
     turn_directions,
 )
@@ -65,3 +66,15 @@ def test_summary_and_expert_futures_of_a_logged_track():
     assert summary["right_turn_frames"] == 1 and summary["left_turn_frames"] == 0
     assert summary["right_turn_bulge_max_m"] == pytest.approx(0.3, abs=0.02)
     assert np.isnan(summary["left_turn_bulge_mean_m"])
+
+
+def test_bulge_metrics_of_an_evaluations_arrays():
+    expert = np.stack([_right_turn(0.0), _right_turn(0.0) * [1.0, -1.0], np.stack([np.arange(1, 61) * 0.6,
+                                                                                    np.zeros(60)], 1)])
+    pred = np.stack([_right_turn(1.2), _right_turn(0.4) * [1.0, -1.0], _right_turn(2.0)])  # 3rd: no turn frame
+    pred4 = np.concatenate([pred, np.zeros((3, 60, 2))], axis=-1)  # x, y, yaw, speed as the evaluation stores
+    got = turn_bulge_metrics(pred4, expert, DT)
+    assert got["right_turn_frames"] == 1 and got["left_turn_frames"] == 1
+    assert got["right_turn_bulge_max_m"] == pytest.approx(1.2, abs=0.02)
+    assert got["left_turn_bulge_mean_m"] == pytest.approx(0.4, abs=0.02)
+    assert got["expert_right_turn_bulge_max_m"] == pytest.approx(0.0, abs=1e-9)

@@ -98,3 +98,15 @@ def expert_futures(x_m: np.ndarray, y_m: np.ndarray, yaw_rad: np.ndarray, horizo
     dx, dy = x_m[index] - x_m[frames, None], y_m[index] - y_m[frames, None]
     c, s = np.cos(yaw_rad[frames])[:, None], np.sin(yaw_rad[frames])[:, None]
     return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+
+
+def turn_bulge_metrics(pred: np.ndarray, expert: np.ndarray, dt_s: float, within_s: float = 2.0) -> dict[str, float]:
+    """:func:`turn_bulge_summary` of plans ``pred [N, T, >=2]`` on the turn frames of their expert futures
+    ``expert [N, T, >=2]`` (both ego frame; the open-loop evaluation's ``pred`` / ``expert`` arrays), plus the
+    expert's own bulge on the same frames (``expert_*`` keys)."""
+    pred, expert = np.asarray(pred, dtype=float), np.asarray(expert, dtype=float)
+    directions = turn_directions(expert[..., :2])
+    out = turn_bulge_summary(outward_excursions(pred[..., :2], directions, dt_s, within_s), directions)
+    expert_out = turn_bulge_summary(outward_excursions(expert[..., :2], directions, dt_s, within_s), directions)
+    out.update({f"expert_{k}": v for k, v in expert_out.items() if "frames" not in k})
+    return out
