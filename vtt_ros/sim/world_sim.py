@@ -76,7 +76,7 @@ class WorldSim:
         self._sensor = SensorModel(range_m=self.sensor_range_m)  # noise-free: a simulator, not a sensor model
         net = read_net(self.map_dir / self.spec.net_file if not Path(self.spec.net_file).is_absolute()
                        else Path(self.spec.net_file))
-        lane_map, index = lane_map_from_net(net)
+        lane_map, index = lane_map_from_net(net, log_warnings=False)  # reported when the log was recorded
         self._links = light_links(net, lane_map, index)
         self._world: SumoWorld | None = None
         self._stamp_ns = 0
