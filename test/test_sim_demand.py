@@ -39,6 +39,10 @@ def test_map_options_draw_demand_per_map_and_record_it():
     assert mixed == [map_options(base, seed, "mixed").demand_density_vphpkm for seed in range(30)]
     assert 40.0 <= min(mixed) < 100.0 and 200.0 < max(mixed) <= 400.0
     assert map_options(base, 3, 123.0).demand_density_vphpkm == 123.0
+    walkers = [map_options(base, seed, "mixed", generated_net=True).pedestrian_period_s for seed in range(100)]
+    assert 0.15 < np.mean([w is not None for w in walkers]) < 0.45
+    assert all(2.0 <= w <= 8.0 for w in walkers if w is not None)
+    assert all(map_options(base, seed, "mixed").pedestrian_period_s is None for seed in range(40)), "user nets: none"
     record = demand_record(dense)
     assert record["density_vphpkm"] == 350.0 and record["traffic_mix"]["seed"] == dense.traffic_mix.seed
 

@@ -42,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="standard deviation of the noise on recorded object positions, m")
     gen.add_argument("--dropout", type=float, default=0.0, help="probability that an object is missed per frame")
     gen.add_argument("--pedestrians", action="store_true",
-                     help="generated maps get sidewalks + crosswalks and walking persons")
+                     help="every generated map gets sidewalks + crosswalks and walking persons (with --demand "
+                          "variety about a third of them do anyway)")
     gen.add_argument("--demand", default="mixed",
                      help="background demand: sparse | medium | dense | mixed (each map draws 40-400) or a number, "
                           "departures per hour and km of lane; with it every map gets its own varied vehicle "

@@ -85,9 +85,11 @@ def plan_jobs(out_dir: Path, maps: int, minutes: float, seed: int, options: Reco
     for i in range(maps):
         map_seed = int(seeds[i] % (2**31 - 1))
         net_spec = None if (net_file or sumocfg) else sample_net_spec(np.random.default_rng(map_seed))
+        job_options = map_options(options, map_seed, demand, generated_net=net_spec is not None)
+        if net_spec is not None and job_options.pedestrian_period_s:
+            net_spec.sidewalks_and_crossings = True  # walking persons need sidewalks and crosswalks
         jobs.append(MapJob(f"map_{i:03d}", str(out_dir), map_seed, minutes * 60.0, splits[i], net_spec,
-                           str(net_file) if net_file else None, str(sumocfg) if sumocfg else None,
-                           map_options(options, map_seed, demand)))
+                           str(net_file) if net_file else None, str(sumocfg) if sumocfg else None, job_options))
     return jobs
 
 

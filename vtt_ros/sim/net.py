@@ -109,7 +109,10 @@ def generate_net(spec: NetSpec, out_path: Path) -> Path:
     if spec.mixed_speed_limits:
         _patch_speed_limits(out_path, spec)
     if spec.sidewalks_and_crossings:
+        # every street gets sidewalks (netconvert's guess skips streets faster than 13.89 m/s by default: a net
+        # of fast streets then had no walkable edge at all)
         _run_tool([sumo_binary("netconvert"), "-s", str(out_path), "--sidewalks.guess", "--crossings.guess",
+                   "--sidewalks.guess.max-speed", "40",
                    "--junctions.internal-link-detail", str(spec.internal_link_detail), "--no-warnings",
                    "-o", str(out_path)], "netconvert")
     strip_generation_date(out_path)

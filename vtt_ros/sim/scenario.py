@@ -105,12 +105,18 @@ DEMAND_LEVELS_VPHPKM = {"sparse": 50.0, "medium": 150.0, "dense": 350.0}
 MIXED_DEMAND_VPHPKM = (40.0, 400.0)  # 'mixed': each map draws its density log-uniformly from this range
 
 
-def map_options(options: RecordingOptions, map_seed: int, demand: str | float | None) -> RecordingOptions:
+PEDESTRIAN_MAP_SHARE = 0.3  # varied generated maps that get sidewalks, crosswalks and walking persons
+PEDESTRIAN_PERIOD_S = (2.0, 8.0)  # their departure period, drawn uniformly per map
+
+
+def map_options(options: RecordingOptions, map_seed: int, demand: str | float | None,
+                generated_net: bool = False) -> RecordingOptions:
     """One map's recording options: its own traffic mix (seeded by the map) and demand density.
 
     ``demand``: None keeps ``options`` (fixed period, as before); 'sparse' / 'medium' / 'dense' or a number
     (departures per hour and km of lane); 'mixed' draws log-uniformly from :data:`MIXED_DEMAND_VPHPKM`.
-    Deterministic for a given ``map_seed``.
+    A ``generated_net`` without pedestrians asked for gets them with probability :data:`PEDESTRIAN_MAP_SHARE`
+    (the caller then generates the net with sidewalks and crossings). Deterministic for a given ``map_seed``.
     """
     if demand is None:
         return options
@@ -120,8 +126,13 @@ def map_options(options: RecordingOptions, map_seed: int, demand: str | float | 
         density = float(np.exp(rng.uniform(low, high)))
     else:
         density = DEMAND_LEVELS_VPHPKM.get(str(demand)) or float(demand)
-    return replace(options, demand_density_vphpkm=round(density, 1),
-                   traffic_mix=TrafficMix(seed=int(rng.integers(2**31 - 1))), ego_variety=True)
+    mix = TrafficMix(seed=int(rng.integers(2**31 - 1)))
+    walkers = rng.random() < PEDESTRIAN_MAP_SHARE, round(float(rng.uniform(*PEDESTRIAN_PERIOD_S)), 2)
+    pedestrians = options.pedestrian_period_s
+    if pedestrians is None and generated_net and walkers[0]:
+        pedestrians = walkers[1]
+    return replace(options, demand_density_vphpkm=round(density, 1), traffic_mix=mix, ego_variety=True,
+                   pedestrian_period_s=pedestrians)
 
 
 def is_varied(options: RecordingOptions) -> bool:
