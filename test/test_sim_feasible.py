@@ -113,3 +113,21 @@ def test_no_outward_constraint_falls_back_when_it_cannot_hold():
     traj = feasible_trajectory(ref, DT, pin_start=True, no_outward_m=20.0)
     assert traj.y_m[0] == pytest.approx(-1.0, abs=1e-3)
     _assert_within_bounds(traj)
+
+
+def test_a_kink_before_the_corner_does_not_hide_its_outside():
+    # SUMO's rear axle slides outward as a junction begins: a 0.17 rad kink to the left before a right corner.
+    # The turn still has an outside (left), unlike an S-bend (a lane change), which has none.
+    from vtt_ros.traj.feasible import resample_path, turn_signs_near
+
+    kink = [40.0 + 2.0 * np.cos(0.17), 2.0 * np.sin(0.17)]
+    ref = _along([(0, 0), (40, 0), kink, (kink[0], -40.0)], 8.0)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref, axis=0).T))])
+    signs = turn_signs_near(resample_path(ref, s, 0.5), 20.0)
+    assert signs[int(30 / 0.5)] == -1  # 10 m before the corner: a right turn ahead
+    s_bend = _along([(0, 0), (20, 0), (30, 3), (60, 3)], 8.0)
+    s_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(s_bend, axis=0).T))])
+    assert turn_signs_near(resample_path(s_bend, s_s, 0.5), 20.0)[int(15 / 0.5)] == 0
+    bounded = feasible_trajectory(ref, DT, pin_start=True, no_outward_m=20.0)
+    assert bounded.y_m[bounded.x_m < 40.0].max() < 0.1
+    _assert_within_bounds(bounded)

@@ -110,9 +110,11 @@ def expert_trajectory(records: list[StepRecord], dt_s: float,
                       limits: FeasibilityLimits | None = None) -> KinematicTrajectory:
     """Closest feasible rear-axle trajectory to the recorded SUMO ego poses.
 
-    Around turns the fit may cut the inside but never swings out (``no_outward_m``): the plain least-squares
-    fit of a junction tighter than the curvature bound first moved away from the turn (up to 0.4 m on a sharp
-    90-degree corner, metres on real-city junctions), which a learned planner then copied as a bulge.
+    Around turns the fit may cut the inside but never leaves SUMO's path outward (``no_outward_m``). Without it
+    the plain least-squares fit of a junction tighter than the curvature bound moved away from the turn so that
+    it could turn later (0.4 m on a sharp 90-degree corner), which a learned planner then copied as a bulge.
+    (SUMO's rear axle, placed behind its front bumper along its heading, slides sideways as a junction begins:
+    its path has a small kink away from the turn, up to ~0.2 rad; the constraint sees through it.)
     """
     xy = np.array([(r.ego_x_m, r.ego_y_m) for r in records], dtype=float)
     speed = np.array([r.ego_speed_mps for r in records], dtype=float)

@@ -198,18 +198,20 @@ MIN_TURN_AHEAD_RAD = 0.15
 
 def turn_signs_near(path_ref: np.ndarray, window_m: float) -> np.ndarray:
     """Int [M]: +1 where the polyline [M, 2] (uniformly spaced) turns left by more than
-    :data:`MIN_TURN_AHEAD_RAD` between ``window_m / 2`` behind and ``window_m`` ahead of the point, -1 right,
-    0 neither (or both: an S-bend has no outside)."""
+    :data:`MIN_TURN_AHEAD_RAD` between ``window_m / 2`` behind and ``window_m`` ahead of the point (and right by
+    at most half of that), -1 right, 0 neither (an S-bend has no outside)."""
     seg = np.diff(path_ref, axis=0)
     theta = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
     step = max(float(np.mean(np.hypot(seg[:, 0], seg[:, 1]))), 1e-9)
     ahead, behind = max(1, int(round(window_m / step))), max(1, int(round(0.5 * window_m / step)))
     signs = np.zeros(len(path_ref), dtype=int)
     for i in range(len(path_ref)):
-        window = theta[max(0, i - behind):min(len(theta), i + ahead + 1)]
-        turn = window[-1] - window[0]
-        # one-way rotation only: the heading range equals the net turn
-        if abs(turn) > MIN_TURN_AHEAD_RAD and np.ptp(window) <= abs(turn) + MIN_TURN_AHEAD_RAD:
+        window = theta[max(0, i - behind):min(len(theta), i + ahead + 1)] - theta[max(0, i - behind)]
+        turn = window[-1]
+        # the other way at most half as much: a turn with a small kink before it (SUMO's reference point
+        # slides outward as a junction begins) still has an outside; an S-bend (a lane change) has none
+        against = window.max() if turn < 0 else -window.min()
+        if abs(turn) > MIN_TURN_AHEAD_RAD and against <= 0.5 * abs(turn):
             signs[i] = int(np.sign(turn))
     return signs
 
