@@ -27,7 +27,7 @@ from queue import Empty
 import numpy as np
 
 from vtt_ros.logs.writer import write_log
-from vtt_ros.sim.net import NetSpec, sample_net_spec
+from vtt_ros.sim.net import NetSpec, sample_net_spec, spec_dict
 from vtt_ros.sim.routes import EgoPlan
 from vtt_ros.sim.scenario import (
     RecordedEpisode,
@@ -211,7 +211,7 @@ def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed:
     manifest = {
         "seed": seed,
         "maps": {job.map_id: {"split": job.split, "dir": f"maps/{job.map_id}",
-                              "net_spec": asdict(job.net_spec) if job.net_spec else None,
+                              "net_spec": spec_dict(job.net_spec) if job.net_spec else None,
                               "net_file": job.net_file, "sumocfg": job.sumocfg,
                               **({"demand": demand_record(job.options)} if is_varied(job.options) else {})}
                  for job in jobs},

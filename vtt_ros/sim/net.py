@@ -373,5 +373,8 @@ def _ring_from_lane(centerline: np.ndarray, width_m: float) -> np.ndarray:
 
 
 def spec_dict(spec: NetSpec) -> dict:
-    """The spec as a JSON-ready dict."""
-    return asdict(spec)
+    """The spec as a JSON-ready dict (``irregular`` only when set: older specs stay byte-identical)."""
+    data = asdict(spec)
+    if not spec.irregular:
+        data.pop("irregular")
+    return data
