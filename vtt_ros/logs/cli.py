@@ -42,7 +42,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="standard deviation of the noise on recorded object positions, m")
     gen.add_argument("--dropout", type=float, default=0.0, help="probability that an object is missed per frame")
     gen.add_argument("--pedestrians", action="store_true",
-                     help="generated maps get sidewalks + crosswalks and walking persons")
+                     help="every generated map gets sidewalks + crosswalks and walking persons (with --demand "
+                          "variety about a third of them do anyway)")
+    gen.add_argument("--demand", default="mixed",
+                     help="background demand: sparse | medium | dense | mixed (each map draws 40-400) or a number, "
+                          "departures per hour and km of lane; with it every map gets its own varied vehicle "
+                          "types (cars IDM / Krauss, trucks, buses, bicycles) and every log its own expert style")
+    gen.add_argument("--uniform-traffic", action="store_true",
+                     help="the older uniform demand: one departure every 2 s, three fixed types, one expert style")
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     samples = sub.add_parser("samples", help="re-create the small sample logs (bags/)", formatter_class=HelpFormatter,
                              description="Re-create the three sample logs of bags/ (byte-identical).")
@@ -59,9 +66,34 @@ def _check_generate(args: argparse.Namespace) -> None:
         raise SimError("--workers must be at least 1")
     if not 0.0 <= args.dropout < 1.0:
         raise SimError("--dropout must be in [0, 1)")
+    if args.demand not in ("sparse", "medium", "dense", "mixed"):
+        try:
+            if float(args.demand) <= 0:
+                raise ValueError
+        except ValueError:
+            raise SimError(f"--demand must be sparse, medium, dense, mixed or a positive number, got "
+                           f"'{args.demand}'") from None
     for flag, path in (("--net", args.net), ("--sumocfg", args.sumocfg)):
         if path is not None and not path.is_file():
             raise SimError(f"{flag}: file not found: {path}")
+
+
+def report_map_conversion(net_path: Path, shown: int = 5) -> list[str]:
+    """Convert a user's net once up front and return the lines ``generate`` prints: warning counts, the
+    first ``shown`` warnings and how many road lanes closed to cars (bus lanes ...) became drivable area."""
+    from vtt_ros.sim.net import lane_map_from_net, read_net
+
+    _, index = lane_map_from_net(read_net(net_path), log_warnings=False)
+    lines = []
+    if index.restricted_lanes:
+        lines.append(f"map {net_path.name}: {len(index.restricted_lanes)} road lanes closed to cars (bus, bicycle, "
+                     "...) are drivable area, not routed on")
+    if index.warnings:
+        lines.append(f"map {net_path.name}: {len(index.warnings)} conversion warnings ({index.warning_summary()})")
+        lines += [f"  {text}" for text in index.warnings[:shown]]
+        if len(index.warnings) > shown:
+            lines.append(f"  ... and {len(index.warnings) - shown} more")
+    return lines
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -72,12 +104,19 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from vtt_ros.sim.scenario import RecordingOptions
 
     _check_generate(args)
+    if args.net or args.sumocfg:
+        from vtt_ros.sim.world import spec_from_sumocfg
+
+        net_path = args.net or Path(spec_from_sumocfg(args.sumocfg).net_file)
+        for line in report_map_conversion(net_path):
+            print(line, file=sys.stderr)
     maps = 1 if (args.net or args.sumocfg) else args.maps
     options = RecordingOptions(max_log_s=args.log_seconds, pedestrian_period_s=4.0 if args.pedestrians else None,
                                sensor=SensorModel(
         range_m=args.sensor_range_m, position_noise_m=args.position_noise_m, dropout_prob=args.dropout))
     args.out.mkdir(parents=True, exist_ok=True)
-    jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg)
+    demand = None if (args.uniform_traffic or args.sumocfg) else args.demand
+    jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg, demand)
     for job in jobs:
         if job.net_spec is not None and args.pedestrians:
             job.net_spec.sidewalks_and_crossings = True

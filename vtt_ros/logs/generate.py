@@ -20,18 +20,21 @@ import shutil
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from queue import Empty
 
 import numpy as np
 
 from vtt_ros.logs.writer import write_log
-from vtt_ros.sim.net import NetSpec, sample_net_spec
+from vtt_ros.sim.net import NetSpec, sample_net_spec, spec_dict
 from vtt_ros.sim.routes import EgoPlan
 from vtt_ros.sim.scenario import (
     RecordedEpisode,
     RecordingOptions,
+    demand_record,
+    is_varied,
+    map_options,
     prepare_generated_world,
     prepare_net_world,
     prepare_sumocfg_world,
@@ -72,8 +75,9 @@ def assign_splits(map_count: int, rng: np.random.Generator, test_fraction: float
 
 
 def plan_jobs(out_dir: Path, maps: int, minutes: float, seed: int, options: RecordingOptions,
-              net_file: Path | None = None, sumocfg: Path | None = None) -> list[MapJob]:
-    """Deterministic per-map jobs (seeds spawned from ``seed``)."""
+              net_file: Path | None = None, sumocfg: Path | None = None,
+              demand: str | float | None = None) -> list[MapJob]:
+    """Deterministic per-map jobs (seeds spawned from ``seed``); ``demand`` see :func:`map_options`."""
     rng = np.random.default_rng(seed)
     splits = assign_splits(maps, rng)
     seeds = np.random.SeedSequence(seed).generate_state(maps)
@@ -81,8 +85,11 @@ def plan_jobs(out_dir: Path, maps: int, minutes: float, seed: int, options: Reco
     for i in range(maps):
         map_seed = int(seeds[i] % (2**31 - 1))
         net_spec = None if (net_file or sumocfg) else sample_net_spec(np.random.default_rng(map_seed))
+        job_options = map_options(options, map_seed, demand, generated_net=net_spec is not None)
+        if net_spec is not None and job_options.pedestrian_period_s:
+            net_spec.sidewalks_and_crossings = True  # walking persons need sidewalks and crosswalks
         jobs.append(MapJob(f"map_{i:03d}", str(out_dir), map_seed, minutes * 60.0, splits[i], net_spec,
-                           str(net_file) if net_file else None, str(sumocfg) if sumocfg else None, options))
+                           str(net_file) if net_file else None, str(sumocfg) if sumocfg else None, job_options))
     return jobs
 
 
@@ -113,6 +120,8 @@ def _write_episode(bag_dir: Path, out_dir: Path, world_dir: Path, spec: WorldSpe
     if bag_dir.exists():
         shutil.rmtree(bag_dir)
     bag_dir.parent.mkdir(parents=True, exist_ok=True)
+    if episode.ego_type is not None:  # the expert's own driving style re-creates this episode
+        spec = replace(spec, ego_type=episode.ego_type)
     world_info = {
         "map_id": job.map_id, "map_dir": _relative(world_dir, bag_dir), "world": spec.to_dict(),
         "seed": job.seed, "state_file": "state.xml.gz", "ego_id": EGO_ID, "ego_plan": asdict(episode.plan),
@@ -122,13 +131,18 @@ def _write_episode(bag_dir: Path, out_dir: Path, world_dir: Path, spec: WorldSpe
     custom = {"map_id": job.map_id, "split": job.split, "seed": str(job.seed),
               "scenario_types": ",".join(episode.labels), "target": episode.plan.target,
               "generator": "vtt-data (SUMO + libsumo)"}
+    if episode.ego_type is not None:
+        custom["ego_speed_factor"] = f"{spec.ego_type.speed_factor:g}"
     write_log(bag_dir, episode.frames, custom, world_info)
     shutil.move(str(episode.state_file), bag_dir / "state.xml.gz")
-    return {"log": _relative(bag_dir, out_dir), "map_id": job.map_id, "split": job.split,
+    entry = {"log": _relative(bag_dir, out_dir), "map_id": job.map_id, "split": job.split,
             "duration_s": round(episode.frames.duration_s, 2), "scenario_types": episode.labels,
             "target": episode.plan.target, "end_reason": episode.end_reason,
             "max_deviation_from_sumo_m": round(episode.max_deviation_m, 3),
             "motion_peaks": {k: round(v, 3) for k, v in episode.motion_peaks.items()}}
+    if episode.ego_type is not None:
+        entry["ego_type"] = asdict(spec.ego_type)
+    return entry
 
 
 def _relative(path: Path, start: Path) -> str:
@@ -197,8 +211,10 @@ def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed:
     manifest = {
         "seed": seed,
         "maps": {job.map_id: {"split": job.split, "dir": f"maps/{job.map_id}",
-                              "net_spec": asdict(job.net_spec) if job.net_spec else None,
-                              "net_file": job.net_file, "sumocfg": job.sumocfg} for job in jobs},
+                              "net_spec": spec_dict(job.net_spec) if job.net_spec else None,
+                              "net_file": job.net_file, "sumocfg": job.sumocfg,
+                              **({"demand": demand_record(job.options)} if is_varied(job.options) else {})}
+                 for job in jobs},
         "logs": sorted(entries, key=lambda e: e["log"]),
         "scenario_counts": dict(sorted(counts.items())),
         "total_duration_s": round(sum(e["duration_s"] for e in entries), 2),
