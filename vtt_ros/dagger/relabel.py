@@ -33,6 +33,7 @@ from vtt_ros.scene import EgoState
 from vtt_ros.train.augment import Augmentation, recovery_trajectory
 from vtt_ros.train.samples import SampleSpec
 from vtt_ros.traj.feasible import (
+    TURN_NO_OUTWARD_M,
     FeasibilityLimits,
     measure_motion,
     path_geometry,
@@ -185,7 +186,8 @@ def heading_pinned_recovery(start: EgoState, expert_xy_m: np.ndarray, expert_spe
         return None  # (almost) standing: the augmentation's recovery already handles it
     try:
         path_ref = resample_path(ref, ref_s, ds_m)
-        path = smooth_path(path_ref, ds_m, limits, pin_start=True, start_yaw_rad=start.yaw_rad)
+        path = smooth_path(path_ref, ds_m, limits, pin_start=True, start_yaw_rad=start.yaw_rad,
+                           no_outward_m=TURN_NO_OUTWARD_M)  # the label must not teach a turn bulge either
         path_s, path_heading, curvature = path_geometry(path)
         s_ref = np.interp(ref_s, np.linspace(0.0, ref_s[-1], len(path_ref)), path_s)
         s = solve_speed(s_ref, speed, dt_s, path_s, curvature, limits)

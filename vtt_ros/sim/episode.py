@@ -29,7 +29,7 @@ from vtt_ros.sim.net import MapIndex
 from vtt_ros.sim.routes import EgoPlan, route_polyline
 from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import StepRecord, SumoWorld
-from vtt_ros.traj.feasible import FeasibilityLimits, KinematicTrajectory, feasible_trajectory
+from vtt_ros.traj.feasible import TURN_NO_OUTWARD_M, FeasibilityLimits, KinematicTrajectory, feasible_trajectory
 from vtt_ros.units import NS_PER_S
 
 _SUMO_LIGHTS = {"G": LightState.GREEN, "g": LightState.GREEN, "y": LightState.YELLOW, "Y": LightState.YELLOW,
@@ -103,7 +103,6 @@ def drive_ego(world: SumoWorld, plan: EgoPlan, max_duration_s: float, state_path
     return Episode(plan, records, start, reason)
 
 
-EXPERT_NO_OUTWARD_M = 20.0  # about 2 s at turning speeds: the part of a plan the turn-bulge measure looks at
 
 
 def expert_trajectory(records: list[StepRecord], dt_s: float,
@@ -122,7 +121,7 @@ def expert_trajectory(records: list[StepRecord], dt_s: float,
     if len(records) < 2:
         raise SimError("episode too short to record (fewer than 2 samples)")
     return feasible_trajectory(xy, dt_s, ref_speed_mps=speed, limits=limits, ref_yaw_rad=yaw, pin_start=True,
-                               no_outward_m=EXPERT_NO_OUTWARD_M)
+                               no_outward_m=TURN_NO_OUTWARD_M)
 
 
 @dataclass
