@@ -93,6 +93,7 @@ class MotionStats:
 # turning speeds: the part of a plan the turn-bulge measure, metrics/turns.py, looks at)
 TURN_NO_OUTWARD_M = 20.0
 
+
 def measure_motion(x_m: np.ndarray, y_m: np.ndarray, yaw_rad: np.ndarray, dt_s: float,
                    min_step_m: float = 0.05) -> MotionStats:
     """Curvature, longitudinal and lateral acceleration measured from poses sampled every ``dt_s``.
