@@ -21,6 +21,7 @@ vtt_ros.harness.evaluation.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -66,6 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
                              "expert's time (CARLA / nuPlan timeout; the SUMO world runs past the log's end)")
     parser.add_argument("--sensor-range-m", type=float, default=50.0,
                         help="world-sim: perception range, m (the sample bags were recorded with 50 m)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="episodes run at once, each in a process of its own with its own stack and private "
+                             "ROS domain (a crashing episode is retried once, then reported as failed)")
+    parser.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                        help="run each episode as a task on this Ray cluster (optional extra: pip install "
+                             "'vtt_ros[ray]'); logs, checkpoint, params and --out on storage every node shares")
     parser.add_argument("--no-figures", action="store_true",
                         help="write no PNG figures (they need one offline model pass per log)")
     return parser
@@ -91,6 +98,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--frames-in-flight must be 1..8 (the stack's queues hold 8 frames), not {args.frames_in_flight}")
     if args.domain is not None and not 0 <= args.domain <= 232:
         parser.error(f"--domain must be a ROS domain id 0..232, not {args.domain}")
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1, not {args.workers}")
+    if args.ray_address and importlib.util.find_spec("ray") is None:
+        parser.error("--ray-address needs Ray, an optional extra: pip install 'vtt_ros[ray]'")
+    if args.domain is not None and (args.workers > 1 or args.ray_address):
+        parser.error("--domain puts every stack in one domain: use it with --workers 1 only (concurrent episodes "
+                     "each take a private domain)")
     if not args.timeout_factor >= 1.0:
         parser.error(f"--timeout-factor must be >= 1 (the expert's own time), not {args.timeout_factor}")
     from vtt_ros.harness.evaluation import run_replay

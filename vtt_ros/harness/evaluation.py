@@ -5,29 +5,25 @@ stack, score the results, write reports and figures. Kept apart from the command
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import pickle
 import re
 import shutil
 import sys
 import time
 from collections import Counter
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from vtt_ros.bev import bev_preset
 from vtt_ros.geometry import arc_lengths, point_at, project, world_to_ego, wrap_angle
-from vtt_ros.harness.runner import (
-    Harness,
-    ReplayLossError,
-    StackOptions,
-    StackProcess,
-    run_log_sim,
-    run_open_loop,
-    run_world_sim,
-)
+from vtt_ros.harness.episode import EpisodeTask, write_atomically
+from vtt_ros.harness.fanout import FanoutError, LocalPool, Outcome, RayPool, run_tasks
+from vtt_ros.harness.runner import ReplayLossError, StackOptions
 from vtt_ros.logs.reader import LogData, LogError, read_log
 from vtt_ros.metrics.closed_loop import ClosedLoopEpisode, evaluate_episode
 from vtt_ros.metrics.figures import episode_figure, frame_figure, scenario_bars
@@ -92,6 +88,7 @@ class Evaluation:
         self.timing: dict[str, dict[str, float]] = {}
         # planner -> (log, plan stamp) -> why a stop replaced the plan, or None
         self.safe_stops: dict[str, dict[tuple[str, int], str | None]] = {}
+        self.failed: list[dict[str, Any]] = []  # episodes that failed twice: planner, log, reason, their logs
 
     def stack_options(self, planner: str) -> StackOptions:
         params = [str(p) for p in self.args.params] if self.args.params else []
@@ -100,45 +97,128 @@ class Evaluation:
                             num_threads=self.args.threads, isolated=self.args.isolated, domain_id=domain)
 
     def run(self, logs: list[Path]) -> None:
+        """Every (planner, log) episode, each in a process of its own (``--workers`` at a time, or as Ray tasks
+        with ``--ray-address``); the results are added in the order of the sequential run, so that the metrics
+        do not depend on which episode finished first. Episodes already done with the same configuration
+        (``--out``/episodes) are reused; a failed one lands in ``self.failed``."""
         planners = [p for p in self.args.planners if not (p == "expert" and self.args.mode == "open-loop")]
         jobs = [(planner, log) for planner in planners for log in logs]
-        for planner, log_path in tqdm(jobs, desc=f"{self.args.mode}", unit="run"):
+        routes = self._check_logs(logs)
+        tasks = [self._task(planner, log_path, routes[log_path]) for planner, log_path in jobs
+                 if planner != "expert"]
+        done = {t.name: r for t in tasks if (r := self._saved_result(t)) is not None}
+        to_run = [t for t in tasks if t.name not in done]
+        for task in to_run:
+            self._claim_output(task)
+        outcomes = {o.task.name: o for o in run_tasks(to_run, self._pool(), self._save, desc=self.args.mode)}
+        for planner, log_path in jobs:
             log = read_log(log_path)
             if planner == "expert":
                 self._add_episode(planner, log, self._expert_ego(log))
                 continue
-            bag_out = self.out / "bags" / planner / log_path.name
-            bag_out.parent.mkdir(parents=True, exist_ok=True)
-            replace_previous_output(bag_out)
-            options = self.stack_options(planner)
-            stack = StackProcess(options, self.out / f"stack_{planner}_{log_path.name}.log")
-            harness = Harness(bag_out, options.domain_id)
-            try:
-                harness.wait_ready(stack)
-                if self.args.mode == "open-loop":
-                    result = run_open_loop(harness, stack, log_path, self.args.max_seconds,
-                                           self.args.frames_in_flight,
-                                           expect_cost_maps=planner not in PLANNERS_WITHOUT_COST_MAPS)
-                    self._add_open_loop(planner, log, result.plans, result.cost_maps)
-                elif self.args.mode == "log-sim":
-                    result = run_log_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m, self.args.max_seconds)
-                    self._add_episode(planner, log, result.ego)
-                else:
-                    if not log.world:
-                        raise LogError(f"{log_path} has no world.json: world-sim needs the log's SUMO world")
-                    route = expert_route(log, self._expert_ego(log)) if log.route is not None else None
-                    result = run_world_sim(harness, stack, log, self.bev_cfg.vehicle.wheelbase_m,
-                                           self.args.sensor_range_m, self.args.max_seconds, route,
-                                           getattr(self.args, "timeout_factor", 1.0))
-                    self._add_episode(planner, log, result.ego, result.objects, result.lights)
-                self.safe_stops.setdefault(planner, {}).update(
-                    {(log_path.name, stamp): reason for stamp, reason in result.safe_stops.items()})
-                timing = self.timing.setdefault(planner, {"wall_s": 0.0, "sim_s": 0.0})
-                timing["wall_s"] += result.wall_s
-                timing["sim_s"] += result.sim_s
-            finally:
-                harness.close()
-                stack.stop()
+            name = f"{planner}/{log_path.name}"
+            if name in done:
+                self._add_result(planner, log, done[name])
+            elif outcomes[name].ok:
+                self._add_result(planner, log, outcomes[name].result)
+            else:
+                self.failed.append(self._failure(outcomes[name]))
+
+    def _check_logs(self, logs: list[Path]) -> dict[Path, Route | None]:
+        """Refuse logs the mode cannot use before any episode starts; world-sim: each log's expert route."""
+        routes: dict[Path, Route | None] = {}
+        for log_path in logs:
+            log = read_log(log_path)
+            if self.args.mode != "open-loop" and log.route is None:
+                raise LogError(f"{log.path} has no /planning/route: closed-loop scoring needs one")
+            if self.args.mode == "world-sim" and not log.world:
+                raise LogError(f"{log_path} has no world.json: world-sim needs the log's SUMO world")
+            routes[log_path] = expert_route(log, self._expert_ego(log)) \
+                if self.args.mode == "world-sim" and log.route is not None else None
+        return routes
+
+    def _task(self, planner: str, log_path: Path, route: Route | None) -> EpisodeTask:
+        options = asdict(self.stack_options(planner))
+        task = EpisodeTask(planner=planner, mode=self.args.mode, log_path=log_path,
+                           bag_out=self.out / "bags" / planner / log_path.name,
+                           stack_log=self.out / f"stack_{planner}_{log_path.name}.log", options=options,
+                           max_seconds=self.args.max_seconds, frames_in_flight=self.args.frames_in_flight,
+                           expect_cost_maps=planner not in PLANNERS_WITHOUT_COST_MAPS,
+                           wheelbase_m=self.bev_cfg.vehicle.wheelbase_m,
+                           sensor_range_m=getattr(self.args, "sensor_range_m", 50.0),
+                           timeout_factor=getattr(self.args, "timeout_factor", 1.0), route=route)
+        task.key = task_key(task)
+        return task
+
+    def _pool(self) -> LocalPool | RayPool:
+        address = getattr(self.args, "ray_address", None)
+        if address:
+            return RayPool(address)
+        return LocalPool(getattr(self.args, "workers", 1), self.out / "episodes")
+
+    def _state_path(self, task: EpisodeTask, suffix: str) -> Path:
+        return self.out / "episodes" / f"{task.planner}__{task.log_path.name}{suffix}"
+
+    def _saved_result(self, task: EpisodeTask) -> Any:
+        """The result an earlier run into the same --out saved for this episode with the same configuration."""
+        path = self._state_path(task, ".pkl")
+        if not path.is_file():
+            return None
+        try:
+            saved = pickle.loads(path.read_bytes())
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError):
+            return None
+        return saved["result"] if saved.get("key") == task.key else None
+
+    def _claim_output(self, task: EpisodeTask) -> None:
+        """Before an episode runs: its earlier output bag is replaced (a bag that an interrupted attempt left
+        without metadata.yaml is ours too when this run's episode state says so); anything else is an error."""
+        state = self._state_path(task, ".json")
+        if task.bag_out.exists() and not (task.bag_out / "metadata.yaml").is_file() and state.is_file():
+            shutil.rmtree(task.bag_out)
+        replace_previous_output(task.bag_out)
+        self._write_state(task, {"status": "pending"})
+
+    def _write_state(self, task: EpisodeTask, state: dict) -> None:
+        path = self._state_path(task, ".json")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        payload = {"episode": task.name, "planner": task.planner, "log": str(task.log_path), "key": task.key,
+                   **state}
+        path.write_text(json.dumps(payload, indent=2) + "\n")
+
+    def _save(self, outcome: Outcome) -> None:
+        """Written as each episode finishes: its result (resumable) and its state (done / failed + why)."""
+        task = outcome.task
+        result_path = self._state_path(task, ".pkl")
+        if outcome.ok:
+            write_atomically(result_path, {"key": task.key, "result": outcome.result})
+            self._write_state(task, {"status": "done", "attempts": outcome.attempts,
+                                     "wall_s": getattr(outcome.result, "wall_s", None)})
+        else:
+            result_path.unlink(missing_ok=True)
+            self._write_state(task, {"status": "failed", "attempts": outcome.attempts, "reason": outcome.reason,
+                                     "episode_log": str(self._state_path(task, ".log")),
+                                     "stack_log": str(task.stack_log)})
+
+    def _failure(self, outcome: Outcome) -> dict[str, Any]:
+        task = outcome.task
+        return {"planner": task.planner, "log": str(task.log_path), "reason": outcome.reason,
+                "attempts": outcome.attempts, "episode_log": str(self._state_path(task, ".log")),
+                "stack_log": str(task.stack_log)}
+
+    def _add_result(self, planner: str, log: LogData, result: Any) -> None:
+        """One finished episode's ReplayResult into the tables (as the sequential loop added it)."""
+        if self.args.mode == "open-loop":
+            self._add_open_loop(planner, log, result.plans, result.cost_maps)
+        elif self.args.mode == "log-sim":
+            self._add_episode(planner, log, result.ego)
+        else:
+            self._add_episode(planner, log, result.ego, result.objects, result.lights)
+        self.safe_stops.setdefault(planner, {}).update(
+            {(log.path.name, stamp): reason for stamp, reason in result.safe_stops.items()})
+        timing = self.timing.setdefault(planner, {"wall_s": 0.0, "sim_s": 0.0})
+        timing["wall_s"] += result.wall_s
+        timing["sim_s"] += result.sim_s
 
     def _add_open_loop(self, planner: str, log: LogData, plans: dict[int, Trajectory],
                        cost_maps: dict[int, np.ndarray]) -> None:
@@ -263,6 +343,48 @@ def write_open_loop_report(out: Path, open_loop: dict[str, dict[str, float]]) ->
     return text
 
 
+def _file_digest(path: str | Path) -> str:
+    """sha256 of a file's bytes ("" for an empty path: the default, e.g. the shipped checkpoint)."""
+    if not path:
+        return ""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return f"unreadable:{path}"
+
+
+def task_key(task: EpisodeTask) -> str:
+    """A hash of everything an episode's result depends on: the mode, planner and replay settings, the stack's
+    options with the contents of its params files and checkpoint, and the log (path, size and time of its
+    metadata). A resumed run reuses a saved result only when this matches; the ROS domain is left out."""
+    options = {k: v for k, v in task.options.items() if k != "domain_id"}
+    metadata = Path(task.log_path) / "metadata.yaml"
+    stat = metadata.stat() if metadata.is_file() else None
+    config = {"planner": task.planner, "mode": task.mode, "log": str(Path(task.log_path).resolve()),
+              "log_stat": [stat.st_size, stat.st_mtime_ns] if stat else None, "options": options,
+              "params": [_file_digest(p) for p in task.options.get("params_files", [])],
+              "checkpoint": _file_digest(task.options.get("checkpoint", "")),
+              "max_seconds": task.max_seconds, "frames_in_flight": task.frames_in_flight,
+              "sensor_range_m": task.sensor_range_m, "timeout_factor": task.timeout_factor}
+    return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def write_failures(out: Path, failed: list[dict[str, Any]]) -> str:
+    """Add the failed episodes to metrics.json (``failed_episodes``) and summary.md; the Markdown added."""
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
+    metrics["failed_episodes"] = failed
+    metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
+    if not failed:
+        return ""
+    rows = [[f["planner"], Path(f["log"]).name, f["attempts"], f["reason"], f["log"]] for f in failed]
+    text = "\n\n## Failed episodes (not scored)\n\n" + markdown_table(
+        ["planner", "log", "attempts", "reason", "log path"], rows)
+    with open(out / "summary.md", "a") as f:
+        f.write(text)
+    return text
+
+
 def replace_previous_output(bag_out: Path) -> None:
     """A re-run into the same --out replaces its own earlier output bag; anything else there is an error."""
     if not bag_out.exists():
@@ -283,9 +405,13 @@ def run_replay(args: argparse.Namespace) -> int:
             raise LogError(f"no logs selected in {args.logs}")
         evaluation = Evaluation(args)
         evaluation.run(logs)
-    except (LogError, ReplayLossError, FileNotFoundError, ValueError) as err:
+    except (LogError, ReplayLossError, FileNotFoundError, ValueError, FanoutError) as err:
         print(f"vtt-replay: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"vtt-replay: interrupted; the episodes that finished are saved in {Path(args.out) / 'episodes'}: "
+              "the same command resumes", file=sys.stderr)
+        return 130
     scored = evaluation.scored()
     open_loop = evaluation.open_loop_table()
     if scored:
@@ -293,8 +419,13 @@ def run_replay(args: argparse.Namespace) -> int:
         text = summary_markdown(scored, open_loop)
     else:
         text = write_open_loop_report(evaluation.out, open_loop)
+    text += write_failures(evaluation.out, evaluation.failed)
     if not args.no_figures:
         write_figures(evaluation, scored, logs)
     print(text)
     print(f"\n{len(logs)} logs, {args.mode}, {time.monotonic() - started:.0f} s; results in {evaluation.out}")
+    if evaluation.failed:
+        print(f"vtt-replay: {len(evaluation.failed)} episode(s) failed and were not scored (metrics.json "
+              "failed_episodes)", file=sys.stderr)
+        return 1
     return 0
