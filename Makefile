@@ -23,6 +23,8 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml vtt_ros/model/_soft_vi
 
 $(DEV_STAMP): $(STAMP) requirements-dev.txt
 	$(BIN)/python -m pip install --quiet -r requirements-dev.txt
+	# the optional extras too (Ray: test/test_replay_fanout.py runs a local Ray cluster), pinned in requirements.txt
+	$(BIN)/python -m pip install --quiet -e ".[ray]"
 	touch $@
 
 # The main job: the whole stack (bev_node + planner_node with the shipped checkpoint + controller_node) drives the

@@ -1,5 +1,6 @@
 """vtt_ros: ament_python package (colcon / ros2 run) that is also pip-installable (console scripts)."""
 
+import re
 from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
@@ -8,9 +9,26 @@ PACKAGE = "vtt_ros"
 HERE = Path(__file__).parent
 
 
-def requirements() -> list[str]:
+EXTRA_MARKER = re.compile(r"""^(?P<req>[^;]+);\s*extra\s*==\s*["'](?P<extra>[\w-]+)["']\s*$""")
+
+
+def _pins() -> list[str]:
     lines = (HERE / "requirements.txt").read_text().splitlines()
     return [line.strip() for line in lines if line.strip() and not line.startswith("#")]
+
+
+def requirements() -> list[str]:
+    """The pins of requirements.txt, without the extras' lines."""
+    return [line for line in _pins() if not EXTRA_MARKER.match(line)]
+
+
+def extras() -> dict[str, list[str]]:
+    """extra name -> its pins: the lines of requirements.txt marked ``; extra == "NAME"``."""
+    out: dict[str, list[str]] = {}
+    for line in _pins():
+        if match := EXTRA_MARKER.match(line):
+            out.setdefault(match["extra"], []).append(match["req"].strip())
+    return out
 
 
 def _files(folder: str, pattern: str) -> list[str]:
@@ -40,6 +58,7 @@ setup(
     ],
     ext_modules=[SOFT_VI_KERNEL],
     install_requires=requirements(),
+    extras_require=extras(),
     python_requires=">=3.10",
     zip_safe=False,  # the soft-VI kernel is a shared library loaded by path
     maintainer="vtt_ros developers",
