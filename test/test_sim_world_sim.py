@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -102,3 +105,34 @@ def test_close_then_a_new_world_sim_restarts(log):
         assert objects.stamp_ns == log.ego[1].stamp_ns
     finally:
         again.close()
+
+
+SPIN_BEHIND_A_JUNCTION = """
+import math, sys
+from dataclasses import replace
+from vtt_ros.logs.reader import read_log
+from vtt_ros.sim.world_sim import WorldSim
+
+log = read_log(sys.argv[1])
+with WorldSim(log.path, log.world) as sim:
+    _, ego = sim.reset()
+    back = 2.0  # the front bumper 2 m into the first edge: the ego's back on the junction's lane before it
+    lane_starts = 0
+    for i in range(1, 101):  # the ego spins at a standstill there (turning 0.1 rad a step): an off-road pose
+        sim.step(replace(ego, x_m=ego.x_m - back * math.cos(ego.yaw_rad), y_m=ego.y_m - back * math.sin(ego.yaw_rad),
+                         yaw_rad=ego.yaw_rad - 0.1 * i, speed_mps=1.0))
+        lane_starts += sim._straddles_lane_start()
+print("steps", i, "at a lane start", lane_starts)
+"""
+
+
+def test_an_ego_spinning_off_the_road_behind_a_junction_does_not_crash_sumo():
+    """Issue 18: moveToXY taking the ego off the network while its back is still on the lane before (here the
+    junction behind its first edge) made libsumo 1.28 segfault in simulationStep (at step 72 of these poses,
+    before the guard in WorldSim.step). Run in a child process: a regression is a crash, not a dead pytest."""
+    result = subprocess.run([sys.executable, "-c", SPIN_BEHIND_A_JUNCTION, str(LOG_DIR)], capture_output=True,
+                            text=True, timeout=120, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    assert result.returncode == 0, result.stderr[-2000:]
+    words = result.stdout.split()  # steps N at a lane start M
+    steps, at_lane_start = int(words[1]), int(words[-1])
+    assert steps == 100 and at_lane_start > 0  # the guarded position was reached, and survived

@@ -15,6 +15,7 @@ planning, the parent process the scoring.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import pickle
 import shutil
@@ -104,6 +105,7 @@ def write_atomically(path: Path, payload: object) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    faulthandler.enable()  # a segmentation fault (libsumo) leaves the Python stack in the episode's log
     task_path, out_path = (argv if argv is not None else sys.argv[1:])[:2]
     task: EpisodeTask = pickle.loads(Path(task_path).read_bytes())
     from vtt_ros.logs.reader import LogError

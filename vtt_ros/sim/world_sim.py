@@ -26,6 +26,9 @@ vehicles see it as their leader / neighbour wherever it drives. Off the road it 
 is on no lane, so SUMO's drivers no longer see it (a known limit of SUMO remote control). Teleporting is
 disabled by the log's spec (``time_to_teleport_s = -1``) and collisions only warn, so SUMO never removes the
 externally-moved ego; its speed is set with ``vehicle.setSpeed`` as well so that followers' IDM sees it.
+Within its length of a lane's start (its back still on the lane before) the ego is kept on the network for
+that step (keepRoute 0; on the road the same exact pose): libsumo 1.28 segfaults when moveToXY takes a
+vehicle there off the network (see ``WorldSim._straddles_lane_start``).
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import EGO_ID, StepRecord, SumoWorld, WorldSpec, yaw_from_sumo_angle
 
 KEEP_ROUTE_ANYWHERE = 2  # moveToXY keepRoute: exact pose, any edge of the network, may leave the road
+KEEP_ON_NETWORK = 0  # moveToXY keepRoute: any edge of the network, mapped onto its closest lane
 DEFAULT_SENSOR_RANGE_M = SensorModel().range_m  # the recorder's default (logs are recorded with 60 m)
 
 
@@ -164,7 +168,7 @@ class WorldSim:
         front_y = ego.y_m + front_m * math.sin(ego.yaw_rad)
         vehicle = world.sumo.vehicle
         vehicle.moveToXY(EGO_ID, "", -1, front_x, front_y, sumo_angle_from_yaw(ego.yaw_rad),
-                         keepRoute=KEEP_ROUTE_ANYWHERE)
+                         keepRoute=KEEP_ON_NETWORK if self._straddles_lane_start() else KEEP_ROUTE_ANYWHERE)
         vehicle.setSpeed(EGO_ID, max(0.0, float(ego.speed_mps)))
         record = world.step()
         if record is None:
@@ -172,6 +176,18 @@ class WorldSim:
         self.last_record = record
         self._stamp_ns = int(round(record.time_s * NS_PER_S))
         return self._frames(record, np.array([ego.x_m, ego.y_m]))
+
+    def _straddles_lane_start(self) -> bool:
+        """Is the ego within its length of the start of its lane (its back on the lane before, e.g. a junction's)?
+
+        libsumo 1.28 segfaults in ``simulationStep`` when ``moveToXY`` takes a vehicle in that position off the
+        network (keepRoute 2, a pose on no lane): seen with a planner without its safety gate that spun the ego
+        at a standstill just behind a junction (issue 18; ``test_sim_world_sim.py`` replays such crafted
+        poses). From there the ego is kept on the network (keepRoute 0: mapped onto the closest lane) for that
+        step; once it is clear of the lane start it may leave the road again."""
+        vehicle = self.sumo_world.sumo.vehicle
+        return bool(vehicle.getLaneID(EGO_ID)) and \
+            vehicle.getLanePosition(EGO_ID) < self.sumo_world.geometry.length_m
 
     def close(self) -> None:
         """Stop SUMO (safe to call twice); a new WorldSim / reset() may start again in this process."""
