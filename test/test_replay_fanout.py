@@ -149,8 +149,9 @@ def _stack_pids(stack_log: Path) -> list[int]:
     return pids
 
 
-def test_ctrl_c_stops_the_running_episodes_and_their_stacks(logs):
-    out = logs / "interrupted"
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "sigterm"])
+def test_ctrl_c_stops_the_running_episodes_and_their_stacks(logs, sig):
+    out = logs / f"interrupted_{sig.name}"
     proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.harness.cli", *_args(logs, out, "--workers", "2")],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     stack_log = out / f"stack_constant_velocity_{LOGS[0]}.log"
@@ -159,7 +160,7 @@ def test_ctrl_c_stops_the_running_episodes_and_their_stacks(logs):
         time.sleep(0.2)
     stacks = _stack_pids(stack_log.resolve())
     assert stacks, "the episode's stack did not start"
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _stdout, stderr = proc.communicate(timeout=90)
     assert proc.returncode == 130 and "the same command resumes" in stderr
     assert not _stack_pids(stack_log.resolve())

@@ -5,14 +5,17 @@ stack, score the results, write reports and figures. Kept apart from the command
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import pickle
 import re
 import shutil
+import signal
 import sys
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -394,6 +397,22 @@ def replace_previous_output(bag_out: Path) -> None:
     shutil.rmtree(bag_out)
 
 
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within: SIGTERM raises KeyboardInterrupt in the main thread (then the running episodes are stopped)."""
+    def interrupt(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run_replay(args: argparse.Namespace) -> int:
     """Everything ``vtt-replay`` does after parsing: select the logs, run and score them, write the report and
     the figures; prints the summary. Returns the exit code (1 with a one-line error on a bad log or a lost
@@ -404,7 +423,8 @@ def run_replay(args: argparse.Namespace) -> int:
         if not logs:
             raise LogError(f"no logs selected in {args.logs}")
         evaluation = Evaluation(args)
-        evaluation.run(logs)
+        with sigterm_as_interrupt():  # a SIGTERM stops the episodes (own sessions) like a Ctrl-C
+            evaluation.run(logs)
     except (LogError, ReplayLossError, FileNotFoundError, ValueError, FanoutError) as err:
         print(f"vtt-replay: error: {err}", file=sys.stderr)
         return 1
