@@ -113,7 +113,8 @@ class Evaluation:
         to_run = [t for t in tasks if t.name not in done]
         for task in to_run:
             self._claim_output(task)
-        outcomes = {o.task.name: o for o in run_tasks(to_run, self._pool(), self._save, desc=self.args.mode)}
+        outcomes = {o.task.name: o for o in (run_tasks(to_run, self._pool(), self._save, desc=self.args.mode)
+                                              if to_run else [])}
         for planner, log_path in jobs:
             log = read_log(log_path)
             if planner == "expert":
@@ -141,10 +142,15 @@ class Evaluation:
         return routes
 
     def _task(self, planner: str, log_path: Path, route: Route | None) -> EpisodeTask:
+        # absolute paths: a Ray task or episode process may start in another working directory
         options = asdict(self.stack_options(planner))
-        task = EpisodeTask(planner=planner, mode=self.args.mode, log_path=log_path,
-                           bag_out=self.out / "bags" / planner / log_path.name,
-                           stack_log=self.out / f"stack_{planner}_{log_path.name}.log", options=options,
+        options["params_files"] = [str(Path(p).resolve()) for p in options["params_files"]]
+        if options["checkpoint"]:
+            options["checkpoint"] = str(Path(options["checkpoint"]).resolve())
+        out = self.out.resolve()
+        task = EpisodeTask(planner=planner, mode=self.args.mode, log_path=log_path.resolve(),
+                           bag_out=out / "bags" / planner / log_path.name,
+                           stack_log=out / f"stack_{planner}_{log_path.name}.log", options=options,
                            max_seconds=self.args.max_seconds, frames_in_flight=self.args.frames_in_flight,
                            expect_cost_maps=planner not in PLANNERS_WITHOUT_COST_MAPS,
                            wheelbase_m=self.bev_cfg.vehicle.wheelbase_m,
