@@ -153,7 +153,9 @@ def _stack_pids(stack_log: Path) -> list[int]:
 def test_ctrl_c_stops_the_running_episodes_and_their_stacks(logs, sig):
     out = logs / f"interrupted_{sig.name}"
     proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.harness.cli", *_args(logs, out, "--workers", "2")],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # Ctrl-C works even where pytest runs in the background (SIGINT ignored, inherited)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     stack_log = out / f"stack_constant_velocity_{LOGS[0]}.log"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not _stack_pids(stack_log.resolve()):

@@ -19,6 +19,7 @@ import faulthandler
 import os
 import pickle
 import shutil
+import signal
 import sys
 import traceback
 from dataclasses import dataclass, field
@@ -104,8 +105,16 @@ def write_atomically(path: Path, payload: object) -> None:
     os.replace(tmp, path)
 
 
+def _interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     faulthandler.enable()  # a segmentation fault (libsumo) leaves the Python stack in the episode's log
+    # the pool stops an episode with SIGINT (or SIGTERM): either raises here, so that the stack is stopped too,
+    # even when this process inherited SIGINT ignored (a run started in the background)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _interrupt)
     task_path, out_path = (argv if argv is not None else sys.argv[1:])[:2]
     task: EpisodeTask = pickle.loads(Path(task_path).read_bytes())
     from vtt_ros.logs.reader import LogError
