@@ -35,6 +35,7 @@ from vtt_ros.metrics.figures import Candidates, episode_figure, frame_figure, sc
 from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, csv_table, markdown_table, summary_markdown, write_report
 from vtt_ros.metrics.score import score
+from vtt_ros.metrics.turns import turn_bulge_metrics
 from vtt_ros.model.grid import GridGeometry
 from vtt_ros.model.targets import footprint_targets
 from vtt_ros.planning.pipeline import PlanningPipeline
@@ -288,6 +289,9 @@ class Evaluation:
                     cost_maps=np.asarray(arrays["cost"]) if with_costs else None,
                     cost_targets=np.asarray(arrays["target"]) if with_costs else None)
                 table[planner].update(safe_stop_summary(self.safe_stops.get(planner, {})))
+                # turn bulge: the largest swing opposite to the turn in the first 2 s, plan and expert
+                table[planner].update(turn_bulge_metrics(np.asarray(arrays["pred"]), np.asarray(arrays["expert"]),
+                                                         SampleSpec().dt_s))
         return table
 
     def scored(self) -> dict[str, dict[str, Any]]:

@@ -51,6 +51,8 @@ OPEN_LOOP_COLUMNS = (
     ("offroad_rate_3s_pct", "off-road 3s %", "{:.2f}"),
     ("offroad_rate_6s_pct", "off-road 6s %", "{:.2f}"),
     ("safe_stop_frames_pct", "safe-stop frames %", "{:.1f}"),
+    ("right_turn_bulge_p95_m", "right-turn bulge p95 m", "{:.2f}"),
+    ("left_turn_bulge_p95_m", "left-turn bulge p95 m", "{:.2f}"),
 )
 
 
