@@ -95,10 +95,14 @@ def main() -> None:
                          planner_route(route), planner._red_lines(ego, lane_map, lights), out, bev_cfg)
     rules_ctx = ScoringContext(**{**ctx.__dict__, "backend": None, "use_learned_cost": False})
     weights = ScoreWeights()
+    coarse = ScoreWeights(collision_substeps=1)
     scoring_row = f"scoring {PROPOSALS} proposals (hybrid, learned cost)"
     rows = {
         scoring_row: timed(lambda: score(trajs, ctx, weights), args.repeats),
         f"scoring {PROPOSALS} proposals (rules)": timed(lambda: score(trajs, rules_ctx, weights), args.repeats),
+        # the same, collisions only at the waypoints (the scorer before sub-step contacts): what they cost
+        f"scoring {PROPOSALS} proposals (hybrid, collisions at waypoints only)":
+            timed(lambda: score(trajs, ctx, coarse), args.repeats),
         f"whole frame hybrid ({len(first.labels)} proposals)":
             timed(lambda: planner.plan(ego, lane_map, route, objs, lights, out), max(20, args.repeats // 4)),
     }
