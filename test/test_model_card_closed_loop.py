@@ -39,3 +39,18 @@ def test_the_card_section_is_replaced_not_appended_twice(tmp_path):
     text = card.read_text()
     assert text.count(CLOSED_LOOP_HEADING) == 1 and "## Other" in text and "| hybrid | 80.0 |" in text
     assert json.loads(card.with_suffix(".json").read_text())["closed_loop"][0]["planner"] == "hybrid"
+
+
+def test_a_dense_traffic_run_adds_a_second_table_and_its_own_rows(tmp_path):
+    card, metrics, dense = tmp_path / "MODEL_CARD.md", tmp_path / "metrics.json", tmp_path / "dense.json"
+    card.write_text("# card\n")
+    metrics.write_text(json.dumps(METRICS))
+    dense_metrics = json.loads(json.dumps(METRICS))
+    dense_metrics["hybrid"]["overall"]["driving_score_pct"] = 61.5
+    dense.write_text(json.dumps(dense_metrics))
+    assert main(["--out", str(card), "--closed-loop", str(metrics), "--closed-loop-dense", str(dense)]) == 0
+    text = card.read_text()
+    assert text.index("Test maps:") < text.index("| hybrid | 80.0 |") < text.index("Dense traffic:") \
+        < text.index("| hybrid | 61.5 |")
+    payload = json.loads(card.with_suffix(".json").read_text())
+    assert payload["closed_loop_dense"][0]["ds_pct"] == 61.5 and payload["closed_loop"][0]["ds_pct"] == 80.0

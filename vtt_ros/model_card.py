@@ -156,16 +156,24 @@ def closed_loop_rows(metrics: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def closed_loop_section(rows: list[dict[str, Any]], notes: str = "") -> str:
-    """The closed-loop table (``closed_loop_rows``) as a card section, per-scenario DS included."""
+def closed_loop_section(rows: list[dict[str, Any]], notes: str = "",
+                        dense_rows: list[dict[str, Any]] | None = None) -> str:
+    """The closed-loop table (``closed_loop_rows``) as a card section, per-scenario DS included; with
+    ``dense_rows`` a second table for the dense-traffic set under it."""
+    parts = [CLOSED_LOOP_HEADING, "", "Test maps:", "", _closed_loop_table(rows)]
+    if dense_rows:
+        parts += ["", "Dense traffic:", "", _closed_loop_table(dense_rows)]
+    return "\n".join([*parts, "", notes.strip(), ""])
+
+
+def _closed_loop_table(rows: list[dict[str, Any]]) -> str:
     scenarios = sorted({s for r in rows for s in r["per_scenario"]})
     header = ["planner", "DS %", "RC %", "progress %", "collision routes %", "safe-stop frames %",
               "free-road speed % of limit", *scenarios]
     table = [[r["planner"], r["ds_pct"], r["rc_pct"], r["progress_pct"], r["collision_rate_pct"],
               r["safe_stop_frames_pct"], r.get("free_road_speed_pct"), *(r["per_scenario"].get(s) for s in scenarios)]
              for r in rows]
-    return "\n".join([CLOSED_LOOP_HEADING, "", markdown_table(header, table, {h: "{:.1f}" for h in header}),
-                      notes.strip(), ""])
+    return markdown_table(header, table, {h: "{:.1f}" for h in header})
 
 
 def with_section(card_text: str, heading: str, section: str) -> str:
@@ -193,14 +201,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--closed-loop", type=Path, help="metrics.json of a `vtt-replay` run of the planner backends: "
                         "(re)writes the card's closed_loop rows and section only")
     parser.add_argument("--closed-loop-notes", type=Path, help="Markdown under the closed-loop table")
+    parser.add_argument("--closed-loop-dense", type=Path, help="metrics.json of the same planners on the "
+                        "dense-traffic set: a second table and the card's closed_loop_dense rows")
     args = parser.parse_args(argv)
     if args.closed_loop is not None:
         rows = closed_loop_rows(json.loads(args.closed_loop.read_text()))
+        dense = closed_loop_rows(json.loads(args.closed_loop_dense.read_text())) if args.closed_loop_dense else None
         notes = args.closed_loop_notes.read_text() if args.closed_loop_notes else ""
-        args.out.write_text(with_section(args.out.read_text(), CLOSED_LOOP_HEADING, closed_loop_section(rows, notes)))
+        args.out.write_text(with_section(args.out.read_text(), CLOSED_LOOP_HEADING,
+                                         closed_loop_section(rows, notes, dense)))
         card_json = args.out.with_suffix(".json")
         payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
         payload["closed_loop"] = rows
+        if dense is not None:
+            payload["closed_loop_dense"] = dense
         card_json.write_text(json.dumps(payload, indent=2))
         print(f"wrote the closed-loop section of {args.out}")
         return 0
