@@ -136,7 +136,7 @@ def test_a_world_sim_episode_ends_when_the_route_is_done():
     done = _route_done(Route(0, np.array([[0.0, 0.0], [100.0, 0.0]])))
     assert not done(EgoState(0, 50.0, 0.0, 0.0)) and not done(EgoState(0, 96.0, 0.0, 0.0))
     assert done(EgoState(0, 97.5, 1.0, 0.0)) and done(EgoState(0, 104.0, 0.0, 0.0))
-    assert not done(EgoState(0, 99.0, 8.0, 0.0))  # beside the end, not on the route
+    assert not done(EgoState(0, 99.0, 9.0, 0.0))  # beside the end, off the route's road (> route_lateral_m)
 
 
 def test_a_replay_can_run_in_a_chosen_domain_to_be_watched(tmp_path, capsys):

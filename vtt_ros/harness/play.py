@@ -14,6 +14,7 @@ A progress line goes to stderr. Ctrl-C stops cleanly. Start the stack with ``use
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -284,11 +285,18 @@ def _wait_for_subscribers(node: Any, topics: list[str], timeout_s: float) -> Non
 
 def _run(args: argparse.Namespace, index: BagIndex, topics: list[str], remaps: dict[str, str]) -> int:
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
     from vtt_ros.dds import confine_this_process
 
     confine_this_process()  # the shipped SHM-only profile unless the user chose one
-    rclpy.init()
+    # Ctrl-C as a plain KeyboardInterrupt: rclpy's own handler shuts the context down at once, and a publish in
+    # flight then fails with "publisher's context is invalid" (exit 1) before the interrupt reaches the loop
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    # ... and even when started with SIGINT ignored (a background job of a script inherits that): Ctrl-C and a
+    # SIGTERM both stop the playback cleanly
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     node = rclpy.create_node("vtt_play")
     progress = None if args.quiet else Progress(index, args.rate)
     start_ns = index.start_ns + int(args.start_offset * 1e9)
