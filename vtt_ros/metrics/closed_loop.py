@@ -53,6 +53,7 @@ from vtt_ros.metrics.infractions import (
     calculate_offroad_steps,
     calculate_red_lights,
     calculate_speed_excess,
+    track_speed_limits,
 )
 from vtt_ros.metrics.progress import calculate_blocked_steps, calculate_end, calculate_progress
 
@@ -73,7 +74,8 @@ def evaluate_episode(episode: ClosedLoopEpisode, cfg: ClosedLoopConfig | None = 
     end, status = calculate_end(track, progress_m, route_length_m, offroad, blocked, deviation_m, cfg)
     dt_s = step_durations(track.t_s)
     upto = slice(0, end + 1)
-    speed_excess = calculate_speed_excess(track, episode.lane_map, cfg)[upto]
+    limits = track_speed_limits(track, episode.lane_map, cfg)  # [T] m/s, for speeding and free-road speed
+    speed_excess = calculate_speed_excess(track, limits, cfg)[upto]
     collisions = calculate_collisions(track, nearby, episode.geometry, end, cfg)
     red_lights = calculate_red_lights(track, episode.lane_map, episode.lights, end)
     comfort = calculate_comfort(track, end, cfg)
@@ -90,7 +92,7 @@ def evaluate_episode(episode: ClosedLoopEpisode, cfg: ClosedLoopConfig | None = 
         speed_excess_mean_mps=float(np.sum(speed_excess * dt_s[upto]) / max(dt_s[upto].sum(), 1e-9)),
         speed_excess_max_mps=float(speed_excess.max()), speeding_time_s=float(dt_s[upto][speed_excess > 0].sum()),
         progress_at_expert_time=at_expert,
-        free_road_speed_ratio=free_road_speed_ratio(track, episode, nearby, end, cfg), **comfort)
+        free_road_speed_ratio=free_road_speed_ratio(track, episode, nearby, limits, end, cfg), **comfort)
 
 
 def _progress_at(t_s: np.ndarray, progress_m: np.ndarray, end: int, route_length_m: float,

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from vtt_ros.geometry import lane_speed_limits
 from vtt_ros.metrics.episode import ClosedLoopConfig, ClosedLoopEpisode, Nearby, Track, run_durations
 from vtt_ros.metrics.progress import lead_within, waiting_at_light
 
@@ -27,10 +26,10 @@ def free_steps(track: Track, episode: ClosedLoopEpisode, nearby: Nearby, limits_
             & ~waiting_at_light(track, episode, cfg.free_light_m, cfg.red_wait_lateral_m))
 
 
-def free_road_speed_ratio(track: Track, episode: ClosedLoopEpisode, nearby: Nearby, end: int,
+def free_road_speed_ratio(track: Track, episode: ClosedLoopEpisode, nearby: Nearby, limits: np.ndarray, end: int,
                           cfg: ClosedLoopConfig) -> float | None:
-    """Highest speed / lane limit on free runs of at least ``free_min_run_s`` up to step ``end``; None if none."""
-    limits = lane_speed_limits(episode.lane_map, track.xy, track.yaw, cfg.lane_search_m)
+    """Highest speed / lane limit (``limits [T]``, m/s) on free runs of at least ``free_min_run_s`` up to step
+    ``end``; None if none."""
     free = free_steps(track, episode, nearby, limits, cfg)
     free[end + 1:] = False
     long_enough = _in_long_runs(free, track.t_s, cfg.free_min_run_s)

@@ -65,9 +65,11 @@ def calculate_red_lights(track: Track, lane_map: LaneMap, lights: list[TrafficLi
     return [RedLightEvent(float(track.t_s[k + 1]), stops[j].stop_line_id) for k, j in zip(steps, which, strict=True)]
 
 
-def calculate_speed_excess(track: Track, lane_map: LaneMap, cfg: ClosedLoopConfig) -> np.ndarray:
-    """``[T]`` m/s above the lane limit (+ tolerance), 0 when within it."""
-    limits = lane_speed_limits(lane_map, track.xy, track.yaw, cfg.lane_search_m)
+def calculate_speed_excess(track: Track, limits: np.ndarray, cfg: ClosedLoopConfig) -> np.ndarray:
+    """``[T]`` m/s above the lane limit ``limits [T]`` (:func:`track_speed_limits`; + tolerance), 0 within it."""
     return np.maximum(0.0, track.speed - limits - cfg.speed_tolerance_mps)
 
 
+def track_speed_limits(track: Track, lane_map: LaneMap, cfg: ClosedLoopConfig) -> np.ndarray:
+    """``[T]`` the lane limit at each ego step (m/s; inf where no lane is within ``lane_search_m``)."""
+    return lane_speed_limits(lane_map, track.xy, track.yaw, cfg.lane_search_m)
