@@ -41,7 +41,7 @@ from bench.bench_stack_latency import VEHICLE_OUTPUTS, publish_frame, stack_opti
 from vtt_ros import topics
 from vtt_ros.harness.runner import Harness, StackProcess
 from vtt_ros.logs.reader import read_log
-from vtt_ros.nodes import bev_node, controller_node
+from vtt_ros.nodes import bev_node, controller_node, planner_node
 from vtt_ros.nodes.common import throttle_key
 from vtt_ros.units import NS_PER_MS, NS_PER_S
 
@@ -88,9 +88,10 @@ def percentiles(values: list[float]) -> dict[str, float | None]:
 
 
 def soak(minutes: float, rate_hz: float, stack_kind: str, trigger: str, bag: Path, sample_s: float,
-         folder: Path) -> dict:
+         folder: Path, backend: str) -> dict:
     log = read_log(bag)
     options = stack_options("default", "torch", stack_kind, folder)
+    options.backend = backend  # StackOptions' own default is the replays' 'vtt'; live runs planner_node's default
     # the live controller: its timer and the params file's solver time limit (the replay runner sets lockstep)
     time_limit_s = controller_node.PARAMETERS["solver.time_limit_s"].default
     options.extra_params.update({"trigger": trigger, "lockstep": "false", "solver.time_limit_s": str(time_limit_s)})
@@ -142,6 +143,7 @@ def soak(minutes: float, rate_hz: float, stack_kind: str, trigger: str, bag: Pat
         harness.close()
         stack.stop()
     result = summarise(sent, harness, command_ns, rss, alive, folder / "stack.log", rate_hz, stack_kind, trigger)
+    result["backend"] = backend
     result["warnings"] = warning_kinds(folder / "stack.log")
     result["stages"]["controller"] = controller_stage(sent, harness.plan_received_ns, command_stamps)
     loads = [v for _, v in load]
@@ -195,8 +197,9 @@ def summarise(sent: list[int], harness: Harness, command_ns: list[int], rss: dic
     rss_rows = {name: {"first_mb": samples[0][1], "last_mb": samples[-1][1], "max_mb": max(m for _, m in samples),
                        "growth_mb_per_min": slope_mb_per_min(samples), "samples": samples}
                 for name, samples in rss.items()}
-    lost_drawn = 1.0 - drawn / max(1, len(sent))
-    lost_planned = 1.0 - len(latency_ms) / max(1, len(sent))
+    # counts first, one division: 1 - 5994 / 6000 is 0.0010000000000000009 in floating point, above 0.1 %
+    lost_drawn = (len(sent) - drawn) / max(1, len(sent))
+    lost_planned = (len(sent) - len(latency_ms)) / max(1, len(sent))
     growth_ok = all(r["growth_mb_per_min"] is None or r["growth_mb_per_min"] < RSS_TARGET_MB_PER_MIN
                     for name, r in rss_rows.items() if name != "stack")
     return {"stack": stack_kind, "trigger": trigger, "input_rate_hz": rate_hz, "duration_s": duration_s,
@@ -217,7 +220,8 @@ def print_table(result: dict) -> None:
     def fmt(v: float | None, spec: str = ".1f") -> str:
         return "-" if v is None else format(v, spec)
 
-    print(f"soak: {result['stack']} stack, trigger={result['trigger']}, {result['input_rate_hz']:g} Hz input, "
+    print(f"soak: {result['stack']} stack, backend={result.get('backend', 'vtt')}, "
+          f"trigger={result['trigger']}, {result['input_rate_hz']:g} Hz input, "
           f"{result['duration_s'] / 60.0:.1f} min")
     print(f"{'process':>16} | {'RSS first MB':>12} | {'RSS last MB':>11} | {'RSS max MB':>10} | {'MB/min':>7}")
     for name, r in sorted(result["rss"].items()):
@@ -252,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trigger", choices=bev_node.PARAMETERS["trigger"].choices,
                         default=bev_node.PARAMETERS["trigger"].default,
                         help="bev_node's trigger (default: bev_node's default, the live configuration)")
+    parser.add_argument("--backend", choices=planner_node.PARAMETERS["backend"].choices,
+                        default=planner_node.PARAMETERS["backend"].default,
+                        help="planner_node's backend (default: planner_node's default, the live configuration)")
     parser.add_argument("--sample-s", type=float, default=10.0, help="RSS sampling period, s")
     parser.add_argument("--bag", type=Path, default=ROOT / "bags" / "lane_change")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "soak.json")
@@ -263,7 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="vtt_soak_") as tmp:
         folder = Path(tmp) if args.keep_logs is None else args.keep_logs
         folder.mkdir(parents=True, exist_ok=True)
-        result = soak(args.minutes, args.rate_hz, args.stack, args.trigger, args.bag, args.sample_s, folder)
+        result = soak(args.minutes, args.rate_hz, args.stack, args.trigger, args.bag, args.sample_s, folder,
+                      args.backend)
     print_table(result)
     args.out.write_text(json.dumps(result, indent=1))
     print(f"wrote {args.out}")
