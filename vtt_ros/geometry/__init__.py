@@ -25,6 +25,7 @@ from vtt_ros.geometry.polylines import (
                                      crossing_arc,
                                      dedupe,
                                      point_at,
+                                     point_segment_components,
                                      point_segment_distance,
                                      point_segment_offsets,
                                      project,
@@ -36,7 +37,7 @@ from vtt_ros.geometry.road import LaneSurface, lane_speed_limits, on_road, point
 __all__ = [
     "LaneSurface", "arc_lengths", "box_corners", "boxes_corners", "boxes_overlap", "crossing_arc", "dedupe",
     "ego_to_pixel", "ego_to_world", "footprint_boxes", "footprint_points", "lane_speed_limits", "on_road",
-    "pixel_to_ego", "point_at", "point_segment_distance", "point_segment_offsets", "points_in_polygon",
-    "poses_to_frames", "project", "segment_projections", "segments_cross", "stop_line_directions", "world_to_ego",
-    "wrap_angle",
+    "pixel_to_ego", "point_at", "point_segment_components", "point_segment_distance", "point_segment_offsets",
+    "points_in_polygon", "poses_to_frames", "project", "segment_projections", "segments_cross",
+    "stop_line_directions", "world_to_ego", "wrap_angle",
 ]

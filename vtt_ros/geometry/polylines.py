@@ -24,24 +24,33 @@ def dedupe(line: np.ndarray, min_step_m: float = 1e-6) -> np.ndarray:
     return line[keep]
 
 
-def point_segment_offsets(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def point_segment_components(points: np.ndarray, start: np.ndarray,
+                             end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The one point-to-segment projection of vtt_ros: every point ``[P, 2]`` on every segment ``start-end``
     ``[S, 2]``.
 
     Returns:
-        (frac ``[P, S]`` position of the nearest point along each segment, 0..1; offset ``[P, S, 2]`` from that
-        nearest point to the point, m). Zero-length segments project everything on their start.
+        (frac ``[P, S]`` position of the nearest point along each segment, 0..1; the offset from that nearest point
+        to the point, x and y ``[P, S]`` each, m). Zero-length segments project everything on their start.
+        x and y are kept apart: for the few segments of a query, numpy's per-call cost dominates and ``[P, S, 2]``
+        arrays with an einsum cost twice the time (same values).
     """
-    seg = end - start
-    rel = points[:, None, :] - start[None]  # [P, S, 2]
-    frac = np.clip(np.einsum("psc,sc->ps", rel, seg) / np.maximum((seg ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
-    return frac, rel - frac[..., None] * seg[None]
+    sx, sy = end[:, 0] - start[:, 0], end[:, 1] - start[:, 1]
+    rx, ry = points[:, 0:1] - start[None, :, 0], points[:, 1:2] - start[None, :, 1]  # [P, S]
+    frac = np.clip((rx * sx + ry * sy) / np.maximum(sx * sx + sy * sy, 1e-12), 0.0, 1.0)
+    return frac, rx - frac * sx, ry - frac * sy
+
+
+def point_segment_offsets(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`point_segment_components` with the offset as one array: (frac ``[P, S]``, offset ``[P, S, 2]``, m)."""
+    frac, dx, dy = point_segment_components(points, start, end)
+    return frac, np.stack([dx, dy], axis=-1)
 
 
 def point_segment_distance(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """Distance ``[P, S]`` (m) of every point ``[P, 2]`` to every segment ``start-end`` ``[S, 2]``."""
-    _, offset = point_segment_offsets(points, start, end)
-    return np.hypot(offset[..., 0], offset[..., 1])
+    _, dx, dy = point_segment_components(points, start, end)
+    return np.hypot(dx, dy)
 
 
 def segment_projections(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -52,10 +61,10 @@ def segment_projections(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarra
     Returns:
         (s ``[P, N-1]`` arc length of the nearest point on each segment, dist ``[P, N-1]`` distance to it), m.
     """
-    frac, offset = point_segment_offsets(points, line[:-1], line[1:])
+    frac, dx, dy = point_segment_components(points, line[:-1], line[1:])
     seg_len_m = np.sqrt(np.maximum((np.diff(line, axis=0) ** 2).sum(axis=1), 1e-12))  # [S]
     s = arc_lengths(line)[:-1][None] + frac * seg_len_m[None]
-    return s, np.hypot(offset[..., 0], offset[..., 1])
+    return s, np.hypot(dx, dy)
 
 
 def project(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

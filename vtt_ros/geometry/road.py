@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vtt_ros.geometry.polylines import point_segment_distance, point_segment_offsets, segment_projections
+from vtt_ros.geometry.polylines import point_segment_components, point_segment_distance, segment_projections
 
 
 @dataclass(frozen=True)
@@ -78,9 +78,9 @@ def _near_segments(points: np.ndarray, start: np.ndarray, end: np.ndarray, reach
     """bool ``[P]``: within ``reach [S]`` (m) of any segment ``start-end [S, 2]``."""
     if len(start) == 0:
         return np.zeros(len(points), dtype=bool)
-    _, offset = point_segment_offsets(points, start, end)  # [P, S, 2]
+    _, dx, dy = point_segment_components(points, start, end)  # [P, S] each
     # squared distances: no sqrt needed for a threshold test
-    return np.any((offset ** 2).sum(axis=2) <= reach[None] ** 2, axis=1)
+    return np.any(dx * dx + dy * dy <= reach[None] ** 2, axis=1)
 
 
 def _bbox(points: np.ndarray) -> np.ndarray:

@@ -286,7 +286,7 @@ def drivable_area(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) 
     corners = np.concatenate([boxes_corners(kin.boxes.reshape(-1, 5)).reshape(-1, 2), now])  # [P*T*4 + 4, 2]
     order = _spatial_order(corners)  # on_road's chunks are then compact: each tests only the segments near it
     off = np.zeros(len(corners), dtype=bool)
-    off[order] = ~on_road(ctx.surface, corners[order], weights.road_tolerance_m, chunk=600)
+    off[order] = ~on_road(ctx.surface, corners[order], weights.road_tolerance_m, chunk=even_chunk(len(corners), 600))
     count = off[:-4].reshape(kin.v.shape + (4,)).sum(axis=-1)  # [P, T]
     return (count.max(axis=1) <= off[-4:].sum()).astype(np.float64)
 
@@ -339,9 +339,17 @@ def _spatial_order(xy: np.ndarray, cell_m: float = 10.0) -> np.ndarray:
 
 
 def _spatial_chunks(xy: np.ndarray, chunk: int) -> list[np.ndarray]:
-    """Indices of ``xy [Q, 2]`` in spatially compact chunks of at most ``chunk`` points."""
+    """Indices of ``xy [Q, 2]`` in spatially compact chunks of about ``chunk`` points (:func:`even_chunk`)."""
     order = _spatial_order(xy)
-    return [order[k:k + chunk] for k in range(0, len(order), chunk)]
+    size = even_chunk(len(order), chunk)
+    return [order[k:k + size] for k in range(0, len(order), size)]
+
+
+def even_chunk(count: int, target: int) -> int:
+    """A chunk size near ``target`` that splits ``count`` items into equal chunks (2404 by 600: 4 of 601, not 4 of
+    600 and one of 4: each chunk costs the same numpy calls however few its points). Chunking changes no result."""
+    chunks = max(1, round(count / target))
+    return max(1, -(-count // chunks))
 
 
 def driving_direction(kin: _Kinematics, ctx: ScoringContext, wrong_way: np.ndarray,
@@ -398,22 +406,34 @@ def time_to_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeigh
     out = np.ones(len(kin.v))
     if not len(fc):
         return out
-    for horizon in weights.ttc_horizons_s:
-        shift = max(1, int(round(horizon / ctx.dt_s)))
-        if shift >= kin.v.shape[1]:
-            continue
-        moved = kin.boxes[:, :-shift].copy()
+    t = kin.v.shape[1]
+    shifts = [(h, max(1, int(round(h / ctx.dt_s)))) for h in weights.ttc_horizons_s]
+    shifts = [(h, k) for h, k in shifts if k < t]
+    if not shifts:
+        return out
+    # every horizon in one overlap test (one numpy pass instead of one per horizon): the moved ego boxes of all
+    # horizons side by side along the time axis, each against the objects ``shift`` steps later
+    moved, objects, step = [], [], []
+    for horizon, shift in shifts:
+        box = kin.boxes[:, :-shift].copy()
         travel = kin.v[:, :-shift] * horizon
-        moved[..., 0] += travel * np.cos(moved[..., 2])
-        moved[..., 1] += travel * np.sin(moved[..., 2])
-        hit = overlaps(moved, fc.boxes[:, shift:])  # [P, T - shift, N]
-        ip, it, io = np.nonzero(hit)
-        if not len(ip):
-            continue
-        rel = fc.boxes[io, it + shift, :2] - moved[ip, it, :2]
-        ahead = np.cos(moved[ip, it, 2]) * rel[:, 0] + np.sin(moved[ip, it, 2]) * rel[:, 1] > 0.0
-        bad = ahead & (kin.v[ip, it] >= weights.stopped_mps)
-        out[ip[bad]] = 0.0
+        box[..., 0] += travel * np.cos(box[..., 2])
+        box[..., 1] += travel * np.sin(box[..., 2])
+        moved.append(box)
+        objects.append(fc.boxes[:, shift:])
+        step.append(np.arange(t - shift))
+    moved_all = np.concatenate(moved, axis=1)  # [P, sum(T - shift), 5]
+    hit = overlaps(moved_all, np.concatenate(objects, axis=1))
+    ip, it, io = np.nonzero(hit)
+    if not len(ip):
+        return out
+    offset = np.concatenate([np.full(t - shift, shift) for _, shift in shifts])  # [sum(T - shift)]
+    at = np.concatenate(step)[it]  # the waypoint each moved box started from
+    rel = fc.boxes[io, at + offset[it], :2] - moved_all[ip, it, :2]
+    yaw = moved_all[ip, it, 2]
+    ahead = np.cos(yaw) * rel[:, 0] + np.sin(yaw) * rel[:, 1] > 0.0
+    bad = ahead & (kin.v[ip, at] >= weights.stopped_mps)
+    out[ip[bad]] = 0.0
     return out
 
 
