@@ -6,6 +6,7 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -77,3 +78,49 @@ def test_one_round_drives_training_maps_relabels_and_fine_tunes(expert, tmp_path
     stamp = Path(record["checkpoint"]).stat().st_mtime_ns
     assert main(argv) == 0
     assert Path(record["checkpoint"]).stat().st_mtime_ns == stamp
+
+
+def _round_plan(expert: Path, out: Path, workers: int) -> object:
+    from vtt_ros.dagger.finetune import FinetuneSettings
+    from vtt_ros.dagger.relabel import RelabelConfig
+    from vtt_ros.dagger.rollout import RolloutConfig
+    from vtt_ros.dagger.rounds import RoundPlan
+
+    return RoundPlan(out=out, manifest_path=expert / "manifest.json", expert_cache=expert / "cache", logs=None,
+                     rollout=RolloutConfig(max_s=3.0, sensor_range_m=50.0), relabel=RelabelConfig(),
+                     finetune=FinetuneSettings(), threads=1, seed=0, control=False, workers=workers)
+
+
+def _without_wall_clock(results: list[dict]) -> list[dict]:
+    return [{**r, "entry": {k: v for k, v in r["entry"].items() if not k.startswith("wall")}} for r in results]
+
+
+def test_rollouts_on_two_workers_equal_one_worker_and_a_failed_rollout_is_reported(tmp_path):
+    """Each rollout in a process of its own: two at a time give what one at a time gives (entries, relabelled
+    samples); a log that cannot be read fails in its process, is reported and left out, the others kept."""
+    from vtt_ros.dagger.rounds import collect_round
+    from vtt_ros.train.cache import load_samples
+
+    expert = tmp_path / "expert"
+    (expert / "broken").mkdir(parents=True)
+    (expert / "broken" / "metadata.yaml").write_text("not a rosbag2 metadata file\n")
+    entries = [{"log": os.path.relpath(BAGS / name, expert), "map_id": "sample_grid", "split": "train",
+                "duration_s": 4.0, "scenario_types": [], "target": "straight"}
+               for name in ("car_following", "signalised_left_turn")]
+    got = {}
+    for workers in (1, 2):  # the broken log only in the second run (a process less)
+        manifest = {"seed": 7, "maps": {"sample_grid": {"split": "train"}},
+                    "logs": entries + ([{**entries[0], "log": "broken"}] if workers == 2 else [])}
+        (expert / "manifest.json").write_text(json.dumps(manifest))
+        results, failed = collect_round(_round_plan(expert, tmp_path / f"w{workers}", workers), 1,
+                                        DEFAULT_CHECKPOINT, manifest)
+        assert [Path(r["entry"]["source_log"]).name for r in results] == ["car_following", "signalised_left_turn"]
+        got[workers] = results
+    [fail] = failed
+    assert fail["log"] == "broken" and fail["attempts"] == 1 and "LogError" in fail["reason"]  # not retried
+    assert _without_wall_clock(got[2]) == [
+        {**r, "samples_file": r["samples_file"].replace(f"{tmp_path}/w1", f"{tmp_path}/w2")}
+        for r in _without_wall_clock(got[1])]
+    for one, two in zip(got[1], got[2], strict=True):
+        a, b = load_samples(Path(one["samples_file"])), load_samples(Path(two["samples_file"]))
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)

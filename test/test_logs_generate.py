@@ -1,6 +1,7 @@
 """vtt-data generate: bags read back through msg_adapters, manifest, splits, determinism, drivability, errors."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -137,12 +138,102 @@ def _overlap(a, b):
 def test_same_seed_gives_identical_logs(dataset, tmp_path):
     out, manifest = dataset
     again = _generate(tmp_path / "b", seed=3, workers=2)  # also: parallel workers do not change the result
-    assert [e["log"] for e in again["logs"]] == [e["log"] for e in manifest["logs"]]
+    assert again == manifest
     for entry in manifest["logs"]:
         assert _raw_messages(out / entry["log"]) == _raw_messages(tmp_path / "b" / entry["log"])
     other = _generate(tmp_path / "c", seed=4)
     first = other["logs"][0]["log"]
     assert _raw_messages(out / manifest["logs"][0]["log"]) != _raw_messages(tmp_path / "c" / first)
+
+
+def test_a_local_ray_cluster_gives_the_sequential_dataset(dataset, tmp_path):
+    import ray  # the dev install (make test) has the extra
+
+    out, manifest = dataset
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert main(["generate", "--out", str(tmp_path / "ray"), "--seed", "3", "--ray-address", "auto", *ARGS]) == 0
+    finally:
+        ray.shutdown()
+    assert json.loads((tmp_path / "ray" / "manifest.json").read_text()) == manifest
+    for entry in manifest["logs"]:
+        assert _raw_messages(out / entry["log"]) == _raw_messages(tmp_path / "ray" / entry["log"])
+
+
+def test_a_crashing_map_is_retried_then_reported_the_others_kept_and_a_rerun_resumes(dataset, tmp_path,
+                                                                                     monkeypatch, capsys):
+    out, manifest = dataset
+    crash = tmp_path / "crash"
+    argv = ["generate", "--out", str(crash), "--seed", "3", "--workers", "2", *ARGS]
+    with monkeypatch.context() as patch:
+        patch.setenv("VTT_TEST_CRASH_MAP", "map_001")  # test-only hook of vtt_ros.logs.map_job: SIGSEGV
+        assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "map_001 failed (killed by SIGSEGV" in err and "retrying once" in err
+    assert "1 map(s) failed" in err and "map_jobs/map_001.log" in err
+    got = json.loads((crash / "manifest.json").read_text())
+    [failed] = got.pop("failed_maps")
+    assert failed["map_id"] == "map_001" and failed["attempts"] == 2 and "SIGSEGV" in failed["reason"]
+    assert "Segmentation fault" in (crash / failed["job_log"]).read_text()  # faulthandler's trace in its log
+    kept = [e for e in manifest["logs"] if e["map_id"] == "map_000"]
+    assert kept and got["logs"] == kept and got["maps"] == manifest["maps"]
+    assert sorted(p.name for p in (crash / "logs").iterdir()) == [Path(e["log"]).name for e in kept]
+    for entry in kept:
+        assert _raw_messages(out / entry["log"]) == _raw_messages(crash / entry["log"])
+    first_bag = crash / kept[0]["log"] / "metadata.yaml"
+    saved_at = first_bag.stat().st_mtime_ns
+
+    assert main(argv) == 0  # resumes: only the failed map is recorded again
+    assert first_bag.stat().st_mtime_ns == saved_at
+    assert json.loads((crash / "manifest.json").read_text()) == manifest
+
+
+def _map_job_pids(out: Path) -> list[int]:
+    """Processes of map jobs writing into ``out`` (their command line names a task file under it)."""
+    pids = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            args = cmdline.read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"vtt_ros.logs.map_job" in args and any(str(out).encode() in a for a in args):
+            pids.append(int(cmdline.parts[2]))
+    return pids
+
+
+def test_ctrl_c_stops_the_map_processes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.logs.cli", "generate", "--out", str(out), "--seed", "3",
+                             "--workers", "2", "--maps", "2", "--minutes", "5", "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # Ctrl-C works even where pytest runs in the background (SIGINT ignored, inherited)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(_map_job_pids(out)) < 2:
+        time.sleep(0.2)
+    jobs = _map_job_pids(out)
+    assert len(jobs) == 2, "the map processes did not start"
+    time.sleep(2.0)  # into SUMO
+    proc.send_signal(signal.SIGINT)
+    _stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "the same command resumes" in stderr
+    assert not _map_job_pids(out) and not any(Path(f"/proc/{pid}").exists() for pid in jobs)
+    for group in jobs:  # each map process led its own process group: nothing of it (a SUMO tool) is left
+        with pytest.raises(ProcessLookupError):
+            os.killpg(group, 0)
+
+
+def test_without_ray_the_ray_address_says_how_to_install_the_extra(tmp_path, monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray fails, as without the extra
+    assert main(["generate", "--out", str(tmp_path / "x"), "--ray-address", "auto", *ARGS]) == 2
+    assert "pip install 'vtt_ros[ray]'" in capsys.readouterr().err
 
 
 def test_world_can_be_restarted_from_a_log(dataset):

@@ -15,6 +15,10 @@ Each round k = 1..R:
 With --control the input checkpoint is also fine-tuned for the same number of steps on the original data
 only (DIR/round_k/control), the like-for-like baseline for "did the DAgger data help".
 
+Every rollout runs in a process of its own, --workers at a time, or as one task each on an existing Ray cluster
+(--ray-address; optional extra: pip install 'vtt_ros[ray]'; --out, --manifest's logs and the checkpoint on
+storage every node shares); a crashed rollout is retried once, then reported and left out of that round.
+
 Resumable: finished rollouts (DIR/round_k/samples/<log>.json), training (last.pt) and rounds
 (DIR/dagger.json) are kept; run the same command again to continue. Round statistics go to DIR/tb.
 Evaluate with the ROS harness (vtt-replay data/expert --split test --mode world-sim --checkpoint ... --out ...).
@@ -26,6 +30,7 @@ vtt_ros.dagger.rounds.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -55,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--val-limit", type=int, default=None, help="cap the validation samples")
     parser.add_argument("--val-batches", type=int, default=None, help="cap the validation batches per evaluation")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (rollouts and training)")
+    parser.add_argument("--workers", type=int, default=1, help="rollout processes at a time (one SUMO world each)")
+    parser.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                        help="run each rollout as a task on this Ray cluster instead (optional extra: pip install "
+                             "'vtt_ros[ray]')")
     parser.add_argument("--seed", type=int, default=0, help="seed of the log choice and the fine-tuning")
     parser.add_argument("--control", action="store_true",
                         help="also fine-tune the input checkpoint as long on the original data only")
@@ -62,13 +71,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1, not {args.workers}")
+    if args.ray_address and importlib.util.find_spec("ray") is None:
+        parser.error("--ray-address needs Ray, an optional extra: pip install 'vtt_ros[ray]'")
     import torch
 
     from vtt_ros.dagger.finetune import FinetuneSettings
     from vtt_ros.dagger.relabel import RelabelConfig
     from vtt_ros.dagger.rollout import RolloutConfig
     from vtt_ros.dagger.rounds import RoundPlan, run
+    from vtt_ros.fanout import FanoutError
     from vtt_ros.logs.reader import LogError
     from vtt_ros.train.checkpoint import CheckpointError
 
@@ -81,18 +96,25 @@ def main(argv: list[str] | None = None) -> int:
         finetune=FinetuneSettings(epochs=args.epochs, lr=args.lr, batch_size=args.batch_size,
                                   max_steps=args.max_steps, train_limit=args.train_limit, val_limit=args.val_limit,
                                   val_batches=args.val_batches, num_threads=args.threads, seed=args.seed),
-        threads=args.threads, seed=args.seed, control=args.control)
+        threads=args.threads, seed=args.seed, control=args.control, workers=args.workers,
+        ray_address=args.ray_address)
     if not args.manifest.is_file():
         print(f"vtt-dagger: error: no manifest at {args.manifest}", file=sys.stderr)
         return 2
     try:
         state = run(plan, args.checkpoint, args.rounds)
-    except (LogError, CheckpointError, FileNotFoundError, ValueError) as err:
+    except (LogError, CheckpointError, FileNotFoundError, ValueError, FanoutError) as err:
         print(f"vtt-dagger: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # the running rollouts are stopped by then
+        print("vtt-dagger: interrupted (the same command resumes: finished rollouts are kept)", file=sys.stderr)
+        return 130
     for record in state["rounds"]:
         print(f"round {record['round']}: {record['logs']} rollouts, {record['dagger_samples']} relabelled samples, "
               f"{record['steps']} fine-tune steps -> {record['checkpoint']}")
+        for fail in record.get("failed_rollouts", []):
+            print(f"vtt-dagger: round {record['round']}: rollout of {fail['log']} FAILED ({fail['reason']}); "
+                  "left out of the round", file=sys.stderr)
     return 0
 
 

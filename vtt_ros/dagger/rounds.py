@@ -1,6 +1,11 @@
 """The rounds of ``vtt-dagger`` (its command line and the method: :mod:`vtt_ros.dagger.cli`): roll out,
 record, relabel, aggregate, fine-tune; resumable. Kept apart from the command line so that ``vtt-dagger --help``
-imports no torch."""
+imports no torch.
+
+Every rollout (drive, record, relabel, cache one log) runs in a process of its own (``python -m
+vtt_ros.dagger.rollout_job``; libsumo runs one world per process), ``workers`` at a time or as Ray tasks
+(:mod:`vtt_ros.fanout`): a crashed rollout is retried once, then reported and left out of that round's
+aggregate (``failed_rollouts`` in the round's record); the same results as one at a time."""
 
 from __future__ import annotations
 
@@ -25,6 +30,7 @@ from vtt_ros.dagger.finetune import FinetuneSettings, finetune, finetune_config
 from vtt_ros.dagger.relabel import RelabelConfig
 from vtt_ros.dagger.rollout import RolloutConfig, rollout_world_sim
 from vtt_ros.dagger.samples import relabel_log, relabelled_samples, save_labels, write_rollout_log
+from vtt_ros.fanout import make_pool, run_tasks
 from vtt_ros.logs.reader import read_log
 from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.sim.sumo_env import SimError
@@ -33,6 +39,7 @@ from vtt_ros.train.checkpoint import read_checkpoint
 
 STATE_FILE = "dagger.json"
 ROLLOUT_FILE = "rollout.json"  # next to a recorded drive: its statistics (the drive is reused on a re-run)
+ROLLOUT_RUNNER = "vtt_ros.dagger.rollout_job"
 
 
 @dataclasses.dataclass
@@ -49,6 +56,23 @@ class RoundPlan:
     threads: int
     seed: int
     control: bool
+    workers: int = 1  # rollout processes at a time
+    ray_address: str | None = None  # rollouts as tasks on this Ray cluster instead
+
+
+@dataclasses.dataclass
+class RolloutTask:
+    """One log's rollout in round ``k`` (picklable: everything its process needs)."""
+
+    plan: RoundPlan
+    k: int
+    policy: Path
+    source: dict[str, Any]  # the expert log's manifest entry
+    splits: dict[str, str]
+
+    @property
+    def name(self) -> str:
+        return Path(self.source["log"]).name
 
 
 def _load_state(out: Path) -> dict[str, Any]:
@@ -62,46 +86,69 @@ def _save_state(out: Path, state: dict[str, Any]) -> None:
     tmp.replace(out / STATE_FILE)
 
 
-def collect_round(plan: RoundPlan, k: int, policy: Path, expert: dict[str, Any]) -> list[dict[str, Any]]:
-    """Roll out, record, relabel and cache one round's logs (finished ones are reused); their entries."""
-    round_dir = plan.out / f"round_{k}"
-    expert_dir = plan.manifest_path.parent
+def _sample_files(plan: RoundPlan, k: int, name: str) -> tuple[Path, Path]:
+    samples = plan.out / f"round_{k}" / "samples"
+    return samples / f"{name}.json", samples / f"{name}.npz"
+
+
+def collect_round(plan: RoundPlan, k: int, policy: Path, expert: dict[str, Any]
+                  ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Roll out, record, relabel and cache one round's logs (finished ones are reused), each in a process of
+    its own; (their entries in the order of the seeded choice, the failed rollouts: log, reason, attempts)."""
     splits = map_splits(expert)
-    backend = TorchBackend(policy, plan.threads)
-    bev_cfg = backend.bev_cfg
-    results = []
-    candidates = rollout_candidates(expert, plan.logs, plan.seed + k)
-    for source in tqdm(candidates, desc=f"round {k} rollouts", unit="log"):
-        name = Path(source["log"]).name
-        log_dir, stats_path = round_dir / "logs" / name, round_dir / "samples" / f"{name}.json"
-        npz = round_dir / "samples" / f"{name}.npz"
+    names, done, tasks = [], {}, []
+    for source in rollout_candidates(expert, plan.logs, plan.seed + k):
+        task = RolloutTask(plan, k, policy, source, splits)
+        names.append(task.name)
+        stats_path, npz = _sample_files(plan, k, task.name)
         if stats_path.is_file() and npz.is_file():
-            results.append(json.loads(stats_path.read_text()))
-            continue
-        started = time.monotonic()
-        src = read_log(expert_dir / source["log"])
-        rollout_stats = _rollout(plan, k, policy, backend, src, log_dir)
-        if rollout_stats is None:
-            continue
-        labels = relabel_log(read_log(log_dir), src, bev_cfg, plan.relabel)
-        save_labels(log_dir, labels)
-        samples = relabelled_samples(log_dir, bev_cfg, plan.relabel)
-        save_samples(npz, samples)
-        stats = {**rollout_stats, "labelled_states": int(len(labels["valid"])),
-                 "labels": int(labels["valid"].sum()), "samples": int(len(samples["stamp_ns"])),
-                 "mean_offset_m": round(float(np.mean(labels["offset_m"])) if len(labels["offset_m"]) else 0.0, 3),
-                 "wall_s": round(time.monotonic() - started, 1)}
-        entry = dagger_entry(source, log_dir, plan.out, k, splits, stats)
-        result = {"entry": entry, "samples_file": str(npz), "samples": stats["samples"]}
-        stats_path.write_text(json.dumps(result, indent=2))
-        results.append(result)
-    return results
+            done[task.name] = json.loads(stats_path.read_text())
+        else:
+            tasks.append(task)
+    failed = []
+    if tasks:
+        pool = make_pool(ROLLOUT_RUNNER, plan.out / f"round_{k}" / "jobs", plan.workers, plan.ray_address)
+        for outcome in run_tasks(tasks, pool, desc=f"round {k} rollouts", prog="vtt-dagger", unit="log"):
+            if not outcome.ok:
+                failed.append({"log": outcome.task.source["log"], "reason": outcome.reason,
+                               "attempts": outcome.attempts})
+            elif "skipped" in outcome.result:
+                tqdm.write(f"vtt-dagger: skipping {outcome.result['skipped']}")
+            else:
+                done[outcome.task.name] = outcome.result
+    return [done[name] for name in names if name in done], failed
+
+
+def run_rollout(task: RolloutTask) -> dict[str, Any]:
+    """In the rollout's process: drive, record, relabel and cache one log; its result (``{"entry",
+    "samples_file", "samples"}``, also written to ``round_k/samples/<log>.json``) or ``{"skipped": why}``."""
+    plan, k = task.plan, task.k
+    backend = TorchBackend(task.policy, plan.threads)
+    log_dir = plan.out / f"round_{k}" / "logs" / task.name
+    stats_path, npz = _sample_files(plan, k, task.name)
+    started = time.monotonic()
+    src = read_log(plan.manifest_path.parent / task.source["log"])
+    rollout_stats = _rollout(plan, k, task.policy, backend, src, log_dir)
+    if isinstance(rollout_stats, str):
+        return {"skipped": rollout_stats}
+    labels = relabel_log(read_log(log_dir), src, backend.bev_cfg, plan.relabel)
+    save_labels(log_dir, labels)
+    samples = relabelled_samples(log_dir, backend.bev_cfg, plan.relabel)
+    save_samples(npz, samples)
+    stats = {**rollout_stats, "labelled_states": int(len(labels["valid"])),
+             "labels": int(labels["valid"].sum()), "samples": int(len(samples["stamp_ns"])),
+             "mean_offset_m": round(float(np.mean(labels["offset_m"])) if len(labels["offset_m"]) else 0.0, 3),
+             "wall_s": round(time.monotonic() - started, 1)}
+    entry = dagger_entry(task.source, log_dir, plan.out, k, task.splits, stats)
+    result = {"entry": entry, "samples_file": str(npz), "samples": stats["samples"]}
+    stats_path.write_text(json.dumps(result, indent=2))
+    return result
 
 
 def _rollout(plan: RoundPlan, k: int, policy: Path, backend: object, src: object, log_dir: Path
-             ) -> dict[str, Any] | None:
+             ) -> dict[str, Any] | str:
     """Drive and record one log (or reuse its recorded drive: ``rollout.json`` next to the bag); its stats,
-    or None when the world cannot be restarted."""
+    or why the world cannot be restarted."""
     done = log_dir / ROLLOUT_FILE
     if done.is_file() and (log_dir / "metadata.yaml").is_file():
         return json.loads(done.read_text())
@@ -109,8 +156,7 @@ def _rollout(plan: RoundPlan, k: int, policy: Path, backend: object, src: object
     try:
         rollout = rollout_world_sim(src, backend, backend.bev_cfg, plan.rollout)
     except SimError as err:  # e.g. the ego is never inserted: skip this world
-        tqdm.write(f"vtt-dagger: skipping {src.path}: {err}")
-        return None
+        return f"{src.path}: {err}"
     write_rollout_log(log_dir, rollout, src, k, str(policy))
     stats = {"rollout_s": round(rollout.duration_s, 1), "end_reason": rollout.end_reason,
              "max_deviation_m": round(rollout.max_deviation_m, 2), "safe_stops": rollout.safe_stops,
@@ -163,7 +209,7 @@ def run(plan: RoundPlan, checkpoint: Path, rounds: int) -> dict[str, Any]:
             all_results += [json.loads(p.read_text()) for p in sorted((round_dir / "samples").glob("*.json"))]
             policy = Path(done["checkpoint"])
             continue
-        results = collect_round(plan, k, policy, expert)
+        results, failed = collect_round(plan, k, policy, expert)
         all_results += results
         manifest = aggregated_manifest(expert, plan.manifest_path.parent, [r["entry"] for r in all_results],
                                        plan.out)
@@ -177,6 +223,8 @@ def run(plan: RoundPlan, checkpoint: Path, rounds: int) -> dict[str, Any]:
         exported = _export(round_dir / "train" / "best.pt", round_dir / f"vtt_dagger_round{k}.pt", info)
         record = {**info, "checkpoint": str(exported), "summary": {k2: v for k2, v in summary.items()
                                                                    if k2 != "history"}}
+        if failed:  # reported, and left out of this round's aggregate
+            record["failed_rollouts"] = failed
         if plan.control:
             record["control"] = str(_control(plan, k, checkpoint, summary["step"]))
         _round_scalars(plan.out, k, results, summary)

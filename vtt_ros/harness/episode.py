@@ -15,16 +15,12 @@ planning, the parent process the scoring.
 
 from __future__ import annotations
 
-import faulthandler
-import os
-import pickle
 import shutil
-import signal
 import sys
-import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vtt_ros.fanout import JobError, job_main, write_atomically  # noqa: F401 - write_atomically: its old home
 from vtt_ros.scene import Route
 
 MODES_WITH_SUMO = ("world-sim",)
@@ -54,13 +50,7 @@ class EpisodeTask:
         return f"{self.planner}/{self.log_path.name}"
 
 
-@dataclass
-class EpisodeError:
-    """Why an episode process gave no result (the exception it raised, and whether a retry could help)."""
-
-    kind: str  # the exception's class name
-    message: str
-    retry: bool  # False: a bad input (the same again next time), True: a crash or a lost message
+EpisodeError = JobError  # why an episode process gave no result (the name it always had)
 
 
 def run_episode(task: EpisodeTask) -> object:
@@ -97,39 +87,10 @@ def run_episode(task: EpisodeTask) -> object:
         stack.stop()
 
 
-def write_atomically(path: Path, payload: object) -> None:
-    """Pickle ``payload`` to ``path`` through a temporary file (readers never see half a file)."""
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, path)
-
-
-def _interrupt(_signum: int, _frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
-    faulthandler.enable()  # a segmentation fault (libsumo) leaves the Python stack in the episode's log
-    # the pool stops an episode with SIGINT (or SIGTERM): either raises here, so that the stack is stopped too,
-    # even when this process inherited SIGINT ignored (a run started in the background)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _interrupt)
-    task_path, out_path = (argv if argv is not None else sys.argv[1:])[:2]
-    task: EpisodeTask = pickle.loads(Path(task_path).read_bytes())
     from vtt_ros.logs.reader import LogError
 
-    try:
-        result = run_episode(task)
-    except (LogError, FileNotFoundError, ValueError) as err:  # the input itself: a retry gives the same
-        write_atomically(Path(out_path), EpisodeError(type(err).__name__, str(err), retry=False))
-        return 1
-    except Exception as err:  # noqa: BLE001 - any other failure of the episode is reported, never lost
-        traceback.print_exc()
-        write_atomically(Path(out_path), EpisodeError(type(err).__name__, str(err), retry=True))
-        return 1
-    write_atomically(Path(out_path), result)
-    return 0
+    return job_main(run_episode, (LogError, FileNotFoundError, ValueError), argv)
 
 
 if __name__ == "__main__":

@@ -1,20 +1,26 @@
 """vtt-data: record SUMO expert driving into rosbag2 logs.
 
     vtt-data generate --out DIR --maps N --minutes M --seed S --workers W [--net FILE | --sumocfg FILE]
+    vtt-data generate ... --ray-address auto|HOST:PORT      (one Ray task per map on an existing cluster)
     vtt-data samples --out bags/
 
---minutes is the simulated log time recorded per map. Bad input gives a one-line error and exit code 2.
+--minutes is the simulated log time recorded per map. Every map is recorded in a process of its own; one that
+crashes is retried once, then listed as failed (stderr, manifest.json's failed_maps; exit code 1) while the
+other maps are kept. The same command again skips the maps that finished (resume). Bad input (also a map that
+fails on it, e.g. an --ego-route that cannot be driven) gives a one-line error and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import sys
 import time
 from pathlib import Path
 
 from vtt_ros.cli_format import HelpFormatter
+from vtt_ros.fanout import FanoutError
 from vtt_ros.sim.sumo_env import SimError
 
 
@@ -30,7 +36,10 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--maps", type=int, default=4, help="number of worlds (maps)")
     gen.add_argument("--minutes", type=float, default=5.0, help="simulated minutes of logs per map")
     gen.add_argument("--seed", type=int, default=0, help="seed of maps, traffic and routes (same seed = same logs)")
-    gen.add_argument("--workers", type=int, default=1, help="worker processes (one SUMO world each)")
+    gen.add_argument("--workers", type=int, default=1, help="map processes at a time (one SUMO world each)")
+    gen.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                     help="record each map as a task on this Ray cluster instead (optional extra: pip install "
+                          "'vtt_ros[ray]'); --out (and --net / --sumocfg) on storage every node shares")
     source = gen.add_mutually_exclusive_group()
     source.add_argument("--net", type=Path, help="record on this .net.xml instead of generated maps")
     source.add_argument("--sumocfg", type=Path, help="record in this SUMO scenario (its own net and demand)")
@@ -64,6 +73,8 @@ def _check_generate(args: argparse.Namespace) -> None:
         raise SimError("--minutes and --log-seconds must be positive")
     if args.workers < 1:
         raise SimError("--workers must be at least 1")
+    if args.ray_address and importlib.util.find_spec("ray") is None:
+        raise SimError("--ray-address needs Ray, an optional extra: pip install 'vtt_ros[ray]'")
     if not 0.0 <= args.dropout < 1.0:
         raise SimError("--dropout must be in [0, 1)")
     if args.demand not in ("sparse", "medium", "dense", "mixed"):
@@ -125,25 +136,22 @@ def cmd_generate(args: argparse.Namespace) -> int:
             repeats = int(math.ceil(args.minutes * 60.0 / min(args.log_seconds, 10.0)))
             job.fixed_plans = [EgoPlan(edges, "best", "given") for _ in range(repeats)]
     start = time.perf_counter()
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=round(maps * args.minutes * 60.0), unit="sim-s", desc="recording")
-
-    def progress(seconds: float) -> None:
-        if bar is not None:
-            bar.total = max(bar.total, bar.n + round(seconds))  # the last log of a map may overshoot
-            bar.update(round(seconds))
-
-    entries = run_jobs(jobs, args.workers, on_progress=progress)
-    if bar is not None:
-        bar.close()
-    manifest = write_manifest(args.out, jobs, entries, args.seed)
+    entries, failed = run_jobs(jobs, args.workers, args.ray_address, progress=not args.no_progress)
+    manifest = write_manifest(args.out, jobs, entries, args.seed, failed)
     total_s = sum(e["duration_s"] for e in entries)
     wall_s = time.perf_counter() - start
     print(f"wrote {len(entries)} logs ({total_s / 60:.1f} simulated min) in {wall_s:.1f} s "
           f"({total_s / max(wall_s, 1e-9):.1f}x real time); manifest: {manifest}")
+    if failed:
+        print(f"vtt-data: {len(failed)} map(s) failed (listed in the manifest's failed_maps; the same command "
+              "records them again, the others are kept):", file=sys.stderr)
+        for fail in failed:
+            log = f" (log: {args.out / fail['job_log']})" if fail["job_log"] else ""
+            print(f"  {fail['map_id']}: {fail['reason']}{log}", file=sys.stderr)
+        bad_input = [fail for fail in failed if fail["input_error"]]
+        if bad_input:  # as before the fan-out: a bad input is an error (exit code 2), not a crash
+            raise SimError(f"{bad_input[0]['map_id']}: {bad_input[0]['reason']}")
+        return 1
     return 0
 
 
@@ -162,11 +170,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code = cmd_generate(args) if args.command == "generate" else cmd_samples(args)
-    except SimError as err:
+    except (SimError, FanoutError) as err:
         print(f"vtt-data: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("vtt-data: interrupted", file=sys.stderr)
+        print("vtt-data: interrupted (the same command resumes: finished maps are kept)", file=sys.stderr)
         return 130
     return code
 

@@ -9,23 +9,25 @@ Layout of ``--out DIR``::
 Each log's ``world.json`` names its map directory (relative), the SUMO options and seed, the ego route and
 type, and ``state.xml.gz`` (the SUMO state just before the ego was inserted): world-sim loads that state and
 re-inserts the ego to restart the log's world exactly. Splits are by map: a test map is never in training.
-Deterministic by seed (one world per process; worker processes for parallel maps).
+Deterministic by seed: every map is recorded in a process of its own (``python -m vtt_ros.logs.map_job``,
+libsumo runs one world per process), ``--workers`` of them at a time or as Ray tasks (:mod:`vtt_ros.fanout`);
+a map whose process crashes is retried once, then reported (``failed_maps`` in the manifest) while the other
+maps are kept. ``map_jobs/<map>.json`` records a finished map's entries: a re-run of the same command skips
+the maps that finished (resume); ``map_jobs/<map>.log`` is the map process's output.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-import multiprocessing as mp
 import shutil
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from queue import Empty
 
 import numpy as np
 
+from vtt_ros.fanout import Outcome, make_pool, run_tasks
 from vtt_ros.logs.writer import write_log
 from vtt_ros.sim.net import NetSpec, sample_net_spec, spec_dict
 from vtt_ros.sim.routes import EgoPlan
@@ -40,11 +42,12 @@ from vtt_ros.sim.scenario import (
     prepare_sumocfg_world,
     record_episodes,
 )
-from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.sim.world import EGO_ID, WorldSpec
 
 MANIFEST = "manifest.json"
 SPLITS = ("train", "val", "test")
+JOBS_DIR = "map_jobs"  # per map: <map>.json (its entries once finished: resume), <map>.log (its process output)
+MAP_RUNNER = "vtt_ros.logs.map_job"
 
 
 @dataclass
@@ -62,6 +65,11 @@ class MapJob:
     options: RecordingOptions = field(default_factory=RecordingOptions)
     fixed_plans: list[EgoPlan] | None = None
     log_names: list[str] | None = None  # names for fixed plans (samples)
+
+    @property
+    def name(self) -> str:
+        """The job's name in the fan-out (:mod:`vtt_ros.fanout`)."""
+        return self.map_id
 
 
 def assign_splits(map_count: int, rng: np.random.Generator, test_fraction: float = 0.15,
@@ -151,59 +159,75 @@ def _relative(path: Path, start: Path) -> str:
     return os.path.relpath(path, start)
 
 
-_QUEUE = None
+def job_key(job: MapJob) -> str:
+    """A hash of everything the job records with (a finished map is reused only when it matches)."""
+    return hashlib.sha256(json.dumps(asdict(job), sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def _init_worker(queue: object) -> None:
-    global _QUEUE
-    _QUEUE = queue
+def _done_file(job: MapJob) -> Path:
+    return Path(job.out_dir) / JOBS_DIR / f"{job.map_id}.json"
 
 
-def _worker(job: MapJob) -> list[dict]:
-    return run_map_job(job, on_progress=lambda seconds: _QUEUE.put(seconds))
+def finished_entries(job: MapJob) -> list[dict] | None:
+    """The manifest entries an earlier run saved for this map with the same job, when all its logs are there."""
+    path = _done_file(job)
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if saved.get("key") != job_key(job):
+        return None
+    out_dir = Path(job.out_dir)
+    if not all((out_dir / e["log"] / "metadata.yaml").is_file() for e in saved["entries"]):
+        return None
+    return saved["entries"]
 
 
-def run_jobs(jobs: list[MapJob], workers: int, on_progress: Callable[[float], None] | None = None) -> list[dict]:
-    """Run map jobs, in this process (``workers <= 1``) or in spawned worker processes (one world each).
-
-    A worker that dies (e.g. a SUMO crash) raises SimError naming its map instead of hanging the pool.
-    """
-    if workers <= 1 or len(jobs) <= 1:
-        entries: list[dict] = []
-        for job in jobs:
-            entries += run_map_job(job, on_progress)
-        return entries
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    results: dict[str, list[dict]] = {}
-    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=ctx, initializer=_init_worker,
-                             initargs=(queue,)) as pool:
-        futures = {pool.submit(_worker, job): job for job in jobs}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            _drain(queue, on_progress)
-            for future in done:
-                try:
-                    results[futures[future].map_id] = future.result()
-                except BrokenProcessPool as err:
-                    raise SimError(f"a worker process died while recording {futures[future].map_id}") from err
-        _drain(queue, on_progress)
-    return [entry for job in jobs for entry in results[job.map_id]]
+def _save_outcome(outcome: Outcome) -> None:
+    """As each map finishes: its entries (resume); a failed map's partial logs are removed (not in the manifest)."""
+    job: MapJob = outcome.task
+    path = _done_file(job)
+    if outcome.ok:
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps({"key": job_key(job), "entries": outcome.result}, indent=2))
+        tmp.replace(path)
+        return
+    path.unlink(missing_ok=True)
+    for bag in (Path(job.out_dir) / "logs").glob(f"{job.map_id}_log_*"):
+        shutil.rmtree(bag, ignore_errors=True)
 
 
-def _drain(queue: object, on_progress: Callable[[float], None] | None) -> None:
-    while True:
-        try:
-            seconds = queue.get_nowait()
-        except Empty:
-            return
-        if on_progress is not None:
-            on_progress(seconds)
+def run_jobs(jobs: list[MapJob], workers: int = 1, ray_address: str | None = None,
+             progress: bool = True) -> tuple[list[dict], list[dict]]:
+    """Run the map jobs, each in a process of its own (``workers`` at a time, or as Ray tasks on the cluster at
+    ``ray_address``); maps an earlier run finished are reused. Returns (entries in job order, failed maps:
+    map_id, reason, attempts, input_error, job_log). A crashed map is retried once before it is reported; one
+    that failed on its input (a SimError: e.g. an ego route that cannot be driven) is not."""
+    if not jobs:
+        return [], []
+    work_dir = Path(jobs[0].out_dir) / JOBS_DIR
+    work_dir.mkdir(parents=True, exist_ok=True)
+    results = {job.map_id: e for job in jobs if (e := finished_entries(job)) is not None}
+    to_run = [job for job in jobs if job.map_id not in results]
+    failed = []
+    if to_run:
+        pool = make_pool(MAP_RUNNER, work_dir, workers, ray_address)
+        for outcome in run_tasks(to_run, pool, _save_outcome, desc="maps", prog="vtt-data", unit="map",
+                                 progress=progress):
+            if outcome.ok:
+                results[outcome.task.map_id] = outcome.result
+            else:
+                log = pool.log_file(outcome.task)
+                failed.append({"map_id": outcome.task.map_id, "reason": outcome.reason,
+                               "attempts": outcome.attempts, "input_error": outcome.input_error,
+                               "job_log": _relative(log, work_dir.parent) if log is not None else None})
+    return [entry for job in jobs for entry in results.get(job.map_id, [])], failed
 
 
-def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed: int) -> Path:
-    """manifest.json: maps (split, spec), logs (map id, split, duration, scenario types) and type counts."""
+def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed: int,
+                   failed: list[dict] | None = None) -> Path:
+    """manifest.json: maps (split, spec), logs (map id, split, duration, scenario types) and type counts;
+    ``failed_maps`` (map id, reason, attempts, the map process's log) only when a map failed."""
     counts: dict[str, int] = {}
     for entry in entries:
         for label in entry["scenario_types"]:
@@ -219,6 +243,8 @@ def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed:
         "scenario_counts": dict(sorted(counts.items())),
         "total_duration_s": round(sum(e["duration_s"] for e in entries), 2),
     }
+    if failed:
+        manifest["failed_maps"] = failed
     path = Path(out_dir) / MANIFEST
     path.write_text(json.dumps(manifest, indent=2, sort_keys=True))
     return path
