@@ -196,7 +196,8 @@ def test_invalid_config_is_rejected_with_a_reason(bad):
 
 # -- failure handling ---------------------------------------------------------------------------------------------
 def test_solver_failure_uses_the_shifted_previous_solution_then_brakes():
-    ctrl = MpcController(MpcConfig(fallback_max_s=0.3))
+    # no wall-time limit: on a loaded machine OSQP would stop on TIME_LIMIT before the iteration limit under test
+    ctrl = MpcController(MpcConfig(fallback_max_s=0.3, time_limit_s=0.0))
     traj = plan(lane_change, 2.0)
     good = ctrl.control(EgoState(2 * S, 20.0, 0.0, 0.0, 10.0), traj, 2 * S)
     assert good.mode is CommandMode.TRACK

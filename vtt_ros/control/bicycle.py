@@ -63,12 +63,26 @@ def linearize(states: np.ndarray, inputs: np.ndarray, dt_s: float, wheelbase_m: 
 
 
 def rk4_step(state: np.ndarray, inputs: np.ndarray, dt_s: float, wheelbase_m: float) -> np.ndarray:
-    """One RK4 step of the continuous model, inputs held; ``[4]``, ``[2]`` -> ``[4]``."""
-    k1 = derivatives(state, inputs, wheelbase_m)
-    k2 = derivatives(state + 0.5 * dt_s * k1, inputs, wheelbase_m)
-    k3 = derivatives(state + 0.5 * dt_s * k2, inputs, wheelbase_m)
-    k4 = derivatives(state + dt_s * k3, inputs, wheelbase_m)
-    return state + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    """One RK4 step of the continuous model, inputs held; ``[..., 4]``, ``[..., 2]`` -> ``[..., 4]``."""
+    return np.stack(rk4_components(state[..., 0], state[..., 1], state[..., 2], state[..., 3], inputs[..., 0],
+                                   inputs[..., 1], dt_s, wheelbase_m), axis=-1)
+
+
+def rk4_components(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, accel: np.ndarray,
+                   steer: np.ndarray, dt_s: float, wheelbase_m: float) -> tuple[np.ndarray, ...]:
+    """:func:`rk4_step` on the state's components (m, m, rad, m/s; inputs m/s^2, rad), each ``[...]``:
+    (x, y, yaw, v) after ``dt_s``. The same arithmetic as :func:`derivatives` element by element, without
+    stacking: loops over many small batches (the hybrid planner's proposal rollout) are bound by numpy's per-call
+    cost."""
+    def rates(yaw_now: np.ndarray, v_now: np.ndarray) -> tuple[np.ndarray, ...]:
+        return v_now * np.cos(yaw_now), v_now * np.sin(yaw_now), v_now * np.tan(steer) / wheelbase_m, accel
+
+    k1 = rates(yaw, v)
+    k2 = rates(yaw + 0.5 * dt_s * k1[2], v + 0.5 * dt_s * k1[3])
+    k3 = rates(yaw + 0.5 * dt_s * k2[2], v + 0.5 * dt_s * k2[3])
+    k4 = rates(yaw + dt_s * k3[2], v + dt_s * k3[3])
+    return tuple(z + dt_s / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+                 for z, a, b, c, d in zip((x, y, yaw, v), k1, k2, k3, k4, strict=True))
 
 
 class KinematicBicycle:

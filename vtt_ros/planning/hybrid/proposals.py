@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vtt_ros.control.bicycle import rk4_step
+from vtt_ros.control.bicycle import rk4_components
 from vtt_ros.geometry import crossing_arc, dedupe, point_at, project, world_to_ego, wrap_angle
 from vtt_ros.planning.hybrid.forecast import Forecast
 from vtt_ros.planning.hybrid.lanes import LaneGraph
@@ -94,17 +94,18 @@ def generate(ego: EgoState, graph: LaneGraph, lane_map: LaneMap | None, route_xy
     if vtt_ego is not None and np.all(np.isfinite(vtt_ego)):
         refs.append(_from_waypoints(vtt_ego, v0, t_sub, cfg, "vtt", "vtt"))
     lanes = _candidate_lanes(ego, graph, route_xy, cfg)
-    ego_path = None
-    for relation, index in lanes:
-        path = graph.path(index, _s_on(graph, index, ego), _path_length(v0, graph.lanes[index], cfg), route_xy)
-        if ego_path is None:
-            ego_path = path
-        refs.extend(_lane_references(ego, path, graph, index, relation, lane_map, objects, lights, t_sub, cfg,
-                                     geometry))
+    paths = [(relation, index, graph.path(index, _s_on(graph, index, ego),
+                                          _path_length(v0, graph.lanes[index], cfg), route_xy))
+             for relation, index in lanes]
+    ego_path = paths[0][2] if paths else None
     if not lanes:  # no lane fits: straight ahead at the default limit, still behind leaders and red lines
         ahead = np.array([[ego.x_m, ego.y_m], [ego.x_m + math.cos(ego.yaw_rad), ego.y_m + math.sin(ego.yaw_rad)]])
-        refs.extend(_lane_references(ego, ahead, graph, None, "straight", lane_map, objects, lights, t_sub, cfg,
-                                     geometry))
+        paths = [("straight", None, ahead)]
+    plans = [_lane_speed_plan(ego, path, graph, index, lane_map, objects, lights, cfg, geometry)
+             for _, index, path in paths]
+    profiles = _idm(v0, [p[0] for p in plans], [p[1] for p in plans], t_sub, cfg, geometry)  # one batch: all lanes
+    for (relation, index, path), (_, _, limiter), speeds in zip(paths, plans, profiles, strict=True):
+        refs.extend(_lane_references(ego, path, graph, index, relation, speeds, limiter, cfg))
     if previous is not None:
         refs.append(_from_previous(previous, ego, t_sub, previous_limiter))
     stop_path = world_to_ego(ego_path, ego) if ego_path is not None else np.array([[0.0, 0.0], [1.0, 0.0]])
@@ -158,23 +159,27 @@ def _route_allows(graph: LaneGraph, index: int, ego: EgoState, route_xy: np.ndar
     return bool(dist.max() <= cfg.route_corridor_m)
 
 
-def _lane_references(ego: EgoState, path: np.ndarray, graph: LaneGraph, index: int | None, relation: str,
-                     lane_map: LaneMap | None, objects: Forecast, lights: TrafficLightsFrame | None,
-                     t_sub: np.ndarray, cfg: ProposalConfig, geometry: VehicleGeometry) -> list[_Reference]:
-    """Offsets x speed profiles on one lane path (map frame, starting at the ego's projection)."""
-    v0 = max(0.0, float(ego.speed_mps))
+def _lane_speed_plan(ego: EgoState, path: np.ndarray, graph: LaneGraph, index: int | None, lane_map: LaneMap | None,
+                     objects: Forecast, lights: TrafficLightsFrame | None, cfg: ProposalConfig,
+                     geometry: VehicleGeometry) -> tuple[np.ndarray, list[tuple[float, float]], str]:
+    """What bounds the speed on one lane path: target speeds ``[F]`` (m/s, the speed fractions of the lane limit
+    or the curve speed), the leaders (arc position m, speed m/s) and the nearest one's name."""
     limit = graph.lanes[index].speed_limit_mps if index is not None else cfg.default_speed_limit_mps
     target = min(limit, _curve_speed(path, cfg))
     leaders, limiter = _leaders(ego, path, objects, lights, lane_map, graph, cfg, geometry)
-    fractions = np.asarray(cfg.speed_fractions, dtype=np.float64)
-    speeds = _idm(v0, fractions * target, leaders, t_sub, cfg, geometry)  # [F, n + 1]
+    return np.asarray(cfg.speed_fractions, dtype=np.float64) * target, leaders, limiter
+
+
+def _lane_references(ego: EgoState, path: np.ndarray, graph: LaneGraph, index: int | None, relation: str,
+                     speeds: np.ndarray, limiter: str, cfg: ProposalConfig) -> list[_Reference]:
+    """Offsets x speed profiles ``speeds [F, n + 1]`` on one lane path (map frame, from the ego's projection)."""
     xy, heading = point_at(path, np.arange(0.0, PATH_LENGTH_M, cfg.path_step_m))  # already as rollout samples
     normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
     lane_id = graph.lanes[index].lane_id if index is not None else -1
     out = []
     for offset in cfg.lateral_offsets_m:
         local = world_to_ego(xy + offset * normal, ego)
-        for frac, v_ref in zip(fractions, speeds, strict=True):
+        for frac, v_ref in zip(cfg.speed_fractions, speeds, strict=True):
             label = f"lane {lane_id} {relation} {offset:+.1f}m {frac:.0%}"
             out.append(_Reference(local, v_ref, label, "lane", limiter, uniform=True))
     return out
@@ -252,29 +257,44 @@ def stop_applies(graph: LaneGraph, stop: object, path: np.ndarray, s_stop: float
     return bool(math.cos(lane_heading[0] - path_heading[0]) > 0.0)
 
 
-def _idm(v0: float, targets: np.ndarray, leaders: list[tuple[float, float]], t_sub: np.ndarray,
-         cfg: ProposalConfig, geometry: VehicleGeometry) -> np.ndarray:
-    """IDM speed profiles ``[F, n + 1]`` (m/s) at ``t_sub`` towards each of ``targets [F]`` behind ``leaders``."""
+def _idm(v0: float, targets: list[np.ndarray], leaders: list[list[tuple[float, float]]], t_sub: np.ndarray,
+         cfg: ProposalConfig, geometry: VehicleGeometry) -> list[np.ndarray]:
+    """IDM speed profiles at ``t_sub``, per lane ``[F, n + 1]`` (m/s): towards each of that lane's ``targets [F]``
+    behind that lane's ``leaders``. All lanes in one batch (padded, masked leaders): the loop over sub-steps costs
+    numpy calls, not elements."""
     front_m = geometry.length_m - geometry.rear_overhang_m
-    lead = np.array(leaders, dtype=np.float64).reshape(-1, 2)
-    s = np.zeros(len(targets))
-    v = np.full(len(targets), v0)
-    out = [v.copy()]
+    rows = [len(t) for t in targets]
+    width = max([len(lead) for lead in leaders] + [0])
+    lead_s, lead_v = np.zeros((sum(rows), width)), np.zeros((sum(rows), width))
+    valid = np.zeros((sum(rows), width), dtype=bool)
+    start = 0
+    for count, lead in zip(rows, leaders, strict=True):
+        if lead:
+            arr = np.array(lead, dtype=np.float64).reshape(-1, 2)
+            lead_s[start:start + count, :len(arr)], lead_v[start:start + count, :len(arr)] = arr[:, 0], arr[:, 1]
+            valid[start:start + count, :len(arr)] = True
+        start += count
+    goal = np.maximum(np.concatenate(targets) if targets else np.zeros(0), 0.1)
+    s = np.zeros(len(goal))
+    v = np.full(len(goal), v0)
+    out = [v]
     brake = 2.0 * math.sqrt(cfg.idm_accel_mps2 * cfg.idm_decel_mps2)
     for t, h in zip(t_sub[:-1], np.diff(t_sub), strict=True):
-        free = 1.0 - (v / np.maximum(targets, 0.1)) ** cfg.accel_exponent
+        free = 1.0 - (v / goal) ** cfg.accel_exponent
         interaction = np.zeros_like(v)
-        if len(lead):
-            gap = lead[None, :, 0] + lead[None, :, 1] * t - s[:, None] - front_m  # [F, L]
-            s_star = cfg.min_gap_m + np.maximum(0.0, v[:, None] * cfg.time_headway_s
-                                                + v[:, None] * (v[:, None] - lead[None, :, 1]) / brake)
-            interaction = np.max((s_star / np.maximum(gap, 0.1)) ** 2, axis=1)
+        if width:
+            gap = lead_s + lead_v * t - s[:, None] - front_m  # [F, L]
+            vc = v[:, None]
+            s_star = cfg.min_gap_m + np.maximum(0.0, vc * cfg.time_headway_s + vc * (vc - lead_v) / brake)
+            # a lane without leaders has no interaction (0); with leaders, the strongest (every ratio is >= 0)
+            interaction = np.max(np.where(valid, (s_star / np.maximum(gap, 0.1)) ** 2, 0.0), axis=1)
         accel = np.clip(cfg.idm_accel_mps2 * (free - interaction), -cfg.max_abs_accel_mps2, cfg.idm_accel_mps2)
         v_next = np.maximum(0.0, v + accel * h)
         s = s + 0.5 * (v + v_next) * h
         v = v_next
-        out.append(v.copy())
-    return np.stack(out, axis=1)
+        out.append(v)
+    profiles = np.stack(out, axis=1)
+    return np.split(profiles, np.cumsum(rows)[:-1]) if rows else []
 
 
 def _from_waypoints(traj_ego: np.ndarray, v0: float, t_sub: np.ndarray, cfg: ProposalConfig, label: str,
@@ -316,28 +336,31 @@ def rollout(refs: list[_Reference], v0: float, cfg: ProposalConfig, wheelbase_m:
     per_step = n_sub // cfg.steps
     h = cfg.steps * cfg.dt_s / n_sub
     rows = np.arange(len(refs))
-    z = np.zeros((len(refs), 4))
-    z[:, 3] = v0
+    px, py = paths[..., 0], paths[..., 1]  # [P, M] each: x and y apart, no [P, W, 2] temporaries
+    x, y, yaw = np.zeros(len(refs)), np.zeros(len(refs)), np.zeros(len(refs))
+    v = np.full(len(refs), float(v0))
     out = np.zeros((len(refs), cfg.steps, 4))
     near = np.zeros(len(refs), dtype=int)
     window = np.arange(int(np.ceil(40.0 * h / cfg.path_step_m)) + 2)  # <= 40 m/s
+    last = paths.shape[1] - 1
     for i in range(n_sub):
         # the nearest path point moves forward only, by at most one substep of travel
-        cand = np.minimum(near[:, None] + window[None], paths.shape[1] - 1)  # [P, W]
-        gap = paths[rows[:, None], cand] - z[:, None, :2]
-        near = cand[rows, np.argmin(gap[..., 0] ** 2 + gap[..., 1] ** 2, axis=1)]
-        ahead_m = cfg.pursuit_base_m + cfg.pursuit_gain_s * z[:, 3]
-        target = paths[rows, np.minimum(near + np.ceil(ahead_m / cfg.path_step_m).astype(int), paths.shape[1] - 1)]
-        c, s = np.cos(z[:, 2]), np.sin(z[:, 2])
-        dx, dy = target[:, 0] - z[:, 0], target[:, 1] - z[:, 1]
+        cand = np.minimum(near[:, None] + window[None], last)  # [P, W]
+        gx, gy = px[rows[:, None], cand] - x[:, None], py[rows[:, None], cand] - y[:, None]
+        near = cand[rows, np.argmin(gx ** 2 + gy ** 2, axis=1)]
+        ahead_m = cfg.pursuit_base_m + cfg.pursuit_gain_s * v
+        target = np.minimum(near + np.ceil(ahead_m / cfg.path_step_m).astype(int), last)
+        c, s = np.cos(yaw), np.sin(yaw)
+        dx, dy = px[rows, target] - x, py[rows, target] - y
         lx, ly = c * dx + s * dy, -s * dx + c * dy
         kappa = np.clip(2.0 * ly / np.maximum(lx ** 2 + ly ** 2, 1e-6), -cfg.max_curvature_1pm, cfg.max_curvature_1pm)
-        accel = np.clip((v_ref[:, i + 1] - z[:, 3]) / h, -cfg.max_abs_accel_mps2, cfg.max_abs_accel_mps2)
-        accel = np.where((z[:, 3] <= 0.0) & (accel < 0.0), 0.0, accel)  # the brake holds, it does not reverse
-        z = rk4_step(z, np.stack([accel, np.arctan(kappa * wheelbase_m)], axis=1), h, wheelbase_m)
-        z[:, 3] = np.maximum(z[:, 3], 0.0)
+        accel = np.clip((v_ref[:, i + 1] - v) / h, -cfg.max_abs_accel_mps2, cfg.max_abs_accel_mps2)
+        accel = np.where((v <= 0.0) & (accel < 0.0), 0.0, accel)  # the brake holds, it does not reverse
+        x, y, yaw, v = rk4_components(x, y, yaw, v, accel, np.arctan(kappa * wheelbase_m), h, wheelbase_m)
+        v = np.maximum(v, 0.0)
         if (i + 1) % per_step == 0:
-            out[:, (i + 1) // per_step - 1] = z
+            k = (i + 1) // per_step - 1
+            out[:, k, 0], out[:, k, 1], out[:, k, 2], out[:, k, 3] = x, y, yaw, v
     return out
 
 
