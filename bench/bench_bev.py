@@ -65,7 +65,7 @@ def bench(cfg_name: str, repeats: int) -> dict:
         "config": cfg_name, "shape": list(raster.shape),
         "rasterize_ms": time_ms(lambda: rasterizer.rasterize(scene), repeats),
         "scene_lookup_ms": time_ms(lambda: inputs.scene(10 * S), repeats),
-        "states_ms": time_ms(lambda: state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, cfg), repeats),
+        "states_ms": time_ms(lambda: state_vector(scene.ego, scene.lane_map, scene.lights, cfg), repeats),
         "to_image_msg_ms": time_ms(lambda: ma.bev_to_image(raster, 0, factory), repeats),
     }
     row["total_ms"] = row["rasterize_ms"] + row["scene_lookup_ms"] + row["states_ms"] + row["to_image_msg_ms"]

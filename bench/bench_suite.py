@@ -263,7 +263,7 @@ def bench_full_stack(cfg_name: str, checkpoint: Path, repeats: int) -> dict[str,
     def cycle(pipeline: PlanningPipeline) -> Callable[[], object]:
         def run() -> object:
             raster = rasterizer.rasterize(scene)
-            states = state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, inputs.cfg)
+            states = state_vector(scene.ego, scene.lane_map, scene.lights, inputs.cfg)
             pose = EgoPose(scene.ego.x_m, scene.ego.y_m, scene.ego.yaw_rad)
             result = pipeline.plan(raster, states, pose, scene.ego.stamp_ns, objects, scene.lane_map.lane_map,
                                    scene.route, scene.lights)

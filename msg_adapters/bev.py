@@ -67,30 +67,34 @@ def bev_from_image(msg: Any) -> tuple[int, np.ndarray]:
 
 
 def states_to_msg(values: np.ndarray, pose: EgoPose, stamp_ns: int, factory: MessageFactory,
-                  frame_id: str = "base_link") -> Any:
-    """State vector ``[len(STATE_NAMES)]`` + the ego pose the raster was drawn at -> sensor_msgs/JointState.
+                  frame_id: str = "base_link", names: tuple[str, ...] = STATE_NAMES) -> Any:
+    """State vector ``[len(names)]`` + the ego pose the raster was drawn at -> sensor_msgs/JointState.
 
-    ``name`` = STATE_NAMES + POSE_NAMES; the pose lets a consumer place its outputs in ``map`` without a second,
-    approximately synchronised odometry subscription.
+    ``name`` = ``names`` (bev_node: all of STATE_NAMES) + POSE_NAMES; the pose lets a consumer place its outputs
+    in ``map`` without a second, approximately synchronised odometry subscription.
     """
-    if values.shape != (len(STATE_NAMES),):
-        raise AdapterError(f"state vector must have shape ({len(STATE_NAMES)},), got {values.shape}")
+    if values.shape != (len(names),):
+        raise AdapterError(f"state vector must have shape ({len(names)},), got {values.shape}")
     position = np.concatenate([np.asarray(values, dtype=np.float64), [pose.x_m, pose.y_m, pose.yaw_rad]])
     return factory.new("sensor_msgs/msg/JointState", header=make_header(factory, stamp_ns, frame_id),
-                       name=[*STATE_NAMES, *POSE_NAMES], position=position)
+                       name=[*names, *POSE_NAMES], position=position)
 
 
-def states_from_msg(msg: Any) -> tuple[int, np.ndarray, EgoPose]:
-    """sensor_msgs/JointState -> (stamp_ns, float32 values in STATE_NAMES order, ego pose in ``map``)."""
-    names = list(msg.name)
+def states_from_msg(msg: Any, names: tuple[str, ...] = STATE_NAMES) -> tuple[int, np.ndarray, EgoPose]:
+    """sensor_msgs/JointState -> (stamp_ns, float32 values of ``names`` in that order, ego pose in ``map``).
+
+    Picked by name, so extra states are ignored; a missing one raises AdapterError naming it (e.g.
+    ``speed_limit_mps`` from a bag recorded before bev_node published it).
+    """
+    received = list(msg.name)
     values = np.asarray(msg.position, dtype=np.float64)
-    if len(names) != len(values):
-        raise AdapterError(f"/planning/bev_states: {len(names)} names but {len(values)} values")
-    missing = [n for n in (*STATE_NAMES, *POSE_NAMES) if n not in names]
+    if len(received) != len(values):
+        raise AdapterError(f"/planning/bev_states: {len(received)} names but {len(values)} values")
+    missing = [n for n in (*names, *POSE_NAMES) if n not in received]
     if missing:
         raise AdapterError(f"/planning/bev_states: missing states {missing}")
-    ordered = np.array([values[names.index(n)] for n in (*STATE_NAMES, *POSE_NAMES)])
+    ordered = np.array([values[received.index(n)] for n in (*names, *POSE_NAMES)])
     if not np.all(np.isfinite(ordered)):
         raise AdapterError("/planning/bev_states: NaN or infinite state")
-    pose = EgoPose(*(float(v) for v in ordered[len(STATE_NAMES):]))
-    return stamp_to_ns(msg.header.stamp), ordered[:len(STATE_NAMES)].astype(np.float32), pose
+    pose = EgoPose(*(float(v) for v in ordered[len(names):]))
+    return stamp_to_ns(msg.header.stamp), ordered[:len(names)].astype(np.float32), pose

@@ -14,6 +14,8 @@
     goal_block_px: 2  # cell size of the coarse goal mask, px [1, 256]
     goal_dilate_blocks: 1  # goal region = the route end's block +- this many blocks [0, 16]
     light_lookahead_m: 60.0  # stop lines farther ahead than this, m, do not set the traffic-light state [0.0, 500.0]
+    speed_limit_channel: false  # draw the 'speed_limits' channel (each lane's limit, 255 = speed_limit_max_mps); planner_node: needed when the checkpoint reads it
+    speed_limit_max_mps: 40.0  # speed limit drawn as 255 in the 'speed_limits' channel and cap of the speed_limit_mps state, m/s [1.0, 200.0]
     vehicle:
       length_m: 4.8  # ego box length (drawn in the ego channel), m [0.5, 30.0]
       width_m: 1.9  # ego box width (drawn in the ego channel), m [0.3, 5.0]

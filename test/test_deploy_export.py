@@ -119,6 +119,25 @@ def test_every_model_kind_exports_with_parity(tmp_path, kind):
     assert planner.has_temperature == (kind != "bc")
 
 
+def test_the_speed_limit_inputs_export_with_parity_and_names(tmp_path):
+    """A model reading the speed-limit channel and state (13 channels, 8 states) exports; the graph's metadata
+    names its inputs and the runtime reads them back."""
+    from vtt_ros.bev.states import STATE_NAMES
+
+    limits = bev_preset("fast_limits")
+    cfg = ModelConfig.from_bev_config(limits, "tiny", state_names=STATE_NAMES)
+    torch.manual_seed(6)
+    model = build_model(cfg).eval()
+    path = export_onnx(model, limits, tmp_path / "limits.onnx")
+    report = check_parity(model, path, frames=1)
+    assert report.passed, report.to_dict()
+    planner = OnnxPlanner(path)
+    assert planner.model_cfg.input_names == {"states": list(STATE_NAMES), "channels": limits.channel_names}
+    assert planner.bev_cfg == limits
+    with pytest.raises(Exception, match="states"):
+        planner.run(np.zeros((1, 13, 128, 128), np.uint8), np.zeros((1, 7), np.float32))
+
+
 def test_vi_temperature_input_changes_the_onnx_output_and_matches_torch(exported):
     checkpoint, out, _ = exported
     planner = OnnxPlanner(out)

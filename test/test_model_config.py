@@ -29,6 +29,8 @@ def test_unknown_keys_rejected(values):
     ({"embed_dim": 30, "num_heads": 4}, "divisible by num_heads"),
     ({"goal_channel": 12}, "goal_channel"),
     ({"loss": {"state_l1": -1.0}}, ">= 0"),
+    ({"state_names": ["ego_speed_mps", "speed_limit_kph"]}, "state_names"),
+    ({"state_names": ["ego_speed_mps"], "state_dim": 7}, "state_dim 7"),
 ])
 def test_invalid_values_rejected_with_reason(values, reason):
     with pytest.raises(ValueError, match=reason):
@@ -128,3 +130,15 @@ def test_old_names_of_the_kinematic_bounds_are_read_under_the_one_name():
     cfg = ModelConfig.from_dict(old)
     assert cfg.max_accel_mps2 == model_preset("tiny").max_accel_mps2
     assert cfg.max_curvature_1pm == model_preset("tiny").max_curvature_1pm / 2
+
+
+def test_state_names_set_the_state_size_and_scales_and_old_dicts_read_the_legacy_seven():
+    from vtt_ros.bev.states import LEGACY_STATE_NAMES, STATE_NAMES
+
+    new = ModelConfig(state_names=STATE_NAMES)
+    assert new.state_dim == 8 and new.state_scale == (10.0, 0.5, 1.0, 1.0, 1.0, 1.0, 50.0, 10.0)
+    assert ModelConfig.from_dict(new.to_dict()) == new
+    old = ModelConfig().to_dict()
+    del old["state_names"]  # a dict written before inputs were named
+    assert ModelConfig.from_dict(old).state_names == LEGACY_STATE_NAMES == ModelConfig().state_names
+    assert ModelConfig().state_dim == 7

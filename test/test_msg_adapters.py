@@ -236,6 +236,20 @@ def test_states_are_paired_by_identical_header():
     assert values.tolist() == pytest.approx([0.5 * i for i in range(len(STATE_NAMES))])
 
 
+def test_states_are_picked_by_name_and_a_missing_one_is_named():
+    from vtt_ros.bev.states import LEGACY_STATE_NAMES
+
+    msg = _states(RCLPY)
+    assert "speed_limit_mps" in list(msg.name)
+    _stamp, legacy, _pose = ma.states_from_msg(msg, LEGACY_STATE_NAMES)
+    assert legacy.tolist() == pytest.approx([0.5 * i for i in range(7)])
+    old = ma.states_to_msg(np.arange(7, dtype=np.float32), EgoPose(0.0, 0.0, 0.0), 5, RCLPY,
+                           names=LEGACY_STATE_NAMES)  # as published before speed_limit_mps existed
+    assert ma.states_from_msg(old, LEGACY_STATE_NAMES)[1].tolist() == list(range(7))
+    with pytest.raises(ma.AdapterError, match=r"missing states \['speed_limit_mps'\]"):
+        ma.states_from_msg(old)
+
+
 def test_empty_objects_message_needs_a_stamp():
     empty = RCLPY.new("visualization_msgs/msg/MarkerArray")
     with pytest.raises(ma.AdapterError, match="stamp"):

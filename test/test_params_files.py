@@ -56,6 +56,14 @@ def test_paper_overlay_is_the_paper_preset():
     assert bev_config_from_values({**defaults, **overlay}) == bev_preset("paper")
 
 
+def test_speed_limits_overlay_is_the_limits_preset():
+    _table, _header, overlay = FILES["bev_speed_limits.yaml"]
+    defaults = {name: p.default for name, p in bev_node.PARAMETERS.items()}
+    assert bev_config_from_values({**defaults, **overlay}) == bev_preset("fast_limits")
+    paper = {**defaults, **FILES["bev_paper.yaml"][2], **overlay}
+    assert bev_config_from_values(paper) == bev_preset("paper_limits")
+
+
 def test_descriptions_say_more_than_the_name():
     for table in (bev_node.PARAMETERS, planner_node.PARAMETERS, controller_node.PARAMETERS):
         for name, p in table.items():

@@ -90,3 +90,20 @@ def test_cli_reports_a_broken_log(tmp_path, capsys):
 def test_cached_log_round_trip_matches_the_reader():
     log = read_log(BAGS / "car_following")
     assert log.ego and log.lane_map.lanes
+
+
+def test_caches_built_before_the_input_options_keep_their_hash():
+    """The speed-limit options at their defaults (no channel, legacy states) leave the data hash as it was."""
+    import hashlib
+    import json
+
+    from vtt_ros.bev import STATE_NAMES
+    from vtt_ros.train.cache import CACHE_VERSION, data_hash
+
+    settings = dataclasses.asdict(default_settings("fast", 0.3))
+    old = {k: v for k, v in settings.items() if k != "state_names"}
+    old["bev"] = {k: v for k, v in old["bev"].items() if k not in ("speed_limit_channel", "speed_limit_max_mps")}
+    blob = json.dumps({"manifest": "m", "settings": old, "version": CACHE_VERSION}, sort_keys=True)
+    assert data_hash("m", settings) == hashlib.sha256(blob.encode()).hexdigest()[:16]
+    for other in (default_settings("fast_limits", 0.3), default_settings("fast", 0.3, STATE_NAMES)):
+        assert data_hash("m", dataclasses.asdict(other)) != data_hash("m", settings)

@@ -127,3 +127,38 @@ def test_paper_size_config_runs_a_few_steps(data_root):
     payload = read_checkpoint(data_root / "runs" / "paper" / "last.pt")
     assert payload["step"] == 2 and payload["bev_config"]["height_px"] == 512
     assert payload["parameters"] > 5_000_000
+
+
+def test_training_with_the_speed_limit_inputs_records_them(data_root):
+    """The speed-limit channel and state, asked for by the config: a cache with them, a checkpoint naming them."""
+    import numpy as np
+
+    from vtt_ros.bev import STATE_NAMES, bev_preset
+    from vtt_ros.model.config import ModelConfig
+    from vtt_ros.train.dataset import SampleDataset
+
+    manifest = json.loads((data_root / "bags" / "manifest.json").read_text())
+    manifest["logs"] = [e for e in manifest["logs"] if e["log"] in ("car_following", "signalised_left_turn")]
+    small = data_root / "bags" / "manifest_limits.json"  # two logs: one train, one val (fast)
+    small.write_text(json.dumps(manifest))
+    config = write_config(data_root, "limits", max_steps=2)
+    assert main(["--config", str(config), "--set", "data.bev_preset=fast_limits", "--set", f"data.manifest={small}",
+                 "--set", f"data.cache_dir={data_root / 'cache_limits'}", "--set",
+                 f"model_overrides={{state_names: [{', '.join(STATE_NAMES)}]}}", "--set", "val_batches=1"]) == 0
+    payload = read_checkpoint(data_root / "runs" / "limits" / "last.pt")
+    limits = bev_preset("fast_limits")
+    assert payload["step"] == 2
+    assert payload["inputs"] == {"states": list(STATE_NAMES), "channels": limits.channel_names}
+    _model, cfg, bev, _meta = load_model(data_root / "runs" / "limits" / "last.pt")
+    assert cfg.state_dim == 8 and bev.speed_limit_channel
+    # the cache holds both: its speed-limit state is the lane's (13.89 m/s in the sample bags, well within 40)
+    data = SampleDataset(data_root / "cache_limits", "val", cfg)
+    assert data.bev.shape[1] == 13 and data.states.shape[1] == 8
+    assert 0.0 < float(data.states[:, -1].max()) <= 40.0
+    # a legacy model reads its own inputs from that cache, picked by name
+    legacy = ModelConfig.from_bev_config(bev_preset("fast"), "tiny")
+    old = SampleDataset(data_root / "cache_limits", "val", legacy)
+    assert old.bev.shape[1] == 12 and old.states.shape[1] == 7
+    np.testing.assert_array_equal(old.states, data.states[:, :7])
+    keep = [i for i, name in enumerate(limits.channel_names) if name != "speed_limits"]
+    np.testing.assert_array_equal(old.bev, data.bev[:, keep])

@@ -9,11 +9,11 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import spin_until, start_node, stop
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, JointState
 
 import msg_adapters as ma
 from vtt_ros import topics
-from vtt_ros.bev import bev_preset
+from vtt_ros.bev import STATE_NAMES, bev_preset
 from vtt_ros.harness.player import BagPlayer, bag_topics, read_raw
 from vtt_ros.harness.runner import odometry_last_in_each_stamp
 from vtt_ros.logs.reader import read_log
@@ -60,18 +60,26 @@ def test_future_occupancy_holds_other_objects(samples):
     assert not occ[:, :, FAST.ego_row, FAST.ego_col].all()  # the ego itself is not an obstacle
 
 
-def test_node_bev_equals_dataset_bev_for_the_same_bag_frame(samples, tmp_path):
+@pytest.mark.parametrize("preset", ["fast", "fast_limits"])
+def test_node_bev_equals_dataset_bev_for_the_same_bag_frame(log, preset, tmp_path):
+    """BEV and every dynamic state, for the shipped inputs and with the speed-limit channel and state."""
+    cfg = bev_preset(preset)
+    samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, cfg, SampleSpec(),
+                            state_names=STATE_NAMES)
     fast_file = ROOT / "params" / "bev_fast.yaml"
-    proc = start_node("vtt_ros.nodes.bev_node", {"trigger": "odometry", "use_sim_time": "true"},
-                      tmp_path / "bev.log", fast_file)
+    node_params = {"trigger": "odometry", "use_sim_time": "true", "speed_limit_channel": str(cfg.speed_limit_channel)}
+    proc = start_node("vtt_ros.nodes.bev_node", node_params, tmp_path / "bev.log", fast_file)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("bag_feeder", context=ctx)
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     images: dict[int, np.ndarray] = {}
+    states: dict[int, np.ndarray] = {}
     node.create_subscription(Image, topics.BEV.name,
                              lambda m: images.__setitem__(*ma.bev_from_image(m)), STREAM_QOS)
+    node.create_subscription(JointState, topics.BEV_STATES.name,
+                             lambda m: states.__setitem__(*ma.states_from_msg(m)[:2]), STREAM_QOS)
     try:
         player = BagPlayer(node, bag_topics(BAG))
         # volatile messages sent before bev_node subscribed are lost: wait for the node (slow to start under load)
@@ -84,10 +92,17 @@ def test_node_bev_equals_dataset_bev_for_the_same_bag_frame(samples, tmp_path):
                 spin_until(executor, lambda: False, 2.0)  # let the node connect and latch map + route
             last_of_stamp = k + 1 == len(messages) or messages[k + 1][2] != t_ns
             if last_of_stamp:  # lock-step: the node has consumed every message before the next stamp goes out
-                assert spin_until(executor, lambda s=t_ns: s in images, 10.0), \
+                assert spin_until(executor, lambda s=t_ns: s in images and s in states, 10.0), \
                     f"no BEV for {t_ns}; log:\n{(tmp_path / 'bev.log').read_text()}"
+        assert samples["bev"].shape[1] == cfg.num_channels and samples["states"].shape[1] == len(STATE_NAMES)
         for i, stamp in enumerate(samples["stamp_ns"]):
             np.testing.assert_array_equal(images[int(stamp)], samples["bev"][i], err_msg=f"frame {stamp}")
+            np.testing.assert_array_equal(states[int(stamp)], samples["states"][i], err_msg=f"states {stamp}")
+        if cfg.speed_limit_channel:  # the bag's lanes are all limited (13.89 m/s): drawn and read back
+            limit = samples["states"][:, STATE_NAMES.index("speed_limit_mps")]
+            assert np.all(limit > 0) and np.allclose(limit, [lane.speed_limit_mps for lane in log.lane_map.lanes][0])
+            drawn = samples["bev"][:, cfg.channel_index("speed_limits")]
+            assert drawn.max() == round(255 * limit.max() / cfg.speed_limit_max_mps)
     finally:
         executor.shutdown()
         node.destroy_node()

@@ -39,7 +39,7 @@ def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
     if scene is None:
         raise RuntimeError(reason)
     raster = BevRasterizer(cfg).rasterize(scene)
-    return raster, state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, cfg)
+    return raster, state_vector(scene.ego, scene.lane_map, scene.lights, cfg)
 
 
 def write_channels_png(raster: np.ndarray, preset_name: str, path: Path) -> None:

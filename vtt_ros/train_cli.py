@@ -28,9 +28,15 @@ SHIPPED_NAME = "shipped.pt"  # what --ship writes into the config's out_dir
 
 
 def _settings(cfg: TrainConfig) -> CacheSettings:
+    """The cache the model of ``cfg`` reads: its BEV preset and its dynamic states (``model_overrides``
+    ``state_names``; the legacy 7 by default)."""
+    from vtt_ros.bev import bev_preset
     from vtt_ros.logs.dataset import default_settings
+    from vtt_ros.model.config import ModelConfig
 
-    return default_settings(cfg.data.bev_preset, cfg.data.augment_probability)
+    model_cfg = ModelConfig.from_bev_config(bev_preset(cfg.data.bev_preset), cfg.model_preset, kind=cfg.model_kind,
+                                            **cfg.model_overrides)
+    return default_settings(cfg.data.bev_preset, cfg.data.augment_probability, model_cfg.state_names)
 
 
 def ensure_cache(cfg: TrainConfig, rank: int) -> str:

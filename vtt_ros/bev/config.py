@@ -8,6 +8,9 @@ from typing import Any
 from vtt_ros.scene import VehicleGeometry
 
 STATIC_CHANNELS = ("drivable_area", "centerlines", "boundaries", "stop_lines", "crosswalks")
+SPEED_LIMIT_CHANNEL = "speed_limits"  # after the static channels when BevConfig.speed_limit_channel is on
+# Fields that choose channels (not raster geometry): a model may read a subset of the node's channels by name
+CHANNEL_OPTIONS = ("speed_limit_channel", "speed_limit_max_mps")
 
 
 @dataclass
@@ -16,6 +19,9 @@ class BevConfig:
 
     Pixel (r, c) centre sits at ego-frame x = (ego_row - r) * resolution_m, y = (ego_col - c) * resolution_m.
     Defaults are the paper's: 512 x 512 at 0.2 m/px, 72.4 m ahead, 30 m behind, 51.2 m to each side.
+
+    ``speed_limit_channel`` adds the channel ``speed_limits`` (each lane's limit, scaled by
+    ``speed_limit_max_mps``; see :mod:`vtt_ros.bev.rasterizer`). Off by default: the shipped checkpoint's layout.
     """
 
     height_px: int = 512
@@ -28,6 +34,8 @@ class BevConfig:
     goal_block_px: int = 8  # goal-region mask resolution (low definition on purpose)
     goal_dilate_blocks: int = 1  # goal region = block of the route's exit/end point +- this many blocks
     light_lookahead_m: float = 60.0  # stop lines farther than this do not set the traffic-light state
+    speed_limit_channel: bool = False  # draw the 'speed_limits' channel
+    speed_limit_max_mps: float = 40.0  # limit drawn as 255 (and the cap of the speed_limit_mps state), m/s
     vehicle: VehicleGeometry = field(default_factory=VehicleGeometry)
 
     def __post_init__(self) -> None:
@@ -48,6 +56,8 @@ class BevConfig:
             problems.append("history_step_s must be > 0 and history_s >= 0")
         if self.goal_block_px < 1 or self.goal_dilate_blocks < 0:
             problems.append("goal_block_px must be >= 1 and goal_dilate_blocks >= 0")
+        if not (1.0 <= self.speed_limit_max_mps <= 200.0):
+            problems.append(f"speed_limit_max_mps {self.speed_limit_max_mps} outside 1..200")
         if problems:
             raise ValueError("invalid BEV config: " + "; ".join(problems))
 
@@ -61,7 +71,8 @@ class BevConfig:
     def channel_names(self) -> list[str]:
         """Channel order of the raster ``[C, H, W]``."""
         obstacles = [f"obstacles_t-{age:.1f}s" for age in self.history_offsets_s]
-        return [*STATIC_CHANNELS, *obstacles, "ego", "goal"]
+        limits = [SPEED_LIMIT_CHANNEL] if self.speed_limit_channel else []
+        return [*STATIC_CHANNELS, *limits, *obstacles, "ego", "goal"]
 
     @property
     def num_channels(self) -> int:
@@ -90,11 +101,15 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Same 102.4 m field of view at 0.8 m/px: 16x fewer pixels, for fast CPU training and inference.
     "fast": {"height_px": 128, "width_px": 128, "resolution_m": 0.8, "ego_row": 90, "ego_col": 64,
              "goal_block_px": 2},
+    # The same two with the 'speed_limits' channel (for a checkpoint trained with it).
+    "paper_limits": {"speed_limit_channel": True},
+    "fast_limits": {"height_px": 128, "width_px": 128, "resolution_m": 0.8, "ego_row": 90, "ego_col": 64,
+                    "goal_block_px": 2, "speed_limit_channel": True},
 }
 
 
 def bev_preset(name: str, **overrides: Any) -> BevConfig:
-    """A named configuration (``paper`` or ``fast``) with optional overrides."""
+    """A named configuration (``paper``, ``fast``, ``paper_limits``, ``fast_limits``) with optional overrides."""
     if name not in PRESETS:
         raise ValueError(f"unknown BEV preset '{name}', choose one of {sorted(PRESETS)}")
     return BevConfig.from_dict({**PRESETS[name], **overrides})

@@ -8,6 +8,10 @@ Channel values (all 0 = empty):
 - ``boundaries``: 255.
 - ``stop_lines``: by light state: red 255, yellow 170, green 85, unknown or unsignalised 40.
 - ``crosswalks``: 255.
+- ``speed_limits`` (only with ``BevConfig.speed_limit_channel``): each lane swept by its width like
+  ``drivable_area``, value ``max(1, round(255 * min(limit, speed_limit_max_mps) / speed_limit_max_mps))``
+  (so 255 = the cap or more, e.g. an infinite limit; 0 = no lane, or a lane whose limit is NaN or <= 0);
+  where lanes overlap the higher limit wins. Decode: ``limit_mps ~= value / 255 * speed_limit_max_mps``.
 - ``obstacles_t-<age>s``: 255 inside object boxes observed ``age`` seconds ago, drawn at their map pose then.
 - ``ego``: 255 inside the ego box.
 - ``goal``: 255 in low-definition blocks where the route leaves the view (or ends inside it).
@@ -24,7 +28,7 @@ import cv2
 import numpy as np
 
 from vtt_ros.bev import geometry as geo
-from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.config import SPEED_LIMIT_CHANNEL, BevConfig
 from vtt_ros.geometry import box_corners, boxes_corners, ego_to_pixel, wrap_angle
 from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame
 
@@ -59,6 +63,8 @@ class PreparedMap:
         self.seg_half_len = 0.5 * np.hypot(delta[:, 0], delta[:, 1])
         self.seg_width = np.concatenate([np.full(len(lane.centerline) - 1, lane.width_m) for lane in lanes]) \
             if lanes else np.zeros(0)
+        self.seg_speed_limit = np.concatenate([np.full(len(lane.centerline) - 1, lane.speed_limit_mps, dtype=float)
+                                               for lane in lanes]) if lanes else np.zeros(0)
         self.boundaries = [line.points for line in lane_map.boundaries if len(line.points) >= 2]
         self.drivable = [poly.ring for poly in lane_map.drivable_areas]
         self.crosswalks = [poly.ring for poly in lane_map.crosswalks]
@@ -96,7 +102,8 @@ class BevRasterizer:
         cfg = self.cfg
         raster = np.zeros((cfg.num_channels, cfg.height_px, cfg.width_px), dtype=np.uint8)
         ch = self._index
-        self._draw_lanes(raster[ch["drivable_area"]], raster[ch["centerlines"]], scene)
+        limits = raster[ch[SPEED_LIMIT_CHANNEL]] if SPEED_LIMIT_CHANNEL in ch else None
+        self._draw_lanes(raster[ch["drivable_area"]], raster[ch["centerlines"]], scene, limits)
         self._fill_rings(raster[ch["drivable_area"]], scene.lane_map.visible("drivable", scene.ego, self.radius_m),
                          scene.ego)
         self._draw_lines(raster[ch["boundaries"]], scene.lane_map.visible("boundaries", scene.ego, self.radius_m),
@@ -114,7 +121,8 @@ class BevRasterizer:
         return raster
 
     # -- static map ---------------------------------------------------------------------------------------
-    def _draw_lanes(self, drivable: np.ndarray, centerlines: np.ndarray, scene: BevScene) -> None:
+    def _draw_lanes(self, drivable: np.ndarray, centerlines: np.ndarray, scene: BevScene,
+                    limits: np.ndarray | None = None) -> None:
         pm, ego = scene.lane_map, scene.ego
         if len(pm.seg_start) == 0:
             return
@@ -136,6 +144,19 @@ class BevRasterizer:
             value = int(round(1 + 254 * (b + 0.5) / HEADING_BINS))
             cv2.polylines(centerlines, list(segments[bins == b]), False, value, thickness=1,
                           lineType=cv2.LINE_8, shift=_SHIFT)
+        if limits is not None:
+            self._draw_speed_limits(limits, segments, width_px, pm.seg_speed_limit[near])
+
+    def _draw_speed_limits(self, channel: np.ndarray, segments: np.ndarray, width_px: np.ndarray,
+                           limit_mps: np.ndarray) -> None:
+        """Lane segments swept by their width, valued by their limit (module docstring); ascending values, so
+        that the higher limit wins where lanes overlap."""
+        values = speed_limit_values(limit_mps, self.cfg.speed_limit_max_mps)
+        for value in np.unique(values[values > 0]):
+            for width in np.unique(width_px[values == value]):
+                sel = segments[(values == value) & (width_px == width)]
+                cv2.polylines(channel, list(sel), False, int(value), thickness=int(width), lineType=cv2.LINE_8,
+                              shift=_SHIFT)
 
     def _fill_rings(self, channel: np.ndarray, rings: list[np.ndarray], ego: EgoState) -> None:
         # One fillPoly call per ring: a single call with several rings fills them with the even-odd rule,
@@ -199,6 +220,14 @@ class BevRasterizer:
         r0, r1 = max(0, (row_block - dilate) * block), min(self.cfg.height_px, (row_block + dilate + 1) * block)
         c0, c1 = max(0, (col_block - dilate) * block), min(self.cfg.width_px, (col_block + dilate + 1) * block)
         channel[r0:r1, c0:c1] = 255
+
+
+def speed_limit_values(limit_mps: np.ndarray, max_mps: float) -> np.ndarray:
+    """uint8 channel values of lane limits (m/s): 1..255 on the ``max_mps`` scale, 0 for NaN or <= 0."""
+    limit = np.asarray(limit_mps, dtype=float)
+    valid = np.isfinite(limit) & (limit > 0) | np.isposinf(limit)
+    scaled = np.round(255.0 * np.minimum(np.where(valid, limit, 0.0), max_mps) / max_mps)
+    return np.where(valid, np.clip(scaled, 1, 255), 0).astype(np.uint8)
 
 
 def goal_pixel(route: Route, ego: EgoState, cfg: BevConfig) -> np.ndarray | None:

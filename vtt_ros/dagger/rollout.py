@@ -99,7 +99,7 @@ class InProcessStack:
         if scene is None:
             return None
         raster = self.rasterizer.rasterize(scene)
-        states = state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, self.cfg)
+        states = state_vector(scene.ego, scene.lane_map, scene.lights, self.cfg, self.pipeline.state_names)
         self.inputs.mark_drawn(scene.ego.stamp_ns)
         pose = EgoPose(scene.ego.x_m, scene.ego.y_m, scene.ego.yaw_rad)
         result = self.pipeline.plan(raster, states, pose, scene.ego.stamp_ns, self.objects)

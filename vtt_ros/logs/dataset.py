@@ -32,12 +32,13 @@ class CacheSettings:
     augment_probability: float = 0.3
     augment_seed: int = 0
     augment_splits: tuple[str, ...] = ("train",)  # validation and test stay unperturbed
+    state_names: tuple[str, ...] | None = None  # dynamic states stored (a model's); None: LEGACY_STATE_NAMES
 
 
 def _job(args: tuple[Path, dict, CacheSettings, Path]) -> CacheEntry:
     import numpy as np
 
-    from vtt_ros.bev import BevConfig
+    from vtt_ros.bev import LEGACY_STATE_NAMES, BevConfig
     from vtt_ros.logs.reader import read_log
     from vtt_ros.train.augment import Augmentation
     from vtt_ros.train.cache import CacheEntry, save_samples
@@ -51,7 +52,8 @@ def _job(args: tuple[Path, dict, CacheSettings, Path]) -> CacheEntry:
     if entry["split"] in settings.augment_splits and settings.augment_probability > 0:
         seed = (settings.augment_seed, zlib.crc32(entry["log"].encode()))  # str hash() is salted per process
         aug = Augmentation(probability=settings.augment_probability, rng=np.random.default_rng(seed))
-    samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, cfg, spec, aug)
+    names = tuple(settings.state_names or LEGACY_STATE_NAMES)
+    samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, cfg, spec, aug, names)
     name = entry["log"].replace("/", "__") + ".npz"
     save_samples(out_dir / name, samples)
     return CacheEntry(entry["log"], entry["map_id"], entry["split"], len(samples["stamp_ns"]), name,
@@ -85,12 +87,15 @@ def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, wor
     return read_index(out_dir)
 
 
-def default_settings(preset_name: str = "fast", augment_probability: float = 0.3) -> CacheSettings:
-    from vtt_ros.bev import bev_preset
+def default_settings(preset_name: str = "fast", augment_probability: float = 0.3,
+                     state_names: tuple[str, ...] | None = None) -> CacheSettings:
+    """Settings of a cache for the BEV preset ``preset_name`` and the states ``state_names`` (None: legacy)."""
+    from vtt_ros.bev import LEGACY_STATE_NAMES, bev_preset
     from vtt_ros.train.samples import SampleSpec
 
+    names = None if state_names is None or tuple(state_names) == LEGACY_STATE_NAMES else list(state_names)
     return CacheSettings(bev=bev_preset(preset_name).to_dict(), spec=dataclasses.asdict(SampleSpec()),
-                         augment_probability=augment_probability)
+                         augment_probability=augment_probability, state_names=names)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -102,7 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
                                        "manifest's logs.")
     build.add_argument("--manifest", required=True, help="manifest.json written by vtt-data generate")
     build.add_argument("--out", required=True, help="cache directory")
-    build.add_argument("--bev", default="fast", choices=["fast", "paper"], help="BEV geometry preset")
+    build.add_argument("--bev", default="fast", choices=["fast", "paper", "fast_limits", "paper_limits"],
+                       help="BEV preset (*_limits: with the speed-limit channel)")
+    build.add_argument("--states", default="legacy", choices=["legacy", "all"],
+                       help="dynamic states stored: 'legacy' (the shipped model's 7) or 'all' (+ speed_limit_mps)")
     build.add_argument("--augment", type=float, default=0.3,
                        help="probability of a perturbed copy per training sample")
     build.add_argument("--workers", type=int, default=2, help="worker processes")
@@ -117,7 +125,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vtt-dataset: error: no manifest at {args.manifest}", file=sys.stderr)
         return 2
     try:
-        index = build_cache(Path(args.manifest), Path(args.out), default_settings(args.bev, args.augment),
+        from vtt_ros.bev import STATE_NAMES
+
+        states = STATE_NAMES if args.states == "all" else None
+        index = build_cache(Path(args.manifest), Path(args.out), default_settings(args.bev, args.augment, states),
                             args.workers)
     except (LogError, ValueError, KeyError) as err:
         print(f"vtt-dataset: error: {err}", file=sys.stderr)

@@ -16,6 +16,10 @@ Derived grids (all share the BEV's field of view, see :class:`vtt_ros.model.grid
 - cost-map grid: VI grid x ``cost_upsample``;
 - auxiliary-loss raster: BEV / ``aux_raster_stride``.
 
+Inputs: a model records the names of what it reads, ``state_names`` (of :data:`vtt_ros.bev.states.STATE_NAMES`,
+in that order) and the BEV's ``channel_names`` (from ``bev``); ``input_names`` lists both. A dict without
+``state_names`` (every checkpoint written before they existed, the shipped one) reads the legacy 7 states.
+
 Older dicts (checkpoints, ONNX metadata, ``model_overrides`` written before ``bev`` existed) carry the geometry as
 flat fields (``bev_height_px``, ``resolution_m``, ``goal_channel``, ...): ``ModelConfig.from_dict`` converts them
 (:func:`upgrade_flat_geometry`).
@@ -28,6 +32,7 @@ from typing import Any
 
 from vtt_ros.bev.config import PRESETS as BEV_PRESETS
 from vtt_ros.bev.config import BevConfig, bev_preset
+from vtt_ros.bev.states import LEGACY_STATE_NAMES, STATE_NAMES, STATE_SCALES
 from vtt_ros.model.grid import GridGeometry
 
 MODEL_KINDS = ("vtt", "vtn", "p2t", "bc")
@@ -91,8 +96,9 @@ class ModelConfig:
     kind: str = "vtt"  # vtt | vtn (CNN encoder) | p2t (CNN reward + GRU head) | bc (encoder -> waypoints)
     # --- input: the raster the model reads (geometry, vehicle, channel layout) and the state vector ---
     bev: BevConfig = field(default_factory=lambda: bev_preset(DEFAULT_BEV_PRESET))
-    state_dim: int = 7
-    state_scale: tuple[float, ...] = (10.0, 0.5, 1.0, 1.0, 1.0, 1.0, 50.0)  # states are divided by this
+    state_names: tuple[str, ...] = LEGACY_STATE_NAMES  # the dynamic states read, a sub-sequence of STATE_NAMES
+    state_dim: int | None = None  # None: len(state_names)
+    state_scale: tuple[float, ...] | None = None  # states are divided by this; None: STATE_SCALES of the names
     # --- encoder ---
     patch_px: int = 8  # total stride of the conv patch stem (power of 2)
     embed_dim: int = 64
@@ -123,6 +129,12 @@ class ModelConfig:
         self.bev = BevConfig.from_dict(self.bev if isinstance(self.bev, dict) else self.bev.to_dict())
         if isinstance(self.loss, dict):
             self.loss = LossWeights.from_dict(self.loss)
+        self.state_names = tuple(str(n) for n in self.state_names)
+        known = [n for n in self.state_names if n in STATE_SCALES]
+        if self.state_dim is None:
+            self.state_dim = len(self.state_names)
+        if self.state_scale is None:
+            self.state_scale = tuple(STATE_SCALES[n] for n in known)
         self.state_scale = tuple(float(s) for s in self.state_scale)
         self.validate()
 
@@ -146,14 +158,25 @@ class ModelConfig:
             problems.append(f"embed_dim {self.embed_dim} not divisible by num_heads {self.num_heads}")
         if self.bev_height_px % self.aux_raster_stride or self.bev_width_px % self.aux_raster_stride:
             problems.append("BEV size not divisible by aux_raster_stride")
-        if len(self.state_scale) != self.state_dim or min(self.state_scale) <= 0:
+        if len(self.state_scale) != self.state_dim or min(self.state_scale, default=0.0) <= 0:
             problems.append(f"state_scale needs {self.state_dim} positive values")
+        order = [n for n in STATE_NAMES if n in self.state_names]
+        if list(self.state_names) != order or len(set(self.state_names)) != len(self.state_names):
+            problems.append(f"state_names {list(self.state_names)} must be distinct names of {list(STATE_NAMES)}, "
+                            "in that order")
+        if self.state_dim != len(self.state_names):
+            problems.append(f"state_dim {self.state_dim} != {len(self.state_names)} state_names")
         if self.goal_miss_value > 0 or self.obstacle_penalty < 0:
             problems.append("goal_miss_value must be <= 0 and obstacle_penalty >= 0")
         if self.dt_s <= 0 or self.max_accel_mps2 <= 0 or self.max_curvature_1pm <= 0:
             problems.append("dt_s, max_accel_mps2 and max_curvature_1pm must be > 0")
         if problems:
             raise ValueError("invalid model config: " + "; ".join(problems))
+
+    @property
+    def input_names(self) -> dict[str, list[str]]:
+        """What the model reads, by name: ``{"states": [...], "channels": [...]}`` (the checkpoint's input set)."""
+        return {"states": list(self.state_names), "channels": list(self.bev.channel_names)}
 
     # --- geometry read-outs of ``bev`` ---
     @property

@@ -274,7 +274,7 @@ class BevNode(Node):
                 self._warn(f"no BEV frame: {reason}")
             return False
         raster = self.rasterizer.rasterize(scene)
-        states = state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, self.cfg)
+        states = state_vector(scene.ego, scene.lane_map, scene.lights, self.cfg)  # every STATE_NAMES entry
         stamp = scene.ego.stamp_ns
         base = self.param("base_frame")
         self.bev_pub.publish(ma.bev_to_image(raster, stamp, self.factory, base))

@@ -147,6 +147,10 @@ BEV_GEOMETRY: ParameterTable = bound(BevConfig, {
                                 (0, 16)),
     "light_lookahead_m": Param(_BEV.light_lookahead_m, "stop lines farther ahead than this, m, do not set the "
                                "traffic-light state", (0.0, 500.0)),
+    "speed_limit_channel": Param(_BEV.speed_limit_channel, "draw the 'speed_limits' channel (each lane's limit, "
+                                 "255 = speed_limit_max_mps); planner_node: needed when the checkpoint reads it",),
+    "speed_limit_max_mps": Param(_BEV.speed_limit_max_mps, "speed limit drawn as 255 in the 'speed_limits' channel "
+                                 "and cap of the speed_limit_mps state, m/s", (1.0, 200.0)),
     "vehicle.length_m": Param(_BEV.vehicle.length_m, "ego box length (drawn in the ego channel), m", (0.5, 30.0)),
     "vehicle.width_m": Param(_BEV.vehicle.width_m, "ego box width (drawn in the ego channel), m", (0.3, 5.0)),
     "vehicle.rear_overhang_m": Param(_BEV.vehicle.rear_overhang_m, "rear bumper behind the rear axle, m",

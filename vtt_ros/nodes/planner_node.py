@@ -381,7 +381,7 @@ class PlannerNode(Node):
         t0 = time.perf_counter()
         try:
             stamp, raster = ma.bev_from_image(image)
-            _stamp, states, pose = ma.states_from_msg(states_msg)
+            _stamp, states, pose = ma.states_from_msg(states_msg, self.pipeline.state_names)
             result = self.pipeline.plan(raster, states, pose, stamp, self.objects_at(stamp), self.lane_map,
                                         self.route, self.lights_at(stamp))
         except (ma.AdapterError, ValueError) as err:

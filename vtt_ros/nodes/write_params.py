@@ -1,5 +1,5 @@
-"""Regenerate the nodes' params files (params/bev.yaml, bev_fast.yaml, bev_paper.yaml, planner.yaml,
-controller.yaml) and the copy of the tables that the nodes' ``--help`` reads (vtt_ros/resources/
+"""Regenerate the nodes' params files (params/bev.yaml, bev_fast.yaml, bev_paper.yaml, bev_speed_limits.yaml,
+planner.yaml, controller.yaml) and the copy of the tables that the nodes' ``--help`` reads (vtt_ros/resources/
 node_parameters.json, see vtt_ros.nodes.node_help) from the declared parameter tables.
 
 Run: ``python -m vtt_ros.nodes.write_params`` (test/test_params_files.py fails when a file is out of sync).
@@ -36,6 +36,12 @@ FILES: dict[str, tuple[ParameterTable, list[str], dict | None]] = {
         "axle at row 362 / col 256. Only for a checkpoint trained on it (the shipped one is 'fast': planner_node",
         "refuses to plan with a mismatched geometry). An overlay of the geometry only.",
         GENERATED], {key: getattr(bev_preset("paper"), key) for key in BEV_PRESETS["fast"]}),
+    "bev_speed_limits.yaml": (BEV_GEOMETRY, [
+        "bev_node + planner_node: add the 'speed_limits' BEV channel (each lane's limit; /planning/bev_states",
+        "carries speed_limit_mps always). Only for a checkpoint trained with it (e.g. params/train_speed_limits.yaml);",
+        "the shipped one reads the channels without it, and planner_node picks a model's channels by name. An overlay",
+        "on bev_fast.yaml or bev_paper.yaml.",
+        GENERATED], {"speed_limit_channel": True}),
     "planner.yaml": ({k: v for k, v in planner_node.PARAMETERS.items() if k not in BEV_GEOMETRY}, [
         "planner_node parameters, without the BEV geometry: that comes from params/bev.yaml (+ bev_fast.yaml for",
         "the shipped checkpoint), because a params file applies to every node and the geometry must match",

@@ -12,6 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from vtt_ros.bev.config import BevConfig
+from vtt_ros.planning.inputs import check_model_inputs, geometry_fields
 
 
 @dataclass
@@ -37,12 +38,15 @@ class BackendOutput:
 
 
 def check_same_geometry(trained: BevConfig, node: BevConfig, what: str) -> None:
-    """Raise ValueError listing every BEV geometry field where a model (``what``) and the node disagree."""
-    mine, theirs = trained.to_dict(), node.to_dict()
+    """Raise ValueError listing every BEV geometry field where a model (``what``) and the node disagree, or
+    naming a channel the model reads that the node does not draw (the channels are picked by name, so the node
+    may draw more: :mod:`vtt_ros.planning.inputs`)."""
+    mine, theirs = geometry_fields(trained), geometry_fields(node)
     diff = {k: (mine[k], theirs[k]) for k in mine if mine[k] != theirs[k]}
     if diff:
         raise ValueError(f"{what} expects another BEV geometry: "
                          + ", ".join(f"{k}: trained {a}, node {b}" for k, (a, b) in diff.items()))
+    check_model_inputs(trained, node, what)
 
 
 class PlannerBackend(Protocol):
@@ -51,7 +55,8 @@ class PlannerBackend(Protocol):
     name: str
 
     def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
-        """``bev`` uint8 ``[C, H, W]``, ``states`` float32 ``[S]`` (STATE_NAMES order) -> a plan."""
+        """``bev`` uint8 ``[C, H, W]`` (the model's channels), ``states`` float32 ``[S]`` (the model's states, or a
+        STATE_NAMES prefix holding them: :func:`vtt_ros.planning.inputs.select_states`) -> a plan."""
         ...
 
 

@@ -18,6 +18,7 @@ from vtt_ros.deploy.runtime import OnnxPlanner
 from vtt_ros.deploy.split import SplitOnnxPlanner
 from vtt_ros.model import fused_vi
 from vtt_ros.planning.backends import BackendOutput, check_same_geometry
+from vtt_ros.planning.inputs import select_states
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT
 
 
@@ -75,7 +76,9 @@ class OnnxBackend:
         check_same_geometry(self.bev_cfg, cfg, f"model {self.onnx_path}")
 
     def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
-        """``bev`` uint8 ``[C, H, W]``, ``states`` float32 ``[S]`` -> plan, cost maps ``[T, hc, wc]``, route SVF."""
+        """``bev`` uint8 ``[C, H, W]``, ``states`` float32 ``[S]`` (the model's, or a STATE_NAMES prefix holding
+        them) -> plan, cost maps ``[T, hc, wc]``, route SVF."""
+        states = select_states(states, self.model_cfg.state_names)
         t0 = time.perf_counter()
         out = self.planner.run(np.asarray(bev)[None], np.asarray(states, dtype=np.float32)[None],
                                self.temperature if self.planner.has_temperature else None)

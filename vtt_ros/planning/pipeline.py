@@ -19,6 +19,7 @@ from vtt_ros.bev.states import EgoPose
 from vtt_ros.geometry import ego_to_world, world_to_ego
 from vtt_ros.planning.backends import BackendOutput, PlannerBackend
 from vtt_ros.planning.hybrid import HybridConfig, HybridPlan, HybridPlanner
+from vtt_ros.planning.inputs import channel_selection, received_state_names
 from vtt_ros.planning.prediction import predict_boxes_ego
 from vtt_ros.planning.safety import GateResult, SafetyLimits, check_trajectory, safe_stop
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame, Trajectory
@@ -63,17 +64,33 @@ class PlanningPipeline:
             cfg = replace(cfg, mode=mode, proposals=replace(cfg.proposals, dt_s=dt_s), geometry=bev_cfg.vehicle)
             self.hybrid = HybridPlanner(cfg, raster=bev_cfg)
         self._last_valid: tuple[np.ndarray, EgoPose] | None = None
+        model_cfg = getattr(backend, "model_cfg", None)
+        # the prefix of STATE_NAMES planner_node reads from /planning/bev_states for this backend
+        self.state_names = received_state_names(getattr(model_cfg, "state_names", None))
+
+    def model_raster(self, bev: np.ndarray) -> np.ndarray:
+        """The channels of ``bev`` (the node's layout, ``bev_cfg``) that the backend's model reads, by name; the
+        raster itself when the layouts agree (or the backend names no layout)."""
+        model_bev = getattr(self.backend, "bev_cfg", None)
+        if model_bev is None or bev.ndim != 3 or bev.shape[0] != self.bev_cfg.num_channels:
+            return bev  # check_raster explains a raster of another shape
+        index = channel_selection(model_bev, self.bev_cfg)
+        return bev if index is None else bev[index]
 
     def plan(self, bev: np.ndarray, states: np.ndarray, pose: EgoPose, stamp_ns: int,
              objects: ObjectsFrame | None = None, lane_map: LaneMap | None = None, route: Route | None = None,
              lights: TrafficLightsFrame | None = None) -> PlanResult:
         """Plan for one raster; ``objects`` (newest perception, map frame) feeds the collision check.
 
+        ``bev``: the node's raster (``bev_cfg``'s channels; the model's are picked by name), ``states``: a
+        STATE_NAMES prefix (at least :attr:`state_names`) or exactly the model's states.
+
         ``lane_map``, ``route`` and ``lights`` (map frame, newest) are used by the hybrid / rules modes only.
         """
-        self.check_raster(bev)
+        model_bev = self.model_raster(bev)
+        self.check_raster(model_bev)
         t0 = time.perf_counter()
-        out = self.backend.infer(bev, states)
+        out = self.backend.infer(model_bev, states)
         t1 = time.perf_counter()
         plan = out.trajectory_ego
         v0 = float(states[0])

@@ -10,6 +10,7 @@ import torch
 
 from vtt_ros.bev import BevConfig
 from vtt_ros.planning.backends import BackendOutput, check_same_geometry
+from vtt_ros.planning.inputs import select_states
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model
 
 
@@ -45,6 +46,9 @@ class TorchBackend:
         check_same_geometry(self.bev_cfg, cfg, f"model {self.checkpoint}")
 
     def infer(self, bev: np.ndarray, states: np.ndarray) -> BackendOutput:
+        """``bev`` uint8 ``[C, H, W]`` (the model's channels), ``states`` ``[S]``: the model's, or a STATE_NAMES
+        prefix holding them (picked by name)."""
+        states = select_states(states, self.model_cfg.state_names)
         t0 = time.perf_counter()
         with torch.inference_mode():
             out = self.model(torch.from_numpy(np.ascontiguousarray(bev))[None],

@@ -20,9 +20,22 @@ CACHE_VERSION = 1
 INDEX_FILE = "index.json"
 
 
+# Settings added after caches were built, at the value every earlier cache had: left out of the hash at that value,
+# so that those caches stay valid (BEV channel options: BevConfig; "state_names": None = the legacy 7 states).
+_LATER_BEV_DEFAULTS = {"speed_limit_channel": False, "speed_limit_max_mps": 40.0}
+
+
+def _hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    out = {k: v for k, v in settings.items() if not (k == "state_names" and v is None)}
+    if isinstance(out.get("bev"), dict):
+        out["bev"] = {k: v for k, v in out["bev"].items() if _LATER_BEV_DEFAULTS.get(k, object()) != v}
+    return out
+
+
 def data_hash(manifest_text: str, settings: dict[str, Any]) -> str:
     """sha256 over the manifest and the preprocessing settings (first 16 hex digits)."""
-    blob = json.dumps({"manifest": manifest_text, "settings": settings, "version": CACHE_VERSION}, sort_keys=True)
+    blob = json.dumps({"manifest": manifest_text, "settings": _hashed_settings(settings), "version": CACHE_VERSION},
+                      sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -57,6 +70,15 @@ def read_index(cache_dir: Path) -> dict[str, Any] | None:
 def write_index(cache_dir: Path, hash_: str, settings: dict[str, Any], entries: list[CacheEntry]) -> None:
     index = {"data_hash": hash_, "settings": settings, "logs": [asdict(e) for e in entries]}
     (Path(cache_dir) / INDEX_FILE).write_text(json.dumps(index, indent=2))
+
+
+def cache_input_names(index: dict[str, Any]) -> tuple[list[str], list[str]]:
+    """(channel names, state names) of a cache's samples, from its index (older caches: the legacy states)."""
+    from vtt_ros.bev import LEGACY_STATE_NAMES, BevConfig
+
+    settings = index.get("settings", {})
+    channels = BevConfig.from_dict(settings["bev"]).channel_names if "bev" in settings else []
+    return channels, list(settings.get("state_names") or LEGACY_STATE_NAMES)
 
 
 def load_split(cache_dir: Path, split: str) -> dict[str, np.ndarray]:

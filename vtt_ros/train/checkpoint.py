@@ -1,4 +1,10 @@
-"""Checkpoints: model weights + the configs and data hash that made them (ROS-free)."""
+"""Checkpoints: model weights + the configs and data hash that made them (ROS-free).
+
+Input set: ``inputs`` = ``{"states": [...], "channels": [...]}``, the names of the dynamic states and BEV channels
+the model reads (``ModelConfig.input_names``; the same names are in its ``model_config``). A checkpoint without it
+(written before inputs were named, e.g. the shipped one) reads the legacy inputs: the 7 states of
+``LEGACY_STATE_NAMES`` and the channels of its BEV config.
+"""
 
 from __future__ import annotations
 
@@ -26,7 +32,7 @@ def save_checkpoint(path: Path, model: torch.nn.Module, model_cfg: ModelConfig, 
     """Atomically write a checkpoint (``extra``: train config, data hash, optimiser state, metrics ...)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     payload = {"format": FORMAT, "model_config": model_cfg.to_dict(), "bev_config": bev_cfg.to_dict(),
-               "state_dict": model.state_dict(), **extra}
+               "inputs": model_cfg.input_names, "state_dict": model.state_dict(), **extra}
     tmp = path.with_suffix(".tmp")
     torch.save(payload, tmp)
     tmp.replace(path)
@@ -61,6 +67,10 @@ def load_model(path: Path | str) -> tuple[PlannerModel, ModelConfig, BevConfig, 
     payload = read_checkpoint(path)
     model_cfg = ModelConfig.from_dict(payload["model_config"], BevConfig.from_dict(payload["bev_config"]))
     bev_cfg = model_cfg.bev
+    recorded = payload.get("inputs")
+    if recorded is not None and recorded != model_cfg.input_names:
+        raise CheckpointError(f"{path}: its recorded inputs {recorded} do not match its model config's "
+                              f"{model_cfg.input_names}")
     model = build_model(model_cfg)
     try:
         model.load_state_dict(payload["state_dict"])

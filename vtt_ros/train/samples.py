@@ -8,7 +8,7 @@ Arrays per sample (N samples per log):
 
 =================  ======================  =============================================================
 ``bev``            uint8 [N, C, H, W]      the raster at the sample stamp
-``states``         float32 [N, S]          dynamic states (STATE_NAMES)
+``states``         float32 [N, S]          dynamic states ``state_names`` (default LEGACY_STATE_NAMES)
 ``future``         float32 [N, T, 4]       expert (x m, y m, yaw rad, v m/s) in the ego frame at dt*(k+1)
 ``future_occ``     uint8 [N, T, H, W/8]    other objects' boxes at dt*(k+1), ego frame at the stamp, bit-packed
 ``stamp_ns``       int64 [N]
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vtt_ros.bev import BevConfig, BevInputLimits, BevInputs, BevRasterizer, BevScene, state_vector
+from vtt_ros.bev.states import LEGACY_STATE_NAMES
 from vtt_ros.geometry import world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
 from vtt_ros.train.augment import Augmentation, perturb_sample
@@ -52,11 +53,12 @@ def _events(lane_map: LaneMap, route: Route | None, ego: list[EgoState], objects
 
 def replay_rasters(lane_map: LaneMap, route: Route | None, ego: list[EgoState], objects: list[ObjectsFrame],
                    lights: list[TrafficLightsFrame], cfg: BevConfig,
-                   want_stamps: set[int] | None = None
+                   want_stamps: set[int] | None = None, state_names: tuple[str, ...] = LEGACY_STATE_NAMES
                    ) -> Iterator[tuple[EgoState, np.ndarray, np.ndarray, BevScene]]:
     """Yield (ego, raster, states, scene) for each odometry message, as bev_node (trigger=odometry) draws them.
 
     ``want_stamps`` limits the (expensive) drawing to those odometry stamps; all messages are still fed in order.
+    ``states``: the values of ``state_names`` (bev_node publishes all of STATE_NAMES).
     """
     inputs = BevInputs(cfg, BevInputLimits(max_odometry_age_s=1e9))
     rasterizer = BevRasterizer(cfg)
@@ -73,7 +75,8 @@ def replay_rasters(lane_map: LaneMap, route: Route | None, ego: list[EgoState], 
             if scene is None:
                 continue
             inputs.mark_drawn(stamp)
-            yield item, rasterizer.rasterize(scene), state_vector(item, lane_map, scene.lights, cfg), scene
+            yield item, rasterizer.rasterize(scene), state_vector(item, scene.lane_map, scene.lights, cfg,
+                                                                  state_names), scene
 
 
 def expert_future(ego: list[EgoState], stamp_ns: int, spec: SampleSpec) -> np.ndarray | None:
@@ -125,16 +128,18 @@ def _append(rows: dict[str, list], raster: np.ndarray, states: np.ndarray, futur
 
 def build_samples(lane_map: LaneMap, route: Route | None, ego: list[EgoState], objects: list[ObjectsFrame],
                   lights: list[TrafficLightsFrame], cfg: BevConfig, spec: SampleSpec,
-                  augment: Augmentation | None = None) -> dict[str, np.ndarray]:
-    """All samples of one log (see the module docstring); ``augment`` adds perturbed copies with recoveries."""
+                  augment: Augmentation | None = None,
+                  state_names: tuple[str, ...] = LEGACY_STATE_NAMES) -> dict[str, np.ndarray]:
+    """All samples of one log (see the module docstring); ``augment`` adds perturbed copies with recoveries;
+    ``state_names``: the dynamic states stored (a model's ``state_names``)."""
     if len(ego) < 2:
-        return _empty(cfg, spec)
+        return _empty(cfg, spec, len(state_names))
     start = ego[0].stamp_ns + int(spec.warmup_s * NS_PER_S)
     step = int(spec.sample_every_s * NS_PER_S)
     wanted = {e.stamp_ns for e in ego if e.stamp_ns >= start and (e.stamp_ns - start) % step < NS_PER_S // 20}
     rasterizer = BevRasterizer(cfg)
     rows: dict[str, list] = {key: [] for key in SAMPLE_KEYS}
-    for now, raster, states, scene in replay_rasters(lane_map, route, ego, objects, lights, cfg, wanted):
+    for now, raster, states, scene in replay_rasters(lane_map, route, ego, objects, lights, cfg, wanted, state_names):
         future = expert_future(ego, now.stamp_ns, spec)
         if future is None:
             break
@@ -143,16 +148,16 @@ def build_samples(lane_map: LaneMap, route: Route | None, ego: list[EgoState], o
             perturbed = perturb_sample(scene, ego, spec, augment, rasterizer)
             if perturbed is not None:
                 p_ego, p_raster, p_future = perturbed
-                p_states = state_vector(p_ego, lane_map, scene.lights, cfg)
+                p_states = state_vector(p_ego, scene.lane_map, scene.lights, cfg, state_names)
                 _append(rows, p_raster, p_states, p_future, future_occupancy(objects, p_ego, spec, rasterizer),
                         p_ego, True)
     if not rows["bev"]:
-        return _empty(cfg, spec)
+        return _empty(cfg, spec, len(state_names))
     return {key: np.asarray(value) for key, value in rows.items()}
 
 
-def _empty(cfg: BevConfig, spec: SampleSpec) -> dict[str, np.ndarray]:
+def _empty(cfg: BevConfig, spec: SampleSpec, num_states: int = len(LEGACY_STATE_NAMES)) -> dict[str, np.ndarray]:
     c, h, w, t = cfg.num_channels, cfg.height_px, cfg.width_px, spec.horizon_steps
-    return {"bev": np.zeros((0, c, h, w), np.uint8), "states": np.zeros((0, 7), np.float32),
+    return {"bev": np.zeros((0, c, h, w), np.uint8), "states": np.zeros((0, num_states), np.float32),
             "future": np.zeros((0, t, 4), np.float32), "future_occ": np.zeros((0, t, h, (w + 7) // 8), np.uint8),
             "stamp_ns": np.zeros(0, np.int64), "pose": np.zeros((0, 3)), "perturbed": np.zeros(0, bool)}
