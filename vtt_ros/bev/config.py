@@ -83,7 +83,13 @@ class BevConfig:
         return self.channel_names.index(name)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain dict; the channel options are written only when not at their defaults, so that the dicts of the
+        shipped layout (checkpoints, ONNX metadata, the cache's data hash) stay what they were before them."""
+        values = asdict(self)
+        for name in CHANNEL_OPTIONS:
+            if values[name] == _CHANNEL_OPTION_DEFAULTS[name]:
+                del values[name]
+        return values
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> BevConfig:
@@ -94,6 +100,8 @@ class BevConfig:
             raise ValueError(f"unknown BEV config keys: {sorted(unknown)}")
         return cls(**values)
 
+
+_CHANNEL_OPTION_DEFAULTS = {f.name: f.default for f in fields(BevConfig) if f.name in CHANNEL_OPTIONS}
 
 PRESETS: dict[str, dict[str, Any]] = {
     # The paper's raster.

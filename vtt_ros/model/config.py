@@ -258,8 +258,9 @@ class ModelConfig:
 
     # --- dict round-trip ---
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON / YAML types (tuples become lists, ``bev`` and ``loss`` nested dicts)."""
-        return _plain(asdict(self))
+        """Plain JSON / YAML types (tuples become lists, ``bev`` and ``loss`` nested dicts; ``bev`` as
+        ``BevConfig.to_dict`` writes it)."""
+        return {**_plain(asdict(self)), "bev": self.bev.to_dict()}
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], bev: BevConfig | None = None) -> ModelConfig:

@@ -20,16 +20,11 @@ CACHE_VERSION = 1
 INDEX_FILE = "index.json"
 
 
-# Settings added after caches were built, at the value every earlier cache had: left out of the hash at that value,
-# so that those caches stay valid (BEV channel options: BevConfig; "state_names": None = the legacy 7 states).
-_LATER_BEV_DEFAULTS = {"speed_limit_channel": False, "speed_limit_max_mps": 40.0}
-
-
 def _hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
-    out = {k: v for k, v in settings.items() if not (k == "state_names" and v is None)}
-    if isinstance(out.get("bev"), dict):
-        out["bev"] = {k: v for k, v in out["bev"].items() if _LATER_BEV_DEFAULTS.get(k, object()) != v}
-    return out
+    """``settings`` without ``state_names`` when None (the legacy 7 states): added after caches were built, it is
+    left out of the hash at the value every earlier cache had, so that those stay valid (the BEV dict does the
+    same for its channel options: ``BevConfig.to_dict``)."""
+    return {k: v for k, v in settings.items() if not (k == "state_names" and v is None)}
 
 
 def data_hash(manifest_text: str, settings: dict[str, Any]) -> str:
