@@ -14,6 +14,7 @@ from sensor_msgs.msg import Image, JointState
 import msg_adapters as ma
 from vtt_ros import topics
 from vtt_ros.bev import STATE_NAMES, bev_preset
+from vtt_ros.bev.rasterizer import speed_limit_values
 from vtt_ros.harness.player import BagPlayer, bag_topics, read_raw
 from vtt_ros.harness.runner import odometry_last_in_each_stamp
 from vtt_ros.logs.reader import read_log
@@ -98,11 +99,13 @@ def test_node_bev_equals_dataset_bev_for_the_same_bag_frame(log, preset, tmp_pat
         for i, stamp in enumerate(samples["stamp_ns"]):
             np.testing.assert_array_equal(images[int(stamp)], samples["bev"][i], err_msg=f"frame {stamp}")
             np.testing.assert_array_equal(states[int(stamp)], samples["states"][i], err_msg=f"states {stamp}")
-        if cfg.speed_limit_channel:  # the bag's lanes are all limited (13.89 m/s): drawn and read back
+        if cfg.speed_limit_channel:  # the state is a lane's limit, the channel holds the lanes' limits, scaled
+            lane_limits = np.array(sorted({lane.speed_limit_mps for lane in log.lane_map.lanes}), np.float32)
             limit = samples["states"][:, STATE_NAMES.index("speed_limit_mps")]
-            assert np.all(limit > 0) and np.allclose(limit, [lane.speed_limit_mps for lane in log.lane_map.lanes][0])
-            drawn = samples["bev"][:, cfg.channel_index("speed_limits")]
-            assert drawn.max() == round(255 * limit.max() / cfg.speed_limit_max_mps)
+            assert np.isin(limit, lane_limits).all() and limit[0] == lane_limits.max()  # starts on the road
+            drawn = np.unique(samples["bev"][:, cfg.channel_index("speed_limits")])
+            assert set(drawn.tolist()) <= {0, *speed_limit_values(lane_limits, cfg.speed_limit_max_mps).tolist()}
+            assert drawn.max() == round(255 * lane_limits.max() / cfg.speed_limit_max_mps)
     finally:
         executor.shutdown()
         node.destroy_node()
