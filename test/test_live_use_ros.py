@@ -106,3 +106,37 @@ def test_a_geometry_that_does_not_match_the_checkpoint_is_refused_with_what_to_s
         assert "not planning" in (tmp_path / "planner.log").read_text()
     finally:
         stop(planner)
+
+
+def test_a_checkpoint_needing_an_input_the_bev_lacks_is_refused_with_what_to_set(listener, tmp_path):
+    """A model trained with the speed-limit channel, the nodes at their defaults (no such channel): refused, the
+    reason in the log and /diagnostics."""
+    from vtt_ros.bev import STATE_NAMES, bev_preset
+    from vtt_ros.model.config import ModelConfig
+    from vtt_ros.model.factory import build_model
+    from vtt_ros.train.checkpoint import save_checkpoint
+
+    limits = bev_preset("fast_limits")
+    cfg = ModelConfig.from_bev_config(limits, "tiny", state_names=STATE_NAMES)
+    save_checkpoint(tmp_path / "limits.pt", build_model(cfg), cfg, limits, {})
+    planner = start_node("vtt_ros.nodes.planner_node", {"checkpoint": str(tmp_path / "limits.pt")},
+                         tmp_path / "planner.log")
+    images = listener.node.create_publisher(Image, topics.BEV.name, STREAM_QOS)
+    states = listener.node.create_publisher(JointState, topics.BEV_STATES.name, STREAM_QOS)
+    try:
+        deadline = time.monotonic() + 60.0
+        while not listener.planner_reports() and time.monotonic() < deadline:
+            image, state = frame(time.time_ns())
+            images.publish(image)
+            states.publish(state)
+            spin_until(listener.ex, lambda: bool(listener.planner_reports()), 0.5)
+        reports = listener.planner_reports()
+        assert reports, (tmp_path / "planner.log").read_text()
+        report = reports[-1]
+        assert report.level == ERROR and report.values["backend"] == "none"
+        assert "needs BEV channel(s) ['speed_limits']" in report.message
+        assert "speed_limit_channel: true" in report.message
+        assert listener.plans == []
+        assert "speed_limits" in (tmp_path / "planner.log").read_text()
+    finally:
+        stop(planner)
