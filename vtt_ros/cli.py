@@ -16,7 +16,7 @@ from vtt_ros.cli_format import HelpFormatter
 if TYPE_CHECKING:
     import numpy as np
 
-PRESETS = ("paper", "fast")  # vtt_ros.bev.config.PRESETS (not imported: --help stays fast)
+PRESETS = ("paper", "fast", "paper_limits", "fast_limits")  # vtt_ros.bev.config.PRESETS (--help stays fast)
 
 
 def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
