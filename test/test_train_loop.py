@@ -162,3 +162,7 @@ def test_training_with_the_speed_limit_inputs_records_them(data_root):
     np.testing.assert_array_equal(old.states, data.states[:, :7])
     keep = [i for i, name in enumerate(limits.channel_names) if name != "speed_limits"]
     np.testing.assert_array_equal(old.bev, data.bev[:, keep])
+    from vtt_ros.planning.evaluate import cached_eval_frames  # the runtime comparison reads the cache likewise
+
+    frames = cached_eval_frames(data_root / "cache_limits", legacy, 3)
+    assert frames["bev"].shape[1:] == (12, 128, 128) and frames["states"].shape[1] == 7

@@ -22,21 +22,26 @@ from vtt_ros.model.targets import build_targets
 from vtt_ros.planning.backends import PlannerBackend
 from vtt_ros.planning.onnx_backend import OnnxBackend
 from vtt_ros.planning.vtt_backend import TorchBackend
-from vtt_ros.train.cache import load_samples, read_index
-from vtt_ros.train.dataset import unpack_occupancy
+from vtt_ros.train.cache import cache_input_names, load_samples, read_index
+from vtt_ros.train.dataset import pick_by_name, unpack_occupancy
 
 
 def cached_eval_frames(cache_dir: Path, cfg: ModelConfig, count: int, split: str = "val") -> dict[str, np.ndarray]:
-    """``count`` frames spread over the ``split`` logs: bev ``[N, C, H, W]``, states ``[N, S]``, expert
-    ``[N, T, 4]``, future_occ ``[N, T, H, W]`` (0/1), cost_targets ``[N, T, hc, wc]``."""
+    """``count`` frames spread over the ``split`` logs: bev ``[N, C, H, W]``, states ``[N, S]`` (the model's
+    channels and states, picked by name from the cache's), expert ``[N, T, 4]``, future_occ ``[N, T, H, W]`` (0/1),
+    cost_targets ``[N, T, hc, wc]``."""
     index = read_index(Path(cache_dir))
     if index is None:
         raise FileNotFoundError(f"no sample cache in {cache_dir}")
+    channels, state_names = cache_input_names(index)
     logs = [e for e in index["logs"] if e["split"] == split and e["samples"] > 0]
     stride = max(1, sum(e["samples"] for e in logs) // max(1, count))
     rows: dict[str, list[np.ndarray]] = {"bev": [], "states": [], "expert": [], "future_occ": [], "cost_targets": []}
     for entry in logs:
         samples = load_samples(Path(cache_dir) / entry["file"])
+        if channels and len(channels) == samples["bev"].shape[1]:
+            samples["bev"] = pick_by_name(samples["bev"], channels, cfg.bev.channel_names, "BEV channel(s)", cache_dir)
+        samples["states"] = pick_by_name(samples["states"], state_names, list(cfg.state_names), "state(s)", cache_dir)
         for i in range(0, len(samples["bev"]), stride):
             targets = build_targets(samples["future"][i], float(samples["states"][i][0]), cfg)
             rows["bev"].append(samples["bev"][i])
