@@ -34,6 +34,7 @@ from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, Tr
 
 STOP_LINE_VALUES = {LightState.RED: 255, LightState.YELLOW: 170, LightState.GREEN: 85, LightState.UNKNOWN: 40}
 HEADING_BINS = 36
+SEGMENT_CELL_M = 25.0  # cell of PreparedMap.segments_at's grid
 _SHIFT = geo.SUBPIXEL_BITS
 
 
@@ -70,6 +71,17 @@ class PreparedMap:
         self.crosswalks = [poly.ring for poly in lane_map.crosswalks]
         self.stop_lines = lane_map.stop_lines
         self._boxes = {name: _bboxes(getattr(self, name)) for name in ("boundaries", "drivable", "crosswalks")}
+        self._cells: dict[tuple[int, int], np.ndarray] | None = None  # segments_at's grid, built on first use
+        self._cells_margin_m = 0.0
+
+    def segments_at(self, x_m: float, y_m: float, margin_m: float) -> np.ndarray:
+        """Indices (ascending) of the lane segments whose bounding box, grown by half the lane width + ``margin_m``,
+        may hold the point: every segment within that distance of it. A grid of :data:`SEGMENT_CELL_M` cells,
+        built once per map, so that a lookup does not touch every segment of a city map."""
+        if self._cells is None or self._cells_margin_m != margin_m:
+            self._cells, self._cells_margin_m = _segment_cells(self, margin_m), margin_m
+        key = (int(np.floor(x_m / SEGMENT_CELL_M)), int(np.floor(y_m / SEGMENT_CELL_M)))
+        return self._cells.get(key, np.zeros(0, dtype=np.int64))
 
     def visible(self, name: str, ego: EgoState, radius_m: float) -> list[np.ndarray]:
         """Polylines / rings of one kind whose bounding box intersects the square of ``radius_m`` round the ego."""
@@ -80,6 +92,19 @@ class PreparedMap:
                 & (boxes[:, 1] <= ego.y_m + radius_m) & (boxes[:, 3] >= ego.y_m - radius_m))
         items = getattr(self, name)
         return [items[i] for i in np.flatnonzero(keep)]
+
+
+def _segment_cells(pm: PreparedMap, margin_m: float) -> dict[tuple[int, int], np.ndarray]:
+    """Grid cell -> indices of the segments whose grown bounding box overlaps it."""
+    grow = 0.5 * pm.seg_width + margin_m
+    lo = np.floor((np.minimum(pm.seg_start, pm.seg_end) - grow[:, None]) / SEGMENT_CELL_M).astype(np.int64)
+    hi = np.floor((np.maximum(pm.seg_start, pm.seg_end) + grow[:, None]) / SEGMENT_CELL_M).astype(np.int64)
+    cells: dict[tuple[int, int], list[int]] = {}
+    for k, (x0, y0, x1, y1) in enumerate(np.hstack([lo, hi]).tolist()):
+        for i in range(x0, x1 + 1):
+            for j in range(y0, y1 + 1):
+                cells.setdefault((i, j), []).append(k)
+    return {key: np.array(value, dtype=np.int64) for key, value in cells.items()}
 
 
 def _bboxes(items: list[np.ndarray]) -> np.ndarray:

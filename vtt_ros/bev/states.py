@@ -73,18 +73,19 @@ def clamp_speed_limit(limit_mps: float, max_mps: float) -> float:
 def ego_lane_speed_limit_mps(ego: EgoState, lane_map: LaneMap | PreparedMap, max_mps: float) -> float:
     """Speed limit of the lane under the ego, m/s (see the module docstring; 0.0 = unknown)."""
     pm = lane_map if isinstance(lane_map, PreparedMap) else PreparedMap(lane_map)
-    if len(pm.seg_start) == 0:
+    near = pm.segments_at(ego.x_m, ego.y_m, EGO_LANE_TOLERANCE_M) if len(pm.seg_start) else np.zeros(0, int)
+    if len(near) == 0:
         return UNKNOWN_SPEED_LIMIT_MPS
     pos = np.array([ego.x_m, ego.y_m])
-    ab = pm.seg_end - pm.seg_start
-    t = np.clip(((pos - pm.seg_start) * ab).sum(axis=1) / np.maximum((ab ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
-    proj = pm.seg_start + t[:, None] * ab
+    start, ab = pm.seg_start[near], pm.seg_end[near] - pm.seg_start[near]
+    t = np.clip(((pos - start) * ab).sum(axis=1) / np.maximum((ab ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
+    proj = start + t[:, None] * ab
     dist_m = np.hypot(proj[:, 0] - pos[0], proj[:, 1] - pos[1])
-    same_way = np.abs(wrap_angle(pm.seg_heading - ego.yaw_rad)) < np.pi / 2
-    on_lane = same_way & (dist_m <= 0.5 * pm.seg_width + EGO_LANE_TOLERANCE_M)
+    same_way = np.abs(wrap_angle(pm.seg_heading[near] - ego.yaw_rad)) < np.pi / 2
+    on_lane = same_way & (dist_m <= 0.5 * pm.seg_width[near] + EGO_LANE_TOLERANCE_M)
     if not on_lane.any():
         return UNKNOWN_SPEED_LIMIT_MPS
-    best = int(np.flatnonzero(on_lane)[np.argmin(dist_m[on_lane])])
+    best = int(near[np.flatnonzero(on_lane)[np.argmin(dist_m[on_lane])]])
     return clamp_speed_limit(float(pm.seg_speed_limit[best]), max_mps)
 
 
