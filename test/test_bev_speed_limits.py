@@ -82,3 +82,29 @@ def test_state_vector_picks_states_by_name():
                                   full[[7, 0]])
     with pytest.raises(ValueError, match="unknown state names"):
         state_vector(ego, road, None, FAST, ("speed_limit_kph",))
+
+
+def test_the_lane_lookup_grid_finds_what_a_search_of_every_segment_finds():
+    from vtt_ros.geometry import wrap_angle
+
+    rng = np.random.default_rng(3)
+    lanes = [Lane(i, np.cumsum(rng.normal(size=(8, 2)) * 12.0, axis=0) + rng.uniform(-300, 300, 2), 3.2,
+                  float(rng.uniform(5.0, 30.0))) for i in range(200)]
+    pm = PreparedMap(LaneMap(lanes=lanes))
+
+    def every_segment(ego: EgoState) -> float:
+        pos, ab = np.array([ego.x_m, ego.y_m]), pm.seg_end - pm.seg_start
+        t = np.clip(((pos - pm.seg_start) * ab).sum(1) / np.maximum((ab ** 2).sum(1), 1e-12), 0.0, 1.0)
+        dist = np.hypot(*(pm.seg_start + t[:, None] * ab - pos).T)
+        ok = (np.abs(wrap_angle(pm.seg_heading - ego.yaw_rad)) < np.pi / 2) & (dist <= 0.5 * pm.seg_width + 1.0)
+        return float(pm.seg_speed_limit[np.flatnonzero(ok)[np.argmin(dist[ok])]]) if ok.any() else 0.0
+
+    found = 0
+    for _ in range(400):
+        lane = lanes[rng.integers(len(lanes))]
+        x, y = lane.centerline[rng.integers(8)] + rng.normal(size=2) * 2.0
+        ego = EgoState(0, float(x), float(y), float(rng.uniform(-np.pi, np.pi)))
+        expected = every_segment(ego)
+        assert ego_lane_speed_limit_mps(ego, pm, 40.0) == expected
+        found += expected > 0
+    assert found > 100  # most points are on a lane
