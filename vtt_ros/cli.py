@@ -16,7 +16,7 @@ from vtt_ros.cli_format import HelpFormatter
 if TYPE_CHECKING:
     import numpy as np
 
-PRESETS = ("paper", "fast")  # vtt_ros.bev.config.PRESETS (not imported: --help stays fast)
+PRESETS = ("paper", "fast", "paper_limits", "fast_limits")  # vtt_ros.bev.config.PRESETS (--help stays fast)
 
 
 def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -39,7 +39,7 @@ def example_raster(preset_name: str) -> tuple[np.ndarray, np.ndarray]:
     if scene is None:
         raise RuntimeError(reason)
     raster = BevRasterizer(cfg).rasterize(scene)
-    return raster, state_vector(scene.ego, scene.lane_map.lane_map, scene.lights, cfg)
+    return raster, state_vector(scene.ego, scene.lane_map, scene.lights, cfg)
 
 
 def write_channels_png(raster: np.ndarray, preset_name: str, path: Path) -> None:

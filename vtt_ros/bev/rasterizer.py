@@ -8,6 +8,10 @@ Channel values (all 0 = empty):
 - ``boundaries``: 255.
 - ``stop_lines``: by light state: red 255, yellow 170, green 85, unknown or unsignalised 40.
 - ``crosswalks``: 255.
+- ``speed_limits`` (only with ``BevConfig.speed_limit_channel``): each lane swept by its width like
+  ``drivable_area``, value ``max(1, round(255 * min(limit, speed_limit_max_mps) / speed_limit_max_mps))``
+  (so 255 = the cap or more, e.g. an infinite limit; 0 = no lane, or a lane whose limit is NaN or <= 0);
+  where lanes overlap the higher limit wins. Decode: ``limit_mps ~= value / 255 * speed_limit_max_mps``.
 - ``obstacles_t-<age>s``: 255 inside object boxes observed ``age`` seconds ago, drawn at their map pose then.
 - ``ego``: 255 inside the ego box.
 - ``goal``: 255 in low-definition blocks where the route leaves the view (or ends inside it).
@@ -24,12 +28,13 @@ import cv2
 import numpy as np
 
 from vtt_ros.bev import geometry as geo
-from vtt_ros.bev.config import BevConfig
+from vtt_ros.bev.config import SPEED_LIMIT_CHANNEL, BevConfig
 from vtt_ros.geometry import box_corners, boxes_corners, ego_to_pixel, wrap_angle
 from vtt_ros.scene import EgoState, LaneMap, LightState, ObjectsFrame, Route, TrafficLightsFrame
 
 STOP_LINE_VALUES = {LightState.RED: 255, LightState.YELLOW: 170, LightState.GREEN: 85, LightState.UNKNOWN: 40}
 HEADING_BINS = 36
+SEGMENT_CELL_M = 25.0  # cell of PreparedMap.segments_at's grid
 _SHIFT = geo.SUBPIXEL_BITS
 
 
@@ -59,11 +64,24 @@ class PreparedMap:
         self.seg_half_len = 0.5 * np.hypot(delta[:, 0], delta[:, 1])
         self.seg_width = np.concatenate([np.full(len(lane.centerline) - 1, lane.width_m) for lane in lanes]) \
             if lanes else np.zeros(0)
+        self.seg_speed_limit = np.concatenate([np.full(len(lane.centerline) - 1, lane.speed_limit_mps, dtype=float)
+                                               for lane in lanes]) if lanes else np.zeros(0)
         self.boundaries = [line.points for line in lane_map.boundaries if len(line.points) >= 2]
         self.drivable = [poly.ring for poly in lane_map.drivable_areas]
         self.crosswalks = [poly.ring for poly in lane_map.crosswalks]
         self.stop_lines = lane_map.stop_lines
         self._boxes = {name: _bboxes(getattr(self, name)) for name in ("boundaries", "drivable", "crosswalks")}
+        self._cells: dict[tuple[int, int], np.ndarray] | None = None  # segments_at's grid, built on first use
+        self._cells_margin_m = 0.0
+
+    def segments_at(self, x_m: float, y_m: float, margin_m: float) -> np.ndarray:
+        """Indices (ascending) of the lane segments whose bounding box, grown by half the lane width + ``margin_m``,
+        may hold the point: every segment within that distance of it. A grid of :data:`SEGMENT_CELL_M` cells,
+        built once per map, so that a lookup does not touch every segment of a city map."""
+        if self._cells is None or self._cells_margin_m != margin_m:
+            self._cells, self._cells_margin_m = _segment_cells(self, margin_m), margin_m
+        key = (int(np.floor(x_m / SEGMENT_CELL_M)), int(np.floor(y_m / SEGMENT_CELL_M)))
+        return self._cells.get(key, np.zeros(0, dtype=np.int64))
 
     def visible(self, name: str, ego: EgoState, radius_m: float) -> list[np.ndarray]:
         """Polylines / rings of one kind whose bounding box intersects the square of ``radius_m`` round the ego."""
@@ -74,6 +92,19 @@ class PreparedMap:
                 & (boxes[:, 1] <= ego.y_m + radius_m) & (boxes[:, 3] >= ego.y_m - radius_m))
         items = getattr(self, name)
         return [items[i] for i in np.flatnonzero(keep)]
+
+
+def _segment_cells(pm: PreparedMap, margin_m: float) -> dict[tuple[int, int], np.ndarray]:
+    """Grid cell -> indices of the segments whose grown bounding box overlaps it."""
+    grow = 0.5 * pm.seg_width + margin_m
+    lo = np.floor((np.minimum(pm.seg_start, pm.seg_end) - grow[:, None]) / SEGMENT_CELL_M).astype(np.int64)
+    hi = np.floor((np.maximum(pm.seg_start, pm.seg_end) + grow[:, None]) / SEGMENT_CELL_M).astype(np.int64)
+    cells: dict[tuple[int, int], list[int]] = {}
+    for k, (x0, y0, x1, y1) in enumerate(np.hstack([lo, hi]).tolist()):
+        for i in range(x0, x1 + 1):
+            for j in range(y0, y1 + 1):
+                cells.setdefault((i, j), []).append(k)
+    return {key: np.array(value, dtype=np.int64) for key, value in cells.items()}
 
 
 def _bboxes(items: list[np.ndarray]) -> np.ndarray:
@@ -96,7 +127,8 @@ class BevRasterizer:
         cfg = self.cfg
         raster = np.zeros((cfg.num_channels, cfg.height_px, cfg.width_px), dtype=np.uint8)
         ch = self._index
-        self._draw_lanes(raster[ch["drivable_area"]], raster[ch["centerlines"]], scene)
+        limits = raster[ch[SPEED_LIMIT_CHANNEL]] if SPEED_LIMIT_CHANNEL in ch else None
+        self._draw_lanes(raster[ch["drivable_area"]], raster[ch["centerlines"]], scene, limits)
         self._fill_rings(raster[ch["drivable_area"]], scene.lane_map.visible("drivable", scene.ego, self.radius_m),
                          scene.ego)
         self._draw_lines(raster[ch["boundaries"]], scene.lane_map.visible("boundaries", scene.ego, self.radius_m),
@@ -114,7 +146,8 @@ class BevRasterizer:
         return raster
 
     # -- static map ---------------------------------------------------------------------------------------
-    def _draw_lanes(self, drivable: np.ndarray, centerlines: np.ndarray, scene: BevScene) -> None:
+    def _draw_lanes(self, drivable: np.ndarray, centerlines: np.ndarray, scene: BevScene,
+                    limits: np.ndarray | None = None) -> None:
         pm, ego = scene.lane_map, scene.ego
         if len(pm.seg_start) == 0:
             return
@@ -136,6 +169,19 @@ class BevRasterizer:
             value = int(round(1 + 254 * (b + 0.5) / HEADING_BINS))
             cv2.polylines(centerlines, list(segments[bins == b]), False, value, thickness=1,
                           lineType=cv2.LINE_8, shift=_SHIFT)
+        if limits is not None:
+            self._draw_speed_limits(limits, segments, width_px, pm.seg_speed_limit[near])
+
+    def _draw_speed_limits(self, channel: np.ndarray, segments: np.ndarray, width_px: np.ndarray,
+                           limit_mps: np.ndarray) -> None:
+        """Lane segments swept by their width, valued by their limit (module docstring); ascending values, so
+        that the higher limit wins where lanes overlap."""
+        values = speed_limit_values(limit_mps, self.cfg.speed_limit_max_mps)
+        for value in np.unique(values[values > 0]):
+            for width in np.unique(width_px[values == value]):
+                sel = segments[(values == value) & (width_px == width)]
+                cv2.polylines(channel, list(sel), False, int(value), thickness=int(width), lineType=cv2.LINE_8,
+                              shift=_SHIFT)
 
     def _fill_rings(self, channel: np.ndarray, rings: list[np.ndarray], ego: EgoState) -> None:
         # One fillPoly call per ring: a single call with several rings fills them with the even-odd rule,
@@ -199,6 +245,14 @@ class BevRasterizer:
         r0, r1 = max(0, (row_block - dilate) * block), min(self.cfg.height_px, (row_block + dilate + 1) * block)
         c0, c1 = max(0, (col_block - dilate) * block), min(self.cfg.width_px, (col_block + dilate + 1) * block)
         channel[r0:r1, c0:c1] = 255
+
+
+def speed_limit_values(limit_mps: np.ndarray, max_mps: float) -> np.ndarray:
+    """uint8 channel values of lane limits (m/s): 1..255 on the ``max_mps`` scale, 0 for NaN or <= 0."""
+    limit = np.asarray(limit_mps, dtype=float)
+    valid = np.isfinite(limit) & (limit > 0) | np.isposinf(limit)
+    scaled = np.round(255.0 * np.minimum(np.where(valid, limit, 0.0), max_mps) / max_mps)
+    return np.where(valid, np.clip(scaled, 1, 255), 0).astype(np.uint8)
 
 
 def goal_pixel(route: Route, ego: EgoState, cfg: BevConfig) -> np.ndarray | None:

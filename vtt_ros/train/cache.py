@@ -20,9 +20,17 @@ CACHE_VERSION = 1
 INDEX_FILE = "index.json"
 
 
+def _hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` without ``state_names`` when None (the legacy 7 states): added after caches were built, it is
+    left out of the hash at the value every earlier cache had, so that those stay valid (the BEV dict does the
+    same for its channel options: ``BevConfig.to_dict``)."""
+    return {k: v for k, v in settings.items() if not (k == "state_names" and v is None)}
+
+
 def data_hash(manifest_text: str, settings: dict[str, Any]) -> str:
     """sha256 over the manifest and the preprocessing settings (first 16 hex digits)."""
-    blob = json.dumps({"manifest": manifest_text, "settings": settings, "version": CACHE_VERSION}, sort_keys=True)
+    blob = json.dumps({"manifest": manifest_text, "settings": _hashed_settings(settings), "version": CACHE_VERSION},
+                      sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -57,6 +65,15 @@ def read_index(cache_dir: Path) -> dict[str, Any] | None:
 def write_index(cache_dir: Path, hash_: str, settings: dict[str, Any], entries: list[CacheEntry]) -> None:
     index = {"data_hash": hash_, "settings": settings, "logs": [asdict(e) for e in entries]}
     (Path(cache_dir) / INDEX_FILE).write_text(json.dumps(index, indent=2))
+
+
+def cache_input_names(index: dict[str, Any]) -> tuple[list[str], list[str]]:
+    """(channel names, state names) of a cache's samples, from its index (older caches: the legacy states)."""
+    from vtt_ros.bev import LEGACY_STATE_NAMES, BevConfig
+
+    settings = index.get("settings", {})
+    channels = BevConfig.from_dict(settings["bev"]).channel_names if "bev" in settings else []
+    return channels, list(settings.get("state_names") or LEGACY_STATE_NAMES)
 
 
 def load_split(cache_dir: Path, split: str) -> dict[str, np.ndarray]:
