@@ -86,20 +86,25 @@ def test_three_nodes_without_parameters_and_vtt_play_give_plans_from_the_shipped
             stop(proc)
 
 
-def test_a_geometry_that_does_not_match_the_checkpoint_is_refused_with_what_to_set(listener, tmp_path):
-    planner = start_node("vtt_ros.nodes.planner_node", {}, tmp_path / "planner.log", ROOT / "params" / "bev_paper.yaml")
+def last_planner_report(listener, log_path):
+    """Publish BEV frames until planner_node reports on /diagnostics (at most 60 s); its newest report."""
     images = listener.node.create_publisher(Image, topics.BEV.name, STREAM_QOS)
     states = listener.node.create_publisher(JointState, topics.BEV_STATES.name, STREAM_QOS)
+    deadline = time.monotonic() + 60.0
+    while not listener.planner_reports() and time.monotonic() < deadline:
+        image, state = frame(time.time_ns())
+        images.publish(image)
+        states.publish(state)
+        spin_until(listener.ex, lambda: bool(listener.planner_reports()), 0.5)
+    reports = listener.planner_reports()
+    assert reports, log_path.read_text()
+    return reports[-1]
+
+
+def test_a_geometry_that_does_not_match_the_checkpoint_is_refused_with_what_to_set(listener, tmp_path):
+    planner = start_node("vtt_ros.nodes.planner_node", {}, tmp_path / "planner.log", ROOT / "params" / "bev_paper.yaml")
     try:
-        deadline = time.monotonic() + 60.0
-        while not listener.planner_reports() and time.monotonic() < deadline:
-            image, state = frame(time.time_ns())
-            images.publish(image)
-            states.publish(state)
-            spin_until(listener.ex, lambda: bool(listener.planner_reports()), 0.5)
-        reports = listener.planner_reports()
-        assert reports, (tmp_path / "planner.log").read_text()
-        report = reports[-1]
+        report = last_planner_report(listener, tmp_path / "planner.log")
         assert report.level == ERROR and report.values["backend"] == "none"
         assert "expects another BEV geometry" in report.message and "bev_fast.yaml" in report.message
         assert listener.plans == []  # refusing means no plan: the controller brakes on its deadline
@@ -121,18 +126,8 @@ def test_a_checkpoint_needing_an_input_the_bev_lacks_is_refused_with_what_to_set
     save_checkpoint(tmp_path / "limits.pt", build_model(cfg), cfg, limits, {})
     planner = start_node("vtt_ros.nodes.planner_node", {"checkpoint": str(tmp_path / "limits.pt")},
                          tmp_path / "planner.log")
-    images = listener.node.create_publisher(Image, topics.BEV.name, STREAM_QOS)
-    states = listener.node.create_publisher(JointState, topics.BEV_STATES.name, STREAM_QOS)
     try:
-        deadline = time.monotonic() + 60.0
-        while not listener.planner_reports() and time.monotonic() < deadline:
-            image, state = frame(time.time_ns())
-            images.publish(image)
-            states.publish(state)
-            spin_until(listener.ex, lambda: bool(listener.planner_reports()), 0.5)
-        reports = listener.planner_reports()
-        assert reports, (tmp_path / "planner.log").read_text()
-        report = reports[-1]
+        report = last_planner_report(listener, tmp_path / "planner.log")
         assert report.level == ERROR and report.values["backend"] == "none"
         assert "needs BEV channel(s) ['speed_limits']" in report.message
         assert "speed_limit_channel: true" in report.message
