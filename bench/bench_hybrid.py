@@ -70,13 +70,18 @@ def scene() -> tuple:
 
 
 def timed(fn, repeats: int) -> dict:
+    """Median / p90 wall ms and median thread-CPU ms of ``fn``. The CPU time is what the call costs its own thread
+    (the planner runs single-threaded): on a shared machine it does not count the waits for a core, which the
+    wall time does (bench_model --suite-rows reads the full-stack rows the same way)."""
     fn()  # warm-up
-    ms = []
+    ms, cpu_ms = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         fn()
         ms.append((time.perf_counter() - t0) * 1e3)
-    return {"median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)), "repeats": repeats}
+        cpu_ms.append((time.thread_time() - c0) * 1e3)
+    return {"median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
+            "cpu_median_ms": float(np.median(cpu_ms)), "repeats": repeats}
 
 
 def main() -> None:
@@ -84,6 +89,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--out", default=str(Path(__file__).with_name("hybrid.json")))
     args = parser.parse_args()
+    load_start = os.getloadavg()[0]
     ego, lane_map, route, objs, lights, out, bev_cfg = scene()
     planner = HybridPlanner(raster=bev_cfg)
     first = planner.plan(ego, lane_map, route, objs, lights, out)
@@ -110,13 +116,17 @@ def main() -> None:
     n_rules = len(rules.plan(ego, lane_map, route, objs, lights).labels)
     rows[f"whole frame rules ({n_rules} proposals)"] = timed(lambda: rules.plan(ego, lane_map, route, objs, lights),
                                                              max(20, args.repeats // 4))
-    print(f"{'stage':<48} {'median ms':>10} {'p90 ms':>8}")
+    print(f"{'stage':<68} {'median ms':>10} {'p90 ms':>8} {'CPU ms':>8}")
     for name, row in rows.items():
-        print(f"{name:<48} {row['median_ms']:>10.2f} {row['p90_ms']:>8.2f}")
-    scoring = rows[scoring_row]["median_ms"]
+        print(f"{name:<68} {row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} {row['cpu_median_ms']:>8.2f}")
+    scoring, scoring_cpu = rows[scoring_row]["median_ms"], rows[scoring_row]["cpu_median_ms"]
     verdict = "met" if scoring <= TARGET_SCORING_MS else "MISSED"
-    print(f"target: scoring {PROPOSALS} proposals <= {TARGET_SCORING_MS} ms median: {verdict} ({scoring:.2f} ms)")
+    load = os.getloadavg()[0]
+    print(f"target: scoring {PROPOSALS} proposals <= {TARGET_SCORING_MS} ms median (wall): {verdict} ({scoring:.2f} ms;"
+          f" thread CPU {scoring_cpu:.2f} ms; load average {load:.1f} on {os.cpu_count()} CPUs)")
     result = {"rows": rows, "target_scoring_ms": TARGET_SCORING_MS, "scoring_target_met": verdict == "met",
+              "scoring_cpu_target_met": scoring_cpu <= TARGET_SCORING_MS,
+              "load_average_1min": [load_start, load],
               "objects": len(objs.objects), "winner": first.label,
               "machine": {"platform": platform.platform(), "python": platform.python_version(),
                           "cpus": os.cpu_count(), "processor": platform.processor()}}

@@ -49,9 +49,12 @@ def points_in_polygon(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
     return (np.sum(crosses & (x < x_cross), axis=1) % 2) == 1
 
 
-def on_road(lane_map: object, points: np.ndarray, tolerance_m: float = 0.3, chunk: int = 2048) -> np.ndarray:
+def on_road(lane_map: object, points: np.ndarray, tolerance_m: float = 0.3, chunk: int = 2048,
+            max_pairs: int = 250_000) -> np.ndarray:
     """bool ``[P]``: points ``[P, 2]`` within half a lane width (+ ``tolerance_m``) of a lane centerline, or inside
-    a drivable polygon. Only the lane segments and polygons near each chunk of points are tested.
+    a drivable polygon. Only the lane segments and polygons near the points are tested: in one pass when the
+    points times the segments near all of them are at most ``max_pairs``, else in spatially compact chunks of
+    about ``chunk`` points, each against the segments near it (the verdicts are the same either way).
 
     ``lane_map``: a ``LaneMap`` or a :class:`LaneSurface` (build that once when querying one map many times).
     """
@@ -62,16 +65,38 @@ def on_road(lane_map: object, points: np.ndarray, tolerance_m: float = 0.3, chun
     seg_hi = np.maximum(surface.start, surface.end) + reach[:, None]
     polygons = [(_bbox(ring), ring) for ring in surface.rings]
     out = np.zeros(len(points), dtype=bool)
-    for k in range(0, len(points), chunk):
-        pts = points[k:k + chunk]
+    if not len(points):
+        return out
+    one_pass = len(points) * max(1, len(_near(seg_lo, seg_hi, _bbox(points)))) <= max_pairs
+    for idx in [slice(None)] if one_pass else spatial_chunks(points, chunk):
+        pts = points[idx]
         box = _bbox(pts)
-        near = np.flatnonzero(np.all((seg_hi >= box[:2]) & (seg_lo <= box[2:]), axis=1))
+        near = _near(seg_lo, seg_hi, box)
         inside = _near_segments(pts, surface.start[near], surface.end[near], reach[near])
         for ring_box, ring in polygons:
             if not inside.all() and _bboxes_touch(ring_box, box):
                 inside |= points_in_polygon(pts, ring)
-        out[k:k + chunk] = inside
+        out[idx] = inside
     return out
+
+
+def _near(lo: np.ndarray, hi: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Indices of the bounds ``lo``/``hi [S, 2]`` that overlap ``box`` (x_min, y_min, x_max, y_max)."""
+    return np.flatnonzero(np.all((hi >= box[:2]) & (lo <= box[2:]), axis=1))
+
+
+def spatial_order(xy: np.ndarray, cell_m: float = 10.0) -> np.ndarray:
+    """Indices ordering ``xy [Q, 2]`` by ``cell_m`` cells, so that consecutive points lie close together."""
+    cells = np.floor(xy / cell_m)
+    return np.lexsort((cells[:, 1], cells[:, 0]))
+
+
+def spatial_chunks(xy: np.ndarray, chunk: int) -> list[np.ndarray]:
+    """Indices of ``xy [Q, 2]`` in spatially compact chunks of about ``chunk`` points: equal chunks (2404 by 600:
+    4 of 601, not 4 of 600 and one of 4), since each chunk costs the same numpy calls however few its points."""
+    order = spatial_order(xy)
+    size = max(1, -(-len(order) // max(1, round(len(order) / chunk))))
+    return [order[k:k + size] for k in range(0, len(order), size)]
 
 
 def _near_segments(points: np.ndarray, start: np.ndarray, end: np.ndarray, reach: np.ndarray) -> np.ndarray:

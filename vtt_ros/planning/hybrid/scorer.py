@@ -22,11 +22,13 @@ from vtt_ros.geometry import (
     ego_to_pixel,
     ego_to_world,
     on_road,
+    point_segment_components,
     project,
     segments_cross,
     wrap_angle,
 )
 from vtt_ros.geometry.rectangles import rectangles_overlap
+from vtt_ros.geometry.road import spatial_chunks
 from vtt_ros.planning.backends import BackendOutput
 from vtt_ros.planning.hybrid.forecast import Forecast
 from vtt_ros.planning.hybrid.lanes import LaneGraph
@@ -284,19 +286,19 @@ def drivable_area(kin: _Kinematics, ctx: ScoringContext, weights: ScoreWeights) 
         return np.ones(len(kin.v))
     now = boxes_corners(_ego_box_now(ctx)[None])[0]  # [4, 2]
     corners = np.concatenate([boxes_corners(kin.boxes.reshape(-1, 5)).reshape(-1, 2), now])  # [P*T*4 + 4, 2]
-    order = _spatial_order(corners)  # on_road's chunks are then compact: each tests only the segments near it
-    off = np.zeros(len(corners), dtype=bool)
-    off[order] = ~on_road(ctx.surface, corners[order], weights.road_tolerance_m, chunk=even_chunk(len(corners), 600))
+    off = ~on_road(ctx.surface, corners, weights.road_tolerance_m, chunk=600)
     count = off[:-4].reshape(kin.v.shape + (4,)).sum(axis=-1)  # [P, T]
     return (count.max(axis=1) <= off[-4:].sum()).astype(np.float64)
 
 
-def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray, chunk: int = 256) -> tuple[np.ndarray, ...]:
+def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray, chunk: int = 256,
+                max_pairs: int = 100_000) -> tuple[np.ndarray, ...]:
     """Per point ``[Q]``: distance to the nearest lane segment heading within 90 deg of ``yaw`` (inf if none within
     a lane width), that segment's speed limit (inf if none), wrong-way (on some lane but on none in its direction),
     that segment's half width.
 
-    Points are taken in spatially compact chunks, each against only the segments near its bounding box."""
+    Points are taken in one pass when they times the segments near them are at most ``max_pairs``, else in
+    spatially compact chunks, each against only the segments near its bounding box."""
     q = len(xy)
     dist_out, limit_out = np.full(q, np.inf), np.full(q, np.inf)
     wrong_out, half_out = np.zeros(q, dtype=bool), np.ones(q)
@@ -305,18 +307,20 @@ def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray, chunk: int =
     reach = 2.0 * lanes.half_width_m
     lo = np.minimum(lanes.start, lanes.end) - reach[:, None]
     hi = np.maximum(lanes.start, lanes.end) + reach[:, None]
-    for idx in _spatial_chunks(xy, chunk):
-        pts, ang = xy[idx], yaw[idx]
+
+    def near_box(pts: np.ndarray) -> np.ndarray:
         box_lo, box_hi = pts.min(axis=0), pts.max(axis=0)
-        near = np.flatnonzero((hi[:, 0] >= box_lo[0]) & (lo[:, 0] <= box_hi[0]) & (hi[:, 1] >= box_lo[1])
+        return np.flatnonzero((hi[:, 0] >= box_lo[0]) & (lo[:, 0] <= box_hi[0]) & (hi[:, 1] >= box_lo[1])
                               & (lo[:, 1] <= box_hi[1]))
+
+    # one pass when small enough (the answers do not depend on the chunks: segments beyond reach never count)
+    one_pass = q * max(1, len(near_box(xy))) <= max_pairs
+    for idx in [np.arange(q)] if one_pass else spatial_chunks(xy, chunk):
+        pts, ang = xy[idx], yaw[idx]
+        near = near_box(pts)
         if len(near) == 0:
             continue
-        start, seg = lanes.start[near], lanes.end[near] - lanes.start[near]
-        rx, ry = pts[:, 0:1] - start[None, :, 0], pts[:, 1:2] - start[None, :, 1]  # [C, S]
-        frac = np.clip((rx * seg[:, 0] + ry * seg[:, 1]) / np.maximum(seg[:, 0] ** 2 + seg[:, 1] ** 2, 1e-12),
-                       0.0, 1.0)
-        gx, gy = rx - frac * seg[:, 0], ry - frac * seg[:, 1]
+        _, gx, gy = point_segment_components(pts, lanes.start[near], lanes.end[near])  # [C, S] each
         dist = np.sqrt(gx * gx + gy * gy)
         half = lanes.half_width_m[near][None]
         aligned = np.cos(lanes.heading_rad[near][None] - ang[:, None]) > 0.0
@@ -330,26 +334,6 @@ def lane_lookup(lanes: LocalLanes, xy: np.ndarray, yaw: np.ndarray, chunk: int =
         limit_out[idx] = np.where(found, lanes.speed_limit_mps[near][best], np.inf)
         half_out[idx] = np.where(found, lanes.half_width_m[near][best], 1.0)
     return dist_out, limit_out, wrong_out, half_out
-
-
-def _spatial_order(xy: np.ndarray, cell_m: float = 10.0) -> np.ndarray:
-    """Indices ordering ``xy [Q, 2]`` by ``cell_m`` cells, so that consecutive points lie close together."""
-    cells = np.floor(xy / cell_m)
-    return np.lexsort((cells[:, 1], cells[:, 0]))
-
-
-def _spatial_chunks(xy: np.ndarray, chunk: int) -> list[np.ndarray]:
-    """Indices of ``xy [Q, 2]`` in spatially compact chunks of about ``chunk`` points (:func:`even_chunk`)."""
-    order = _spatial_order(xy)
-    size = even_chunk(len(order), chunk)
-    return [order[k:k + size] for k in range(0, len(order), size)]
-
-
-def even_chunk(count: int, target: int) -> int:
-    """A chunk size near ``target`` that splits ``count`` items into equal chunks (2404 by 600: 4 of 601, not 4 of
-    600 and one of 4: each chunk costs the same numpy calls however few its points). Chunking changes no result."""
-    chunks = max(1, round(count / target))
-    return max(1, -(-count // chunks))
 
 
 def driving_direction(kin: _Kinematics, ctx: ScoringContext, wrong_way: np.ndarray,
