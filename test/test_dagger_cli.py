@@ -1,9 +1,12 @@
-"""``vtt-dagger`` end to end on a sample bag world: one tiny round (rollout, relabel, aggregate, fine-tune)."""
+"""``vtt-dagger`` end to end on a sample bag world: one tiny round (rollout, relabel, aggregate, fine-tune); its
+rollouts in processes of their own, several at a time or as tasks on a local Ray cluster, the same results."""
 
 from __future__ import annotations
 
 import json
 import os
+import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +17,7 @@ from vtt_ros.bev import bev_preset
 from vtt_ros.dagger.aggregate import check_no_leak
 from vtt_ros.dagger.cli import main
 from vtt_ros.logs.reader import read_log
-from vtt_ros.train.cache import CacheEntry, save_samples, write_index
+from vtt_ros.train.cache import CacheEntry, load_samples, save_samples, write_index
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model, read_checkpoint
 from vtt_ros.train.samples import SampleSpec, build_samples
 
@@ -44,13 +47,28 @@ def expert(tmp_path_factory):
     return root
 
 
-def test_one_round_drives_training_maps_relabels_and_fine_tunes(expert, tmp_path, single_torch_thread):
-    out = tmp_path / "dagger"
-    argv = ["--checkpoint", str(DEFAULT_CHECKPOINT), "--rounds", "1", "--out", str(out),
+def _argv(expert: Path, out: Path, *extra: str) -> list[str]:
+    return ["--checkpoint", str(DEFAULT_CHECKPOINT), "--rounds", "1", "--out", str(out),
             "--manifest", str(expert / "manifest.json"), "--cache", str(expert / "cache"), "--logs", "5",
             "--max-seconds", "4", "--sensor-range-m", "50", "--max-steps", "1", "--train-limit", "16",
-            "--val-limit", "8", "--val-batches", "1"]
-    assert main(argv) == 0
+            "--val-limit", "8", "--val-batches", "1", *extra]
+
+
+@pytest.fixture(scope="module")
+def one_round(expert, tmp_path_factory):
+    """One round run one rollout at a time (the reference of the fanned-out runs); its output folder."""
+    out = tmp_path_factory.mktemp("dagger") / "sequential"
+    threads = torch.get_num_threads()  # the CLI sets --threads; the other tests get theirs back
+    try:
+        assert main(_argv(expert, out)) == 0
+    finally:
+        torch.set_num_threads(threads)
+    return out
+
+
+def test_one_round_drives_training_maps_relabels_and_fine_tunes(expert, one_round, single_torch_thread):
+    out = one_round
+    argv = _argv(expert, out)
     state = json.loads((out / "dagger.json").read_text())
     (record,) = state["rounds"]
     assert record["round"] == 1 and record["logs"] == 1 and record["steps"] == 1 and record["dagger_samples"] > 0
@@ -99,7 +117,6 @@ def test_rollouts_on_two_workers_equal_one_worker_and_a_failed_rollout_is_report
     """Each rollout in a process of its own: two at a time give what one at a time gives (entries, relabelled
     samples); a log that cannot be read fails in its process, is reported and left out, the others kept."""
     from vtt_ros.dagger.rounds import collect_round
-    from vtt_ros.train.cache import load_samples
 
     expert = tmp_path / "expert"
     (expert / "broken").mkdir(parents=True)
@@ -124,3 +141,117 @@ def test_rollouts_on_two_workers_equal_one_worker_and_a_failed_rollout_is_report
     for one, two in zip(got[1], got[2], strict=True):
         a, b = load_samples(Path(one["samples_file"])), load_samples(Path(two["samples_file"]))
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    import ray  # the dev install (make test) has the extra
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def _relabelled(out: Path) -> tuple[dict, dict]:
+    """A one-round output's manifest (without the wall-clock figures) and its relabelled samples by log."""
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest["logs"] = [{k: v for k, v in e.items() if not k.startswith("wall")} for e in manifest["logs"]]
+    samples = {p.stem: load_samples(p) for p in sorted((out / "round_1" / "samples").glob("*.npz"))}
+    return manifest, samples
+
+
+def test_rollouts_on_a_local_ray_cluster_equal_the_sequential_run_and_a_failed_one_is_reported(
+        expert, one_round, ray_cluster, tmp_path):
+    """vtt-dagger --ray-address auto: the same relabelled logs, manifest and samples as one rollout at a time; a
+    log that cannot be read fails in its Ray task and is reported as it is locally (not retried)."""
+    from vtt_ros.dagger.rounds import collect_round
+
+    out = one_round.parent / "ray"  # beside the sequential run: the same relative paths in the manifest
+    assert main(_argv(expert, out, "--ray-address", "auto")) == 0
+    assert ray_cluster.is_initialized()  # the CLI ran on this process's connection and left it open
+    # as Ray tasks: no local job process ran (those keep their logs in round_k/jobs)
+    assert (one_round / "round_1" / "jobs").is_dir() and not (out / "round_1" / "jobs").exists()
+    (sequential,), (record,) = (json.loads((o / "dagger.json").read_text())["rounds"] for o in (one_round, out))
+    assert "failed_rollouts" not in record
+    assert {k: record[k] for k in ("logs", "dagger_samples", "data_hash")} == {
+        k: sequential[k] for k in ("logs", "dagger_samples", "data_hash")}
+    (manifest, samples), (want_manifest, want_samples) = _relabelled(out), _relabelled(one_round)
+    assert manifest == want_manifest and list(samples) == list(want_samples) == ["car_following"]
+    for name, arrays in samples.items():
+        want = want_samples[name]
+        assert arrays.keys() == want.keys() and all(np.array_equal(arrays[k], want[k]) for k in want)
+
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "metadata.yaml").write_text("not a rosbag2 metadata file\n")
+    broken = {"seed": 7, "maps": {"sample_grid": {"split": "train"}},
+              "logs": [{"log": "broken", "map_id": "sample_grid", "split": "train", "duration_s": 4.0,
+                        "scenario_types": [], "target": "straight"}]}
+    (tmp_path / "manifest.json").write_text(json.dumps(broken))
+    plan = _round_plan(tmp_path, tmp_path / "out", 1)
+    plan.ray_address = "auto"
+    results, [fail] = collect_round(plan, 1, DEFAULT_CHECKPOINT, broken)
+    assert results == [] and fail["log"] == "broken" and fail["attempts"] == 1 and "LogError" in fail["reason"]
+    assert not (tmp_path / "out" / "round_1" / "jobs").exists()
+
+
+class _SleepingTask:
+    """A rollout task whose job process sleeps (unpickling it calls ``time.sleep``): a rollout that lasts."""
+
+    name = "sleeping"
+
+    def __reduce__(self):
+        return time.sleep, (600.0,)
+
+
+def _descends_from_this_process(pid: int) -> bool:
+    while pid > 1:
+        if pid == os.getpid():
+            return True
+        try:
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            return False
+    return False
+
+
+def _rollout_job_pids() -> list[int]:
+    """This test's rollout job processes that run their task (started by this process's Ray cluster, and with
+    the job's SIGTERM handler set: past their imports)."""
+    pids = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            args = (status.parent / "cmdline").read_bytes().split(b"\0")
+            fields = dict(line.split(":", 1) for line in status.read_text().splitlines())
+        except OSError:
+            continue
+        pid = int(status.parent.name)
+        if (b"vtt_ros.dagger.rollout_job" in args and int(fields["SigCgt"], 16) & (1 << (signal.SIGTERM - 1))
+                and _descends_from_this_process(pid)):
+            pids.append(pid)
+    return pids
+
+
+def test_ctrl_c_during_ray_rollouts_stops_their_job_processes(ray_cluster, monkeypatch):
+    """Ctrl-C while a rollout runs as a Ray task: the task is cancelled and its job process stopped by its
+    Ctrl-C at once (not when the rollout would have ended, nor killed after the grace period)."""
+    from vtt_ros import fanout
+    from vtt_ros.dagger.rounds import ROLLOUT_RUNNER
+
+    pool = fanout.RayPool("auto", ROLLOUT_RUNNER)
+    poll, seen, pressed = pool.poll, [], []
+
+    def poll_then_ctrl_c():  # Ctrl-C in the driver once the job process runs its task
+        seen.extend(_rollout_job_pids())
+        if seen or time.monotonic() > deadline:
+            pressed.append(time.monotonic())
+            raise KeyboardInterrupt
+        return poll()
+
+    monkeypatch.setattr(pool, "poll", poll_then_ctrl_c)
+    deadline = time.monotonic() + 90
+    with pytest.raises(KeyboardInterrupt):
+        fanout.run_tasks([_SleepingTask()], pool, progress=False)
+    stopped_s = time.monotonic() - pressed[0]
+    assert seen, "the rollout's job process did not start"
+    assert not any(Path(f"/proc/{pid}").exists() for pid in seen)
+    assert stopped_s < fanout.STOP_GRACE_S / 2

@@ -101,6 +101,9 @@ def job_main(run: Callable[[Any], object], input_errors: tuple[type[BaseExceptio
     # this process inherited SIGINT ignored (a run started in the background)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _interrupt)
+    # ... or blocked: a Ray worker runs its tasks with SIGINT blocked, and a child inherits the mask (a stop
+    # that came before this point is delivered here)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     task_path, out_path = (argv if argv is not None else sys.argv[1:])[:2]
     task = pickle.loads(Path(task_path).read_bytes())
     try:
@@ -228,6 +231,20 @@ class LocalPool:
         pass
 
 
+def _interrupt_job(proc: subprocess.Popen) -> None:
+    """Ctrl-C the job process ``proc`` (its group: SIGINT), give it ``STOP_GRACE_S`` to clean up, then stop what
+    is left of its group. The job is reaped first: an exited but unreaped leader would keep its group alive."""
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+    except ProcessLookupError:
+        pass
+    try:
+        proc.wait(STOP_GRACE_S)
+    except subprocess.TimeoutExpired:
+        pass
+    stop_group(proc.pid, signal.SIGTERM, 5.0)
+
+
 def _ray_job(runner: str, task_bytes: bytes, cwd: str | None = None) -> tuple[int, bytes | None, str]:
     """The Ray task: run one job process on this node, in the driver's working directory ``cwd`` where this
     node has it (relative paths then mean the same on shared storage); (exit code, pickled result or None,
@@ -240,9 +257,12 @@ def _ray_job(runner: str, task_bytes: bytes, cwd: str | None = None) -> tuple[in
                                     stderr=subprocess.STDOUT, start_new_session=True,
                                     cwd=cwd if cwd and os.path.isdir(cwd) else None)
         try:
-            returncode = proc.wait()
+            # ray.cancel raises KeyboardInterrupt through _thread.interrupt_main, which interrupts no system
+            # call: a blocking proc.wait() would see it only once the job had ended, so wait in short sleeps
+            while (returncode := proc.poll()) is None:
+                time.sleep(POLL_S)
         except BaseException:  # ray.cancel: KeyboardInterrupt here; stop the job as a Ctrl-C would
-            stop_group(proc.pid, signal.SIGINT, STOP_GRACE_S)
+            _interrupt_job(proc)
             raise
         stop_group(proc.pid, signal.SIGTERM, 5.0)
         result = result_file.read_bytes() if result_file.is_file() else None

@@ -4,7 +4,8 @@
 rasterizer, planner or controller): bev_node's :class:`~vtt_ros.bev.BevInputs` + :class:`~vtt_ros.bev.
 BevRasterizer` + :func:`~vtt_ros.bev.state_vector`, planner_node's :class:`~vtt_ros.planning.pipeline.
 PlanningPipeline` (backend + safety gate + safe stop) and controller_node's :class:`~vtt_ros.control.
-MpcController` behind :func:`~vtt_ros.control.safety.input_problem`, all with the nodes' default parameters.
+MpcController` behind :func:`~vtt_ros.control.safety.input_problem`, all with the nodes' default parameters
+(:func:`rollout_world_sim`: the controller without a solver wall-time limit, ``ROLLOUT_MPC``).
 
 :func:`rollout_world_sim` steps like the harness's lock-step loop (``vtt_ros/harness/runner.py``
 ``_closed_loop`` with ``_SumoWorld``): at each 0.1 s stamp ``t`` the world is stepped with the ego at its pose
@@ -36,6 +37,10 @@ from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.units import NS_PER_S
 
 SIM_STEP_NS = NS_PER_S // 10  # the harness's step
+# the controller of a rollout, as the harness's replay runs it (runner.REPLAY_CONTROLLER_PARAMS): no wall-time
+# limit on a solve (max_iter still bounds it), which under load would cut solves short (brakes): a rollout is
+# then the same on any machine load, in any process or Ray task
+ROLLOUT_MPC = MpcConfig(time_limit_s=0.0)
 
 
 @dataclass
@@ -130,7 +135,7 @@ def rollout_world_sim(log: LogData, backend: PlannerBackend, bev_cfg: BevConfig,
     if log.route is None:
         raise ValueError(f"{log.path} has no route: a rollout needs one")
     expert = ExpertPath(log.ego)
-    stack = InProcessStack(backend, bev_cfg, log.lane_map, log.route)
+    stack = InProcessStack(backend, bev_cfg, log.lane_map, log.route, ROLLOUT_MPC)
     bicycle = KinematicBicycle(VehicleGeometry(wheelbase_m=bev_cfg.vehicle.wheelbase_m))
     frames = LogFrames(log.lane_map, log.route)
     out = Rollout(frames, "max_duration")
