@@ -8,6 +8,10 @@ identical, and the 1-minute load average around each run (the machine may be sha
 Prints a table and writes ``bench/fanout.json``.
 
     .venv/bin/python -m bench.bench_fanout [--logs bags/] [--planner constant_velocity] [--max-seconds 10]
+    .venv/bin/python -m bench.bench_fanout --logs data/expert --split test --limit 8 --max-seconds 8 --rounds 2
+
+Use an even number of similar episodes (the second form): with the 3 sample logs on 2 workers the third episode
+runs alone, so 2 workers can be at most 1.5x as fast as 1, whatever the machine.
 """
 
 from __future__ import annotations
@@ -34,14 +38,15 @@ def _episode_rows(metrics: dict, planner: str) -> list[dict]:
     return metrics[planner]["episodes"]
 
 
-def run(logs: Path, planner: str, workers: int, max_seconds: float) -> dict:
+def run(logs: Path, planner: str, workers: int, max_seconds: float, select: list[str] | None = None) -> dict:
     out = Path(tempfile.mkdtemp(prefix="bench_fanout_"))
     try:
         load_before = os.getloadavg()[0]
         start = time.perf_counter()
         with contextlib.redirect_stdout(io.StringIO()):
             code = vtt_replay([str(logs), "--mode", "world-sim", "--out", str(out), "--planners", planner,
-                               "--max-seconds", str(max_seconds), "--no-figures", "--workers", str(workers)])
+                               "--max-seconds", str(max_seconds), "--no-figures", "--workers", str(workers),
+                               *(select or [])])
         wall_s = time.perf_counter() - start
         assert code == 0, f"vtt-replay --workers {workers} failed"
         metrics = json.loads((out / "metrics.json").read_text())
@@ -61,12 +66,16 @@ def main() -> None:
     parser.add_argument("--planner", default="constant_velocity")
     parser.add_argument("--max-seconds", type=float, default=10.0, help="replayed span of each log, s")
     parser.add_argument("--rounds", type=int, default=1, help="1-then-2-worker runs, alternated")
+    parser.add_argument("--split", help="with a manifest: only this split (vtt-replay --split)")
+    parser.add_argument("--limit", type=int, help="at most this many logs (vtt-replay --limit); an even number: "
+                        "3 episodes on 2 workers leave the third alone, which caps the speed-up at 1.5x")
     parser.add_argument("--out", type=Path, default=HERE / "fanout.json")
     args = parser.parse_args()
+    select = [*(["--split", args.split] if args.split else []), *(["--limit", str(args.limit)] if args.limit else [])]
     runs: dict[int, list[dict]] = {1: [], 2: []}
     for _ in range(args.rounds):
         for workers in (1, 2):
-            runs[workers].append(run(args.logs, args.planner, workers, args.max_seconds))
+            runs[workers].append(run(args.logs, args.planner, workers, args.max_seconds, select))
     rows = []
     for results in runs.values():
         rate = statistics.median(r["sim_s_per_wall_s"] for r in results)
@@ -83,7 +92,8 @@ def main() -> None:
     print(f"2 workers / 1 worker: x{speedup:.2f} throughput; per-episode metrics identical: {identical}")
     result = {"rows": rows, "speedup_2_over_1": round(speedup, 2), "per_episode_metrics_identical": identical,
               "planner": args.planner, "max_seconds": args.max_seconds, "rounds": args.rounds,
-              "logs": str(args.logs), "cpu_count": os.cpu_count(), "machine": platform.machine(),
+              "logs": str(args.logs), "split": args.split, "limit": args.limit, "cpu_count": os.cpu_count(),
+              "machine": platform.machine(),
               "python": platform.python_version()}
     args.out.write_text(json.dumps(result, indent=2) + "\n")
 

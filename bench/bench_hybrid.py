@@ -69,19 +69,24 @@ def scene() -> tuple:
     return ego, lane_map, Route(0, [[-100.0, 3.5], [400.0, 3.5]]), ObjectsFrame(0, objs), lights, out, bev_cfg
 
 
-def timed(fn, repeats: int) -> dict:
-    """Median / p90 wall ms and median thread-CPU ms of ``fn``. The CPU time is what the call costs its own thread
-    (the planner runs single-threaded): on a shared machine it does not count the waits for a core, which the
-    wall time does (bench_model --suite-rows reads the full-stack rows the same way)."""
-    fn()  # warm-up
-    ms, cpu_ms = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.thread_time()
-        fn()
-        ms.append((time.perf_counter() - t0) * 1e3)
-        cpu_ms.append((time.thread_time() - c0) * 1e3)
-    return {"median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
-            "cpu_median_ms": float(np.median(cpu_ms)), "repeats": repeats}
+def timed(fns: dict, repeats: int) -> dict:
+    """Median / p90 wall ms and median thread-CPU ms of each callable of ``fns``, **interleaved**: every repeat runs
+    all of them in a rotating order, so that the machine's drift (a shared VM: the same call took 5.4 and 7.2 ms in
+    two back-to-back runs) hits every row alike. The CPU time is what the call costs its own thread (the planner
+    runs single-threaded): on a shared machine it does not count the waits for a core, which the wall time does."""
+    names = list(fns)
+    for name in names:
+        fns[name]()  # warm-up
+    ms: dict = {name: [] for name in names}
+    cpu_ms: dict = {name: [] for name in names}
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            t0, c0 = time.perf_counter(), time.thread_time()
+            fns[name]()
+            ms[name].append((time.perf_counter() - t0) * 1e3)
+            cpu_ms[name].append((time.thread_time() - c0) * 1e3)
+    return {name: {"median_ms": float(np.median(ms[name])), "p90_ms": float(np.percentile(ms[name], 90)),
+                   "cpu_median_ms": float(np.median(cpu_ms[name])), "repeats": repeats} for name in names}
 
 
 def main() -> None:
@@ -103,19 +108,19 @@ def main() -> None:
     weights = ScoreWeights()
     coarse = ScoreWeights(collision_substeps=1)
     scoring_row = f"scoring {PROPOSALS} proposals (hybrid, learned cost)"
-    rows = {
-        scoring_row: timed(lambda: score(trajs, ctx, weights), args.repeats),
-        f"scoring {PROPOSALS} proposals (rules)": timed(lambda: score(trajs, rules_ctx, weights), args.repeats),
+    rows = timed({
+        scoring_row: lambda: score(trajs, ctx, weights),
+        f"scoring {PROPOSALS} proposals (rules)": lambda: score(trajs, rules_ctx, weights),
         # the same, collisions only at the waypoints (the scorer before sub-step contacts): what they cost
-        f"scoring {PROPOSALS} proposals (hybrid, collisions at waypoints only)":
-            timed(lambda: score(trajs, ctx, coarse), args.repeats),
-        f"whole frame hybrid ({len(first.labels)} proposals)":
-            timed(lambda: planner.plan(ego, lane_map, route, objs, lights, out), max(20, args.repeats // 4)),
-    }
+        f"scoring {PROPOSALS} proposals (hybrid, collisions at waypoints only)": lambda: score(trajs, ctx, coarse),
+    }, args.repeats)
     rules = HybridPlanner(HybridConfig(mode="rules"))
     n_rules = len(rules.plan(ego, lane_map, route, objs, lights).labels)
-    rows[f"whole frame rules ({n_rules} proposals)"] = timed(lambda: rules.plan(ego, lane_map, route, objs, lights),
-                                                             max(20, args.repeats // 4))
+    rows.update(timed({
+        f"whole frame hybrid ({len(first.labels)} proposals)": lambda: planner.plan(ego, lane_map, route, objs,
+                                                                                     lights, out),
+        f"whole frame rules ({n_rules} proposals)": lambda: rules.plan(ego, lane_map, route, objs, lights),
+    }, max(20, args.repeats // 4)))
     print(f"{'stage':<68} {'median ms':>10} {'p90 ms':>8} {'CPU ms':>8}")
     for name, row in rows.items():
         print(f"{name:<68} {row['median_ms']:>10.2f} {row['p90_ms']:>8.2f} {row['cpu_median_ms']:>8.2f}")

@@ -117,9 +117,9 @@ class _ThreadClock:
         return getattr(time, name)
 
 
-def suite_rows(repeats: int, results_path: Path) -> None:
-    """Re-run bench_suite's model-stage, in-process full-stack, training and soft-VI-bound rows (both configs)
-    and replace those rows / entries of ``results_path``; all other rows are kept."""
+def suite_rows(repeats: int, results_path: Path, configs: tuple[str, ...] = tuple(suite.CONFIGS)) -> None:
+    """Re-run bench_suite's model-stage, in-process full-stack, training and soft-VI-bound rows (of ``configs``,
+    default both) and replace those rows / entries of ``results_path``; all other rows are kept."""
     suite.THREADS = 1
     suite.time = _ThreadClock()  # the suite's timers read this thread's CPU time (see _ThreadClock)
     torch.set_num_threads(1)
@@ -128,7 +128,7 @@ def suite_rows(repeats: int, results_path: Path) -> None:
     rows: list[dict] = []
     extra: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for cfg_name in suite.CONFIGS:  # as bench_suite.run_config, without the replay rows
+        for cfg_name in configs:  # as bench_suite.run_config, without the replay rows
             checkpoint = suite.random_checkpoint(Path(tmp), cfg_name)
             t0 = time.perf_counter()
             suite.onnx_for_checkpoint(checkpoint, "int8")
@@ -141,12 +141,12 @@ def suite_rows(repeats: int, results_path: Path) -> None:
             suite.add_stack_rows(rows, cfg_name, stack)
             cfg = suite.ModelConfig.from_bev_config(suite.bev_presets.bev_preset(suite.CONFIGS[cfg_name]), cfg_name)
             extra[f"soft_vi_bound_{cfg_name}"] = suite.vi_bound_row(cfg, suite.vi_measured_ms(stages))
-        for cfg_name in suite.CONFIGS:  # the soft VI's backward is in every training step too
+        for cfg_name in configs:  # the soft VI's backward is in every training step too
             batch = 8 if cfg_name == "default" else 2
             suite.add(rows, "training samples/s", cfg_name, "1/s", {"torch": suite.bench_training(cfg_name, batch, 3)},
                       f"batch {batch}, forward+losses+backward")
     suite.print_table(rows)
-    for cfg_name in suite.CONFIGS:
+    for cfg_name in configs:
         print(suite.vi_bound_line(cfg_name, extra[f"soft_vi_bound_{cfg_name}"]))
     new = {(r["row"], r["config"], r["unit"]): r for r in rows}
     merged = [new.pop((r["row"], r["config"], r["unit"]), r) for r in result["rows"]]
@@ -170,9 +170,11 @@ def main() -> None:
     parser.add_argument("--suite-rows", action="store_true",
                         help="re-run bench_suite's model / full-stack / soft-VI rows into bench/results.json")
     parser.add_argument("--stage-repeats", type=int, default=7, help="repeats of the paper frame stage table")
+    parser.add_argument("--configs", nargs="+", choices=list(suite.CONFIGS), default=list(suite.CONFIGS),
+                        help="with --suite-rows: the configs to re-run (default: all)")
     args = parser.parse_args()
     if args.suite_rows:
-        suite_rows(args.repeats, Path(__file__).with_name("results.json"))
+        suite_rows(args.repeats, Path(__file__).with_name("results.json"), tuple(args.configs))
         return
     rows = []
     for threads in args.threads:

@@ -213,7 +213,9 @@ def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreW
     ego_boxes = np.concatenate([np.broadcast_to(ego_now, (len(kin.v), 1, 5)), kin.boxes], axis=1)  # [P, T+1, 5]
     obj_boxes = np.concatenate([fc.current[:, None], fc.boxes], axis=1)  # [N, T+1, 5]
     speed = np.concatenate([np.full((len(kin.v), 1), ctx.ego.speed_mps), kin.v], axis=1)  # [P, T+1]
-    ip, io, ego, obj, v_ego = first_contacts(ego_boxes, obj_boxes, speed, weights.collision_substeps)
+    near = objects_near(ego_boxes, obj_boxes)  # an object that never comes near any proposal touches none
+    ip, io, ego, obj, v_ego = first_contacts(ego_boxes, obj_boxes[near], speed, weights.collision_substeps)
+    io = near[io]
     keep = ~rectangles_overlap(ego_now, fc.current)[io]  # overlapping now: nothing the plan can change
     ip, io, ego, obj, v_ego = ip[keep], io[keep], ego[keep], obj[keep], v_ego[keep]
     rel = obj[:, :2] - ego[:, :2]
@@ -224,6 +226,17 @@ def no_at_fault_collision(kin: _Kinematics, ctx: ScoringContext, weights: ScoreW
     fault = ~(standing | rear_ended)
     out[ip[fault]] = 0.0
     return out
+
+
+def objects_near(ego: np.ndarray, obj: np.ndarray) -> np.ndarray:
+    """Indices ``[N']`` of the objects ``obj [N, K, 5]`` whose box centres come within the two largest
+    bounding-circle radii of the bounds of all proposals' centres ``ego [P, K, 5]``: every object that can touch a
+    proposal, at a sample or between two (a centre moving linearly stays inside its samples' bounds)."""
+    lo, hi = ego[..., :2].reshape(-1, 2).min(axis=0), ego[..., :2].reshape(-1, 2).max(axis=0)
+    grow = 0.5 * (np.hypot(ego[..., 3], ego[..., 4]).max() + np.hypot(obj[..., 3], obj[..., 4]).max(axis=1))
+    o_lo, o_hi = obj[..., :2].min(axis=1), obj[..., :2].max(axis=1)  # [N, 2]
+    apart = (o_hi < lo - grow[:, None]) | (o_lo > hi + grow[:, None])
+    return np.flatnonzero(~apart.any(axis=1))
 
 
 def first_contacts(ego_boxes: np.ndarray, obj_boxes: np.ndarray, speed_mps: np.ndarray,
