@@ -30,6 +30,11 @@ def test_rows_count_routes_with_a_collision_and_keep_per_scenario_scores():
     assert rows["expert"]["safe_stop_frames_pct"] is None and rows["expert"]["collision_rate_pct"] == 0.0
 
 
+def test_vtt_replays_failed_episodes_list_is_not_read_as_a_planner():
+    rows = closed_loop_rows({**METRICS, "failed_episodes": []})  # as every vtt-replay metrics.json has it
+    assert [r["planner"] for r in rows] == ["hybrid", "expert"]
+
+
 def test_the_card_section_is_replaced_not_appended_twice(tmp_path):
     card, metrics = tmp_path / "MODEL_CARD.md", tmp_path / "metrics.json"
     card.write_text("# card\n\n## Other\n\ntext\n")

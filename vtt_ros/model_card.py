@@ -145,6 +145,8 @@ def closed_loop_rows(metrics: dict[str, Any]) -> list[dict[str, Any]]:
     {type: ds_pct}}."""
     rows = []
     for planner, result in metrics.items():
+        if not isinstance(result, dict) or "overall" not in result:
+            continue  # not a planner: e.g. vtt-replay's top-level failed_episodes list
         overall, episodes = result["overall"], result.get("episodes", [])
         collided = sum(1 for e in episodes if sum(e["collisions"].values()) > 0)
         rows.append({"planner": planner, "ds_pct": overall["driving_score_pct"],
