@@ -214,6 +214,14 @@ def _descends_from_this_process(pid: int) -> bool:
     return False
 
 
+def _alive(pid: int) -> bool:
+    """The process exists and has not exited (an exited one its parent has not reaped yet is a zombie, 'Z')."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
 def _rollout_job_pids() -> list[int]:
     """This test's rollout job processes that run their task (started by this process's Ray cluster, and with
     the job's SIGTERM handler set: past their imports)."""
@@ -251,7 +259,11 @@ def test_ctrl_c_during_ray_rollouts_stops_their_job_processes(ray_cluster, monke
     deadline = time.monotonic() + 90
     with pytest.raises(KeyboardInterrupt):
         fanout.run_tasks([_SleepingTask()], pool, progress=False)
-    stopped_s = time.monotonic() - pressed[0]
     assert seen, "the rollout's job process did not start"
-    assert not any(Path(f"/proc/{pid}").exists() for pid in seen)
+    # ray.wait may see the cancelled task before its job process has finished its own Ctrl-C (the driver does not
+    # wait for processes on other nodes): give it until half the grace period, which a kill would not meet
+    while any(_alive(pid) for pid in seen) and time.monotonic() - pressed[0] < fanout.STOP_GRACE_S / 2:
+        time.sleep(0.05)
+    stopped_s = time.monotonic() - pressed[0]
+    assert not any(_alive(pid) for pid in seen)
     assert stopped_s < fanout.STOP_GRACE_S / 2
