@@ -247,9 +247,10 @@ def test_ctrl_c_during_ray_rollouts_stops_their_job_processes(ray_cluster, monke
 
     pool = fanout.RayPool("auto", ROLLOUT_RUNNER)
     poll, seen, pressed = pool.poll, [], []
+    earlier = set(_rollout_job_pids())  # an earlier test's job still exiting is not this test's job
 
     def poll_then_ctrl_c():  # Ctrl-C in the driver once the job process runs its task
-        seen.extend(_rollout_job_pids())
+        seen.extend(pid for pid in _rollout_job_pids() if pid not in earlier)
         if seen or time.monotonic() > deadline:
             pressed.append(time.monotonic())
             raise KeyboardInterrupt
@@ -265,5 +266,6 @@ def test_ctrl_c_during_ray_rollouts_stops_their_job_processes(ray_cluster, monke
     while any(_alive(pid) for pid in seen) and time.monotonic() - pressed[0] < fanout.STOP_GRACE_S / 2:
         time.sleep(0.05)
     stopped_s = time.monotonic() - pressed[0]
-    assert not any(_alive(pid) for pid in seen)
+    left = [(pid, Path(f"/proc/{pid}/stat").read_text()[:120]) for pid in seen if _alive(pid)]
+    assert not left, f"still running {stopped_s:.1f} s after Ctrl-C: {left} (earlier job processes: {earlier})"
     assert stopped_s < fanout.STOP_GRACE_S / 2
