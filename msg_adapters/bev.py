@@ -6,6 +6,10 @@ row 0 = farthest ahead, ``frame_id`` = ``base_link``). The dynamic states are pu
 dynamic-state features) then ``ego_x_m, ego_y_m, ego_yaw_rad`` (the ``map`` pose the raster was drawn at), and
 whose ``position`` holds the values. Both messages carry the **identical header** (stamp = the odometry stamp the
 raster was drawn at), so a consumer pairs them exactly by stamp.
+
+Optionally the states also name the stamps of the inputs the raster was drawn from (:data:`INPUT_STAMP_NAMES`:
+``perception_stamp_sec`` / ``_nanosec``, ``lights_stamp_sec`` / ``_nanosec``, seconds and nanoseconds apart so
+that float64 holds them exactly); planner_node then checks the very perception frame the network saw.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 from msg_adapters.common import AdapterError, make_header, stamp_to_ns
 from msg_adapters.factory import MessageFactory
 from vtt_ros.bev.states import POSE_NAMES, STATE_NAMES, EgoPose
+from vtt_ros.units import NS_PER_S
 
 _ENCODING = re.compile(r"^8UC(\d+)$")
 MAX_CHANNELS = 64
@@ -66,18 +71,47 @@ def bev_from_image(msg: Any) -> tuple[int, np.ndarray]:
     return stamp_to_ns(msg.header.stamp), np.ascontiguousarray(raster)
 
 
+INPUT_STREAMS = ("perception", "lights")  # the stamped inputs a BEV frame is drawn from
+INPUT_STAMP_NAMES = tuple(f"{stream}_stamp_{part}" for stream in INPUT_STREAMS for part in ("sec", "nanosec"))
+
+
 def states_to_msg(values: np.ndarray, pose: EgoPose, stamp_ns: int, factory: MessageFactory,
-                  frame_id: str = "base_link", names: tuple[str, ...] = STATE_NAMES) -> Any:
+                  frame_id: str = "base_link", names: tuple[str, ...] = STATE_NAMES,
+                  input_stamps_ns: dict[str, int] | None = None) -> Any:
     """State vector ``[len(names)]`` + the ego pose the raster was drawn at -> sensor_msgs/JointState.
 
     ``name`` = ``names`` (bev_node: all of STATE_NAMES) + POSE_NAMES; the pose lets a consumer place its outputs
-    in ``map`` without a second, approximately synchronised odometry subscription.
+    in ``map`` without a second, approximately synchronised odometry subscription. ``input_stamps_ns``: stream
+    (one of INPUT_STREAMS) -> stamp of the frame of it drawn; a stream drawn from no frame is left out.
     """
     if values.shape != (len(names),):
         raise AdapterError(f"state vector must have shape ({len(names)},), got {values.shape}")
-    position = np.concatenate([np.asarray(values, dtype=np.float64), [pose.x_m, pose.y_m, pose.yaw_rad]])
+    stamps = input_stamps_ns or {}
+    unknown = set(stamps) - set(INPUT_STREAMS)
+    if unknown:
+        raise AdapterError(f"input stamps of unknown streams {sorted(unknown)} (known: {list(INPUT_STREAMS)})")
+    drawn = [stream for stream in INPUT_STREAMS if stream in stamps]
+    extra_names = [f"{stream}_stamp_{part}" for stream in drawn for part in ("sec", "nanosec")]
+    extra_values = [v for stream in drawn for v in divmod(int(stamps[stream]), NS_PER_S)]
+    position = np.concatenate([np.asarray(values, dtype=np.float64), [pose.x_m, pose.y_m, pose.yaw_rad],
+                               np.asarray(extra_values, dtype=np.float64)])
     return factory.new("sensor_msgs/msg/JointState", header=make_header(factory, stamp_ns, frame_id),
-                       name=[*names, *POSE_NAMES], position=position)
+                       name=[*names, *POSE_NAMES, *extra_names], position=position)
+
+
+def input_stamps_from_msg(msg: Any) -> dict[str, int]:
+    """The stamps of the inputs a BEV frame was drawn from (stream -> ns), from its /planning/bev_states; a
+    stream the message does not name (drawn from no frame, or a bev_node that does not say) is absent."""
+    received = list(msg.name)
+    values = np.asarray(msg.position, dtype=np.float64)
+    stamps = {}
+    for stream in INPUT_STREAMS:
+        sec_name, nanosec_name = f"{stream}_stamp_sec", f"{stream}_stamp_nanosec"
+        if sec_name in received and nanosec_name in received and len(received) == len(values):
+            sec, nanosec = values[received.index(sec_name)], values[received.index(nanosec_name)]
+            if np.isfinite(sec) and np.isfinite(nanosec) and sec >= 0 and 0 <= nanosec < NS_PER_S:
+                stamps[stream] = int(sec) * NS_PER_S + int(nanosec)
+    return stamps
 
 
 def states_from_msg(msg: Any, names: tuple[str, ...] = STATE_NAMES) -> tuple[int, np.ndarray, EgoPose]:

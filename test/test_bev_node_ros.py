@@ -116,6 +116,9 @@ def test_image_and_states_are_paired_and_shaped(running):
     assert values[0] == pytest.approx(examples.ego_approaching().speed_mps)
     assert (pose.x_m, pose.y_m) == pytest.approx((examples.ego_approaching().x_m, examples.ego_approaching().y_m))
     assert raster[10].max() == 255 and raster[0].max() == 255 and raster[11].max() == 255  # ego, drivable, goal
+    # the states name the perception and light frames drawn (published with the same stamp as the odometry)
+    states = next(s for s in harness.states if ma.stamp_to_ns(s.header.stamp) == stamp)
+    assert ma.input_stamps_from_msg(states) == {"perception": stamp, "lights": stamp}
 
 
 def test_every_odometry_stamp_yields_exactly_one_frame(running):

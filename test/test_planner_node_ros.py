@@ -17,6 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import param_msg, spin_until, start_node, stop, udp_sockets_held
 from sensor_msgs.msg import Image, JointState
+from visualization_msgs.msg import MarkerArray
 
 import msg_adapters as ma
 from msg_adapters.diagnostics import diagnostics_to_health
@@ -26,7 +27,7 @@ from vtt_ros.bev.states import EgoPose
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
-from vtt_ros.scene import EgoState, Lane, LaneMap
+from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, ObjectState
 from vtt_ros.train.checkpoint import save_checkpoint
 
 ROOT = FsPath(__file__).resolve().parents[1]
@@ -36,12 +37,19 @@ EGO = EgoState(0, 50.0, 20.0, math.pi / 2, 8.0)
 ROAD = LaneMap(lanes=[Lane(1, [[50.0, -100.0], [50.0, 300.0]], width_m=3.5)])
 
 
-def frame(stamp_ns: int, road: LaneMap = ROAD):
+def frame(stamp_ns: int, road: LaneMap = ROAD, input_stamps_ns: dict[str, int] | None = None):
+    """BEV image + states of the ego on ``road``; ``input_stamps_ns``: the input frames it says it was drawn from."""
     ego = EgoState(stamp_ns, EGO.x_m, EGO.y_m, EGO.yaw_rad, EGO.speed_mps)
     raster = BevRasterizer(FAST).rasterize(BevScene(ego=ego, lane_map=PreparedMap(road)))
     states = state_vector(ego, road, None, FAST)
     return (ma.bev_to_image(raster, stamp_ns, F),
-            ma.states_to_msg(states, EgoPose(ego.x_m, ego.y_m, ego.yaw_rad), stamp_ns, F))
+            ma.states_to_msg(states, EgoPose(ego.x_m, ego.y_m, ego.yaw_rad), stamp_ns, F,
+                             input_stamps_ns=input_stamps_ns))
+
+
+def car_ahead(stamp_ns: int, ahead_m: float) -> ObjectsFrame:
+    """A stopped car in the ego's lane, ``ahead_m`` in front of it (EGO drives along +y)."""
+    return ObjectsFrame(stamp_ns, [ObjectState(7, "car", EGO.x_m, EGO.y_m + ahead_m, EGO.yaw_rad, 4.5, 1.9)])
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +69,7 @@ class Client:
         self.ex.add_node(self.node)
         self.bev_pub = self.node.create_publisher(Image, topics.BEV.name, STREAM_QOS)
         self.states_pub = self.node.create_publisher(JointState, topics.BEV_STATES.name, STREAM_QOS)
+        self.objects_pub = self.node.create_publisher(MarkerArray, topics.OBJECTS.name, STREAM_QOS)
         self.paths, self.grids, self.diags = [], {}, []
         # deep queue: a burst of plans must not overwrite one another before we spin (latched QoS is depth 1)
         deep = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -224,3 +233,54 @@ def test_input_queue_depth_one_skips_to_the_newest_frame_and_can_change_at_run_t
     resubscribed(10, 39)
     assert len(burst(40)) == 8  # a deep queue (what replays set) plans every frame
     assert not client.set(input_queue_depth=0)[0].successful
+
+
+def _planned(client, stamp_ns: int) -> Path | None:
+    return next((p for p in client.paths if ma.stamp_to_ns(p.header.stamp) == stamp_ns), None)
+
+
+def _report(client, stamp_ns: int):
+    for msg in reversed(client.diags):
+        health = diagnostics_to_health(msg)[0]
+        if health.values.get("plan_stamp_ns") == str(stamp_ns):
+            return health
+    return None
+
+
+def test_a_frame_is_planned_with_the_perception_it_was_drawn_from_even_when_that_comes_later(running):
+    _, client, _ = running
+    assert client.set(backend="constant_velocity", input_sync_timeout_s=10.0)[0].successful
+    try:
+        t = 60 * 10**9
+        client.objects_pub.publish(ma.objects_to_markers(ObjectsFrame(t - 10**8, []), F))  # the stamp before: free
+        spin_until(client.ex, lambda: False, 0.5)
+        image, states = frame(t, input_stamps_ns={"perception": t})
+        client.bev_pub.publish(image)
+        client.states_pub.publish(states)
+        spin_until(client.ex, lambda: False, 1.0)
+        assert _planned(client, t) is None  # waits for the perception of t instead of taking the free road of t-1
+        client.objects_pub.publish(ma.objects_to_markers(car_ahead(t, 12.0), F))
+        assert spin_until(client.ex, lambda: _planned(client, t) is not None, 10)
+        assert ma.trajectory_from_path(_planned(client, t)).speed_mps[-1] < 0.5  # the gate saw the car: a stop
+        assert spin_until(client.ex, lambda: _report(client, t) is not None, 5)
+        assert "collision" in _report(client, t).message and "inputs_not_as_drawn" not in _report(client, t).values
+    finally:
+        assert client.set(backend="vtt", input_sync_timeout_s=0.2)[0].successful
+
+
+def test_a_lost_perception_frame_costs_the_sync_timeout_and_is_reported(running):
+    _, client, log = running
+    assert client.set(input_sync_timeout_s=0.5)[0].successful
+    try:
+        t = 70 * 10**9
+        image, states = frame(t, input_stamps_ns={"perception": t})  # its perception frame never comes
+        sent = time.monotonic()
+        client.bev_pub.publish(image)
+        client.states_pub.publish(states)
+        assert spin_until(client.ex, lambda: _planned(client, t) is not None, 10)
+        assert time.monotonic() - sent >= 0.5
+        assert spin_until(client.ex, lambda: _report(client, t) is not None, 5)
+        assert _report(client, t).values["inputs_not_as_drawn"] == "perception"
+        assert "planned without the perception frame it was drawn from" in log.read_text()
+    finally:
+        assert client.set(input_sync_timeout_s=0.2)[0].successful

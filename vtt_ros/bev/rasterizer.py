@@ -48,6 +48,16 @@ class BevScene:
     lights: TrafficLightsFrame | None = None
     object_frames: list[ObjectsFrame | None] | None = None
 
+    def input_stamps_ns(self) -> dict[str, int]:
+        """The stamps of the stamped inputs drawn: ``perception`` (the current-time object frame) and
+        ``lights``; a stream drawn from no frame is absent. The planner checks its plan against these frames."""
+        stamps = {}
+        if self.object_frames and self.object_frames[0] is not None:
+            stamps["perception"] = self.object_frames[0].stamp_ns
+        if self.lights is not None:
+            stamps["lights"] = self.lights.stamp_ns
+        return stamps
+
 
 class PreparedMap:
     """A LaneMap flattened into arrays once, so that each frame is a few vectorised transforms."""

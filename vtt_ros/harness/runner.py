@@ -14,9 +14,10 @@ No wall-clock sleeps pace the replay; a missing answer within ``answer_timeout_s
 Deterministic: the same replay twice gives identical plans, commands and metrics. Every node's output depends
 only on its inputs, never on arrival timing: within one stamp perception and lights go out before the odometry
 that triggers the frame (bev_node draws when that stamp's perception is in, as the training samples are made);
-the controller answers plans in lock-step instead of on a timer; and its solver gets no wall-time limit
-(``solver.time_limit_s: 0``, ``solver.max_iter`` still bounds a solve), which under load would cut solves short at
-different iterations.
+planner_node plans each frame with the very perception and light frames bev_node drew it from (it waits for
+them, ``input_sync_timeout_s``); the controller answers plans in lock-step instead of on a timer; and its solver
+gets no wall-time limit (``solver.time_limit_s: 0``, ``solver.max_iter`` still bounds a solve), which under load
+would cut solves short at different iterations.
 """
 
 from __future__ import annotations
@@ -61,7 +62,10 @@ REPORT_QOS = QoSProfile(depth=100)  # volatile like /diagnostics itself, deep en
 REPORT_WAIT_S = 5.0  # the planner's per-frame report follows its plan at once; this only bounds a lost one
 REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0",
                             # the harness waits for every frame (a lost one fails loudly): no starvation stops
-                            "liveness.frame_deadline_s": "0.0"}
+                            "liveness.frame_deadline_s": "0.0",
+                            # planner_node waits for the perception a frame was drawn from however loaded the
+                            # machine is (only a lost message would cost this wait)
+                            "input_sync_timeout_s": "20.0"}
 RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COST_TOPICS = [t.name for t in topics.GRIDS]
 # topic -> (msgtype, QoS) of every stack output the harness records

@@ -279,7 +279,8 @@ class BevNode(Node):
         base = self.param("base_frame")
         self.bev_pub.publish(ma.bev_to_image(raster, stamp, self.factory, base))
         pose = EgoPose(scene.ego.x_m, scene.ego.y_m, scene.ego.yaw_rad)
-        self.states_pub.publish(ma.states_to_msg(states, pose, stamp, self.factory, base))
+        self.states_pub.publish(ma.states_to_msg(states, pose, stamp, self.factory, base,
+                                                 input_stamps_ns=scene.input_stamps_ns()))
         if self.rgb_pub.get_subscription_count():  # a picture for a viewer only: costs ~1 ms per frame
             self.rgb_pub.publish(ma.rgb_to_image(render_rgb(raster, self.cfg), stamp, self.factory, base))
         self.inputs.mark_drawn(stamp)

@@ -2,7 +2,10 @@
 
 Subscribes ``/planning/bev`` (sensor_msgs/Image) + ``/planning/bev_states`` (sensor_msgs/JointState), paired by
 their identical stamp, ``/perception/objects`` and, for the hybrid / rules backends, ``/map/lanes``,
-``/planning/route`` and ``/perception/traffic_lights``. Backends (parameter ``backend``):
+``/planning/route`` and ``/perception/traffic_lights``. A frame is planned with the perception and light frames
+bev_node drew it from (their stamps come with its states; it waits up to ``input_sync_timeout_s`` for them, see
+vtt_ros.planning.frame_sync), so the plan never depends on which topic happened to arrive first.
+Backends (parameter ``backend``):
 
 - ``hybrid`` (default): every frame a set of proposals (the VTT trajectory, lane-following proposals at several
   speeds and offsets, the previous plan, a comfortable stop), scored PDM-style with VTT's learned cost maps as one
@@ -39,6 +42,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile
@@ -72,6 +76,7 @@ from vtt_ros.nodes.params import (
     table_values,
 )
 from vtt_ros.planning.backends import ConstantVelocityBackend, PlannerBackend
+from vtt_ros.planning.frame_sync import InputSync, PendingFrame
 from vtt_ros.planning.hybrid import HybridConfig, ScoreWeights
 from vtt_ros.planning.liveness import FrameLivenessConfig, FrameWatchdog
 from vtt_ros.planning.pipeline import PlanningPipeline, PlanResult
@@ -86,6 +91,7 @@ PIPELINE_MODE = {"hybrid": "hybrid", "vtt": "vtt", "rules": "rules", "constant_v
 RUNTIMES = ("torch", "onnx", "int8")
 PAIR_BUFFER = 8  # unpaired images / states kept while waiting for their partner
 OBJECTS_BUFFER = 20  # perception frames kept so a frame is checked against the objects of its own stamp
+SYNC_POLL_S = 0.02  # how often a frame waiting for its perception checks input_sync_timeout_s (wall clock)
 
 _LIMITS = SafetyLimits()
 _WEIGHTS = ScoreWeights()
@@ -109,6 +115,9 @@ PARAMETERS: ParameterTable = {
     "map_frame": Param("map", "frame of the published trajectory and grids"),
     "publish_cost_maps": Param(True, "publish the 12 temporal cost maps, the aggregate and the route SVF (each only "
                                "while it has a subscriber)"),
+    "input_sync_timeout_s": Param(0.2, "wall time a BEV frame waits for the perception / traffic-light frame "
+                                  "bev_node drew it from (they come on other topics, in any order) before it is "
+                                  "planned with the newest one not after its stamp (warned), s", (0.0, 60.0)),
     "input_queue_depth": Param(1, "BEV images queued: 1 = always plan on the newest (a planner slower than its "
                                "input skips frames instead of falling ever further behind); a replay that "
                                "publishes frames ahead sets more; a change resubscribes", (1, 100)),
@@ -202,8 +211,9 @@ class PlannerNode(Node):
         self._configure(make_backend_safely=True)
         self.images: dict[int, Image] = {}
         self.states: dict[int, JointState] = {}
-        self.objects: dict[int, Any] = {}  # stamp -> ObjectsFrame
-        self.lights: dict[int, Any] = {}  # stamp -> TrafficLightsFrame (hybrid / rules)
+        # perception / light frames by stamp, and the BEV frames waiting for the ones they were drawn from
+        self.sync = InputSync(self.param("input_sync_timeout_s"), OBJECTS_BUFFER, PAIR_BUFFER)
+        self.sync_timer: Any = None
         self.lane_map: Any = None  # the newest LaneMap: one object per map message (the planner caches by it)
         self.route: Any = None
         self.plans_published = 0
@@ -227,7 +237,11 @@ class PlannerNode(Node):
         self.watchdog_timer = self.create_timer(self.watchdog.config.stop_period_s, self.on_watchdog)
         # a clock jump (use_sim_time: the first /clock, a bag played again or looped) starts a new time line: the
         # watchdog forgets the old one instead of counting the jump as starvation
-        self._jump_handle = on_clock_jump(self, TIME_JUMP_S, lambda _jump: self.watchdog.reset())
+        self._jump_handle = on_clock_jump(self, TIME_JUMP_S, lambda _jump: self._on_time_jump())
+
+    def _on_time_jump(self) -> None:
+        self.watchdog.reset()
+        self.sync.clear()  # stamps of the old time line would make frames of the new one look late or lost
 
     def _subscribe_bev(self) -> list[Any]:
         # Only the image queue is shortened: with both at depth 1 the two topics skip to different stamps and
@@ -278,6 +292,8 @@ class PlannerNode(Node):
 
     def _configure(self, make_backend_safely: bool) -> None:
         values = table_values(self, PARAMETERS)
+        if hasattr(self, "sync"):
+            self.sync.timeout_s = values["input_sync_timeout_s"]
         backend = self._pending_backend or (self.pipeline.backend if self.pipeline else None)
         self._pending_backend = None
         if backend is None and make_backend_safely:
@@ -319,11 +335,10 @@ class PlannerNode(Node):
     def on_objects(self, msg: MarkerArray) -> None:
         try:
             frame, _warnings = ma.objects_from_markers(msg, self.param("map_frame"))
-            self.objects[frame.stamp_ns] = frame
-            while len(self.objects) > OBJECTS_BUFFER:
-                self.objects.pop(min(self.objects))
         except ma.AdapterError as err:
-            self._warn(f"objects ignored by the safety gate: {err}")
+            return self._warn(f"objects ignored by the safety gate: {err}")
+        self.sync.add_input("perception", frame.stamp_ns, frame)
+        self._plan_released()
 
     @guarded
     def on_map(self, msg: MarkerArray) -> None:
@@ -348,32 +363,48 @@ class PlannerNode(Node):
             frame = ma.lights_from_markers(msg, self.param("map_frame"))
         except ma.AdapterError as err:
             return self._warn(f"traffic lights ignored by the planner: {err}")
-        self.lights[frame.stamp_ns] = frame
-        while len(self.lights) > OBJECTS_BUFFER:
-            self.lights.pop(min(self.lights))
+        self.sync.add_input("lights", frame.stamp_ns, frame)
+        self._plan_released()
 
     def _store(self, buffer: dict[int, Any], stamp_ns: int, msg: Any) -> None:
         buffer[stamp_ns] = msg
         while len(buffer) > PAIR_BUFFER:
             buffer.pop(min(buffer))
         if stamp_ns in self.images and stamp_ns in self.states:
-            self.plan(self.images.pop(stamp_ns), self.states.pop(stamp_ns))
+            states = self.states.pop(stamp_ns)
+            self.sync.add_frame(PendingFrame(stamp_ns, (self.images.pop(stamp_ns), states),
+                                             ma.input_stamps_from_msg(states), time.monotonic_ns()))
             for old in [s for s in self.images if s < stamp_ns]:
                 self.images.pop(old)  # older unpaired frames will never be planned for
             for old in [s for s in self.states if s < stamp_ns]:
                 self.states.pop(old)
+            self._plan_released()
 
-    def objects_at(self, stamp_ns: int) -> Any:
-        """The newest perception frame not newer than ``stamp_ns`` (None if none): the gate never looks at
-        objects the BEV of this frame could not have seen (frames may queue while the model runs)."""
-        return _newest_not_after(self.objects, stamp_ns)
+    def _plan_released(self) -> None:
+        """Plan every frame whose inputs are in (or waited long enough); poll while one still waits."""
+        for frame in self.sync.release(time.monotonic_ns()):
+            if frame.missing:
+                self._warn(f"frame {frame.stamp_ns} planned without the {' and '.join(frame.missing)} frame it was "
+                           f"drawn from (not in within input_sync_timeout_s = {self.sync.timeout_s} s, or lost); "
+                           "using the newest one not after its stamp", kind="input sync")
+            image, states = frame.payload
+            self.plan(image, states, frame.inputs["perception"], frame.inputs["lights"], frame.missing)
+        if self.sync.pending and self.sync_timer is None:
+            self.sync_timer = self.create_timer(SYNC_POLL_S, self.on_sync_poll,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
+        elif not self.sync.pending and self.sync_timer is not None:
+            self.destroy_timer(self.sync_timer)  # not cancel(): a cancelled ready timer raises in the executor
+            self.sync_timer = None
 
-    def lights_at(self, stamp_ns: int) -> Any:
-        """The newest traffic-light frame not newer than ``stamp_ns`` (None if none)."""
-        return _newest_not_after(self.lights, stamp_ns)
+    @guarded
+    def on_sync_poll(self) -> None:
+        self._plan_released()
 
     # -- planning -----------------------------------------------------------------------------------------
-    def plan(self, image: Image, states_msg: JointState) -> None:
+    def plan(self, image: Image, states_msg: JointState, objects: Any = None, lights: Any = None,
+             missing_inputs: list[str] | None = None) -> None:
+        """Plan one frame with the perception and light frames it was drawn from (None: none);
+        ``missing_inputs``: the streams whose drawn frame did not come (said in /diagnostics)."""
         if self.pipeline is None:
             reason = f"not planning: {self.backend_error}. {FIX_HINT}"
             self._warn(reason, kind="no backend")
@@ -382,8 +413,7 @@ class PlannerNode(Node):
         try:
             stamp, raster = ma.bev_from_image(image)
             _stamp, states, pose = ma.states_from_msg(states_msg, self.pipeline.state_names)
-            result = self.pipeline.plan(raster, states, pose, stamp, self.objects_at(stamp), self.lane_map,
-                                        self.route, self.lights_at(stamp))
+            result = self.pipeline.plan(raster, states, pose, stamp, objects, self.lane_map, self.route, lights)
         except (ma.AdapterError, ValueError) as err:
             self._warn(f"frame skipped: {err}")
             return self._publish_health(ERROR, f"frame skipped: {err}", {})
@@ -404,7 +434,10 @@ class PlannerNode(Node):
         timings = {**result.timings_ms, "publish_ms": (t2 - t1) * 1e3, "total_ms": (t2 - t0) * 1e3}
         level = WARN if result.safe_stop_used else OK
         message = ("safe stop: " + "; ".join(result.gate.reasons)) if result.safe_stop_used else "ok"
-        self._publish_health(level, message, timings, {**result.backend_output.details, **_frame_details(result)})
+        details = {**result.backend_output.details, **_frame_details(result)}
+        if missing_inputs:
+            details["inputs_not_as_drawn"] = ",".join(missing_inputs)
+        self._publish_health(level, message, timings, details)
 
     @guarded
     def on_watchdog(self) -> None:
@@ -449,11 +482,6 @@ class PlannerNode(Node):
                       safe_stops=str(self.safe_stops))
         report = Health("vtt_ros/planner_node", level, message, values)
         self.diag_pub.publish(health_to_diagnostics([report], self.get_clock().now().nanoseconds, self.factory))
-
-
-def _newest_not_after(frames: dict[int, Any], stamp_ns: int) -> Any:
-    usable = [s for s in frames if s <= stamp_ns]
-    return frames[max(usable)] if usable else None
 
 
 def _frame_details(result: PlanResult) -> dict[str, str]:
