@@ -163,3 +163,16 @@ def test_reset_time_keeps_map_and_route():
     assert inputs.ego is None and len(inputs.history) == 0 and inputs.last_drawn_stamp_ns is None
     assert inputs.prepared_map is not None and inputs.route is not None
     assert inputs.scene(10 * S)[1] == "waiting for /localization/odometry"
+
+
+def test_the_first_frame_waits_for_a_stream_not_seen_yet_and_later_frames_do_not():
+    now = 10 * S
+    inputs = ready_inputs(now)  # perception is in, no traffic light has come yet
+    assert not inputs.inputs_caught_up()  # the lights of the first stamp may be on their way
+    assert inputs.update_lights(examples.lights(now)) is None
+    assert inputs.inputs_caught_up()
+    without_lights = ready_inputs(now)
+    without_lights.mark_drawn(now)  # drawn without them (the node's sync_timeout_s ran out): no light publisher
+    assert without_lights.update_objects(examples.traffic(now + S // 10, 0.0)) is None
+    assert without_lights.update_ego(examples.ego_approaching(now + S // 10)) is None
+    assert without_lights.inputs_caught_up()  # from then on only the streams seen are waited for

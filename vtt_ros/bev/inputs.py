@@ -112,8 +112,15 @@ class BevInputs:
         return None
 
     def inputs_caught_up(self) -> bool:
-        """True when every stream seen so far (perception, lights) has reached the newest odometry stamp."""
+        """True when every stream seen so far (perception, lights) has reached the newest odometry stamp.
+
+        The first frame (after start-up or a time reset) also waits for a stream not seen yet: its first message
+        may be on its way on another topic, and drawing at once would take it on some runs and not on others (a
+        replay's first frame was drawn without the lights of its stamp when the odometry callback ran first).
+        The node bounds that wait with sync_timeout_s, so a stack without a light publisher loses nothing."""
         if self.ego is None:
+            return False
+        if self.last_drawn_stamp_ns is None and (self.history.latest_stamp_ns is None or self.lights is None):
             return False
         stamp = self.ego.stamp_ns
         objects_ok = self.history.latest_stamp_ns is None or self.history.latest_stamp_ns >= stamp

@@ -60,7 +60,8 @@ PARAMETERS: ParameterTable = {
                      "planner needs (at matched rates a timer aliases: stamps that fall into one period are lost)",
                      choices=("odometry", "timer")),
     "sync_timeout_s": Param(0.2, "trigger=odometry: wall time to wait for same-stamp perception before drawing "
-                            "without it, s", (0.0, 5.0)),
+                            "without it (the first frame also waits this long for a stream not seen yet), s",
+                            (0.0, 5.0)),
     "map_frame": Param("map", "fixed frame every input must be in (REP 105); other frames are rejected"),
     "base_frame": Param("base_link", "ego frame (rear axle): odometry child frame and frame of the outputs"),
     **bound(BevInputLimits, {
