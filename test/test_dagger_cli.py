@@ -147,7 +147,12 @@ def test_rollouts_on_two_workers_equal_one_worker_and_a_failed_rollout_is_report
 def ray_cluster():
     import ray  # the dev install (make test) has the extra
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # started as a CI script's background job starts it: with SIGINT ignored, which raylet and its workers inherit
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     yield ray
     ray.shutdown()
 
@@ -239,12 +244,11 @@ def _rollout_job_pids() -> list[int]:
     return pids
 
 
-@pytest.mark.xfail(reason="known bug (issue 18 note, session 6): in the full suite (make test), ray.cancel did not "
-                          "interrupt the rollout task in 3 of 3 CI runs and its job process ran on; alone or with its "
-                          "module the test passes every time. Cause not found yet", strict=False)
 def test_ctrl_c_during_ray_rollouts_stops_their_job_processes(ray_cluster, monkeypatch):
     """Ctrl-C while a rollout runs as a Ray task: the task is cancelled and its job process stopped by its
-    Ctrl-C at once (not when the rollout would have ended, nor killed after the grace period)."""
+    Ctrl-C at once (not when the rollout would have ended, nor killed after the grace period). The cluster was
+    started with SIGINT ignored, as from a background CI run (its workers inherit that; ray.cancel's
+    KeyboardInterrupt then did nothing until the task restored the handler)."""
     from vtt_ros import fanout
     from vtt_ros.dagger.rounds import ROLLOUT_RUNNER
 

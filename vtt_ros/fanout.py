@@ -30,6 +30,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from collections import deque
@@ -249,6 +250,11 @@ def _ray_job(runner: str, task_bytes: bytes, cwd: str | None = None) -> tuple[in
     """The Ray task: run one job process on this node, in the driver's working directory ``cwd`` where this
     node has it (relative paths then mean the same on shared storage); (exit code, pickled result or None,
     log tail)."""
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN and threading.current_thread() is threading.main_thread():
+        # A cluster started from a background job (a CI script's `cmd &`) hands SIGINT ignored down to its
+        # workers, and ray.cancel's KeyboardInterrupt (_thread.interrupt_main) then does nothing: the job
+        # process would run on after a Ctrl-C of the driver. Ray runs a task in the worker's main thread.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     with tempfile.TemporaryDirectory(prefix="vtt_job_") as tmp:
         task_file, result_file, log_file = Path(tmp) / "task", Path(tmp) / "result", Path(tmp) / "log"
         task_file.write_bytes(task_bytes)
