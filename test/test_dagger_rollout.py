@@ -84,3 +84,16 @@ def test_relabelled_samples_of_the_rollout_carry_the_labels(rolled):
     assert len(samples["stamp_ns"]) == int(valid.sum())
     assert np.allclose(samples["future"], labels["target"][valid])
     assert samples["perturbed"].all() and samples["bev"].shape[1:] == (cfg.num_channels, cfg.height_px, cfg.width_px)
+
+
+def test_relabelled_samples_store_the_states_the_policy_reads(rolled):
+    from vtt_ros.bev.states import LEGACY_STATE_NAMES, STATE_NAMES
+
+    source, cfg, _backend, _rollout, log_dir = rolled
+    save_labels(log_dir, relabel_log(read_log(log_dir), source, cfg))
+    legacy = relabelled_samples(log_dir, cfg, RelabelConfig())
+    with_limit = relabelled_samples(log_dir, cfg, RelabelConfig(), STATE_NAMES)
+    assert legacy["states"].shape[1] == len(LEGACY_STATE_NAMES) and with_limit["states"].shape[1] == len(STATE_NAMES)
+    np.testing.assert_array_equal(with_limit["states"][:, :len(LEGACY_STATE_NAMES)], legacy["states"])
+    limit = with_limit["states"][:, STATE_NAMES.index("speed_limit_mps")]
+    assert np.all(limit > 0)  # the sample log's lanes have limits: the policy's input is filled, not zero

@@ -4,6 +4,7 @@ legacy inputs (the shipped one plans exactly as before), a missing input refused
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -101,3 +102,15 @@ def test_states_are_picked_by_name():
     assert received_state_names(("ego_speed_mps", "speed_limit_mps")) == STATE_NAMES
     with pytest.raises(ValueError, match="order"):
         ModelConfig(state_names=("speed_limit_mps", "ego_speed_mps"))
+
+
+def test_replay_frame_figures_draw_a_speed_limit_checkpoint_with_its_own_inputs(limits_checkpoint, tmp_path):
+    """vtt-replay's frame figures feed the checkpoint the BEV and states it reads (not the fixed fast preset)."""
+    from types import SimpleNamespace
+
+    from vtt_ros.harness.evaluation import _frame_figures
+
+    evaluation = SimpleNamespace(args=SimpleNamespace(checkpoint=str(limits_checkpoint), threads=1), bev_cfg=FAST)
+    bags = Path(__file__).resolve().parents[1] / "bags"
+    figures = _frame_figures(evaluation, [bags / "car_following"], tmp_path / "figures")
+    assert [p.name for p in figures] == ["frame_car_following.png"] and figures[0].stat().st_size > 10_000

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from vtt_ros.bev import bev_preset
+from vtt_ros.bev import BevConfig, bev_preset
 from vtt_ros.dagger.evaluate import markdown as dagger_markdown
 from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, markdown_table
@@ -52,14 +52,15 @@ def evaluate_checkpoint(path: Path, cache: Path, split: str) -> tuple[dict[str, 
     return metrics, meta
 
 
-def constant_velocity_metrics(cache: Path, split: str) -> dict[str, float]:
-    """The same metrics for 'keep speed and heading'."""
+def constant_velocity_metrics(cache: Path, split: str, bev_cfg: BevConfig | None = None) -> dict[str, float]:
+    """The same metrics for 'keep speed and heading', on the cache's BEV (``bev_cfg``: its geometry and channels,
+    e.g. the shipped checkpoint's; None: the ``fast`` preset)."""
     raw = load_split(cache, split)
     keep = ~raw["perturbed"]
     t = 0.5 * np.arange(1, 13)
     v0 = np.maximum(raw["states"][keep, 0], 0.0)[:, None]
     plan = np.stack([v0 * t, 0 * v0 * t, 0 * v0 * t, v0 + 0 * t], axis=-1)
-    cfg = bev_preset("fast")
+    cfg = bev_cfg or bev_preset("fast")
     return open_loop_metrics(plan, raw["future"][keep].astype(float), raw["bev"][keep],
                              unpack_occupancy(raw["future_occ"][keep], cfg.width_px), cfg)
 
@@ -238,7 +239,8 @@ def main(argv: list[str] | None = None) -> int:
         name = meta["model_config"]["kind"]
         rows[name], metas[name] = metrics, meta
         print(name, {k: round(v, 3) for k, v in metrics.items()})
-    rows["constant_velocity"] = constant_velocity_metrics(args.cache, args.split)
+    # on the BEV of the first checkpoint's cache (the shipped one's), not a fixed preset
+    rows["constant_velocity"] = constant_velocity_metrics(args.cache, args.split, load_model(args.checkpoints[0])[2])
     shipped = metas[next(iter(metas))]["model_config"]["kind"]
     text = card(rows, metas, read_index(args.cache), shipped, args.split)
     payload: dict[str, Any] = dict(rows)

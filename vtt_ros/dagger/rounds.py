@@ -133,7 +133,9 @@ def run_rollout(task: RolloutTask) -> dict[str, Any]:
         return {"skipped": rollout_stats}
     labels = relabel_log(read_log(log_dir), src, backend.bev_cfg, plan.relabel)
     save_labels(log_dir, labels)
-    samples = relabelled_samples(log_dir, backend.bev_cfg, plan.relabel)
+    # the policy's own states (a checkpoint with speed_limit_mps fine-tunes on samples that have it)
+    state_names = tuple(backend.model_cfg.state_names)
+    samples = relabelled_samples(log_dir, backend.bev_cfg, plan.relabel, state_names)
     save_samples(npz, samples)
     stats = {**rollout_stats, "labelled_states": int(len(labels["valid"])),
              "labels": int(labels["valid"].sum()), "samples": int(len(samples["stamp_ns"])),

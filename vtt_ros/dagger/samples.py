@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from vtt_ros.bev import BevConfig, BevRasterizer
+from vtt_ros.bev.states import LEGACY_STATE_NAMES
 from vtt_ros.dagger.relabel import ExpertPath, RelabelConfig, relabel_state
 from vtt_ros.dagger.rollout import Rollout
 from vtt_ros.logs.reader import LogData, read_log
@@ -115,10 +116,12 @@ def is_dagger_log(log_dir: Path) -> bool:
     return (Path(log_dir) / LABELS_FILE).is_file() and world.is_file() and "dagger" in json.loads(world.read_text())
 
 
-def relabelled_samples(log_dir: Path, bev_cfg: BevConfig, cfg: RelabelConfig | None = None) -> dict[str, np.ndarray]:
+def relabelled_samples(log_dir: Path, bev_cfg: BevConfig, cfg: RelabelConfig | None = None,
+                       state_names: tuple[str, ...] = LEGACY_STATE_NAMES) -> dict[str, np.ndarray]:
     """Training samples of a relabelled log (the cache's arrays, :data:`vtt_ros.train.samples.SAMPLE_KEYS`):
     the BEV drawn from the bag as bev_node draws it, the label as ``future``; ``perturbed`` is True (the target
-    is a recovery, like an augmented sample's, and open-loop evaluation skips such samples)."""
+    is a recovery, like an augmented sample's, and open-loop evaluation skips such samples). ``states``: the
+    values of ``state_names`` (the policy's own inputs, so that its fine-tuning set has them)."""
     cfg = cfg or RelabelConfig()
     log = read_log(log_dir)
     labels = load_labels(log_dir)
@@ -127,12 +130,12 @@ def relabelled_samples(log_dir: Path, bev_cfg: BevConfig, cfg: RelabelConfig | N
     rasterizer = BevRasterizer(bev_cfg)
     rows: dict[str, list] = {key: [] for key in SAMPLE_KEYS}
     for now, raster, states, _scene in replay_rasters(log.lane_map, log.route, log.ego, log.objects, log.lights,
-                                                      bev_cfg, set(wanted)):
+                                                      bev_cfg, set(wanted), state_names):
         i = wanted[now.stamp_ns]
         values = (raster, states, labels["target"][i], future_occupancy(log.objects, now, cfg.spec, rasterizer),
                   now.stamp_ns, (now.x_m, now.y_m, now.yaw_rad), True)
         for key, value in zip(SAMPLE_KEYS, values, strict=True):
             rows[key].append(value)
     if not rows["bev"]:
-        return _empty(bev_cfg, cfg.spec)
+        return _empty(bev_cfg, cfg.spec, len(state_names))
     return {key: np.asarray(value) for key, value in rows.items()}

@@ -38,6 +38,7 @@ from vtt_ros.metrics.score import score
 from vtt_ros.metrics.turns import turn_bulge_metrics
 from vtt_ros.model.grid import GridGeometry
 from vtt_ros.model.targets import footprint_targets
+from vtt_ros.planning.inputs import received_state_names
 from vtt_ros.planning.pipeline import PlanningPipeline
 from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.scene import EgoState, Route, Trajectory
@@ -332,17 +333,19 @@ def write_figures(evaluation: Evaluation, scored: dict[str, Any], logs: list[Pat
 
 def _frame_figures(evaluation: Evaluation, logs: list[Path], figures_dir: Path) -> list[Path]:
     backend = TorchBackend(evaluation.args.checkpoint or None, evaluation.args.threads)
+    # the checkpoint's own BEV and states (a model with the speed-limit inputs gets them), not a fixed preset
+    bev_cfg, state_names = backend.bev_cfg, received_state_names(backend.model_cfg.state_names)
     paths = []
     for log_path in logs:
         log = read_log(log_path)
-        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, evaluation.bev_cfg,
-                                SampleSpec(sample_every_s=0.5))
+        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, bev_cfg,
+                                SampleSpec(sample_every_s=0.5), state_names=state_names)
         if len(samples["stamp_ns"]) == 0:
             continue
         i = len(samples["stamp_ns"]) // 2
         output = backend.infer(samples["bev"][i], samples["states"][i])
-        candidates = _hybrid_candidates(backend, evaluation.bev_cfg, log, samples, i)
-        paths.append(frame_figure(figures_dir / f"frame_{log_path.name}.png", samples["bev"][i], evaluation.bev_cfg,
+        candidates = _hybrid_candidates(backend, bev_cfg, log, samples, i)
+        paths.append(frame_figure(figures_dir / f"frame_{log_path.name}.png", samples["bev"][i], bev_cfg,
                                   output, samples["future"][i], title=f"{log_path.name} t={i * 0.5 + 2:.1f} s",
                                   candidates=candidates))
     return paths
