@@ -27,11 +27,18 @@ def logs(tmp_path_factory):
 
 
 def _outputs(bag: Path) -> dict[str, dict[int, np.ndarray]]:
-    """topic -> stamp -> the message's numbers (poses of a path, positions of a JointState)."""
-    out: dict[str, dict[int, np.ndarray]] = {t: {} for t in COMPARED}
+    """topic -> stamp -> the message's numbers (poses of a path, positions of a JointState); for /diagnostics:
+    plan stamp -> planner_node's per-frame report without its timings."""
+    out: dict[str, dict[int, np.ndarray]] = {t: {} for t in (*COMPARED, topics.DIAGNOSTICS_TOPIC.name)}
     with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
-        for connection, _t, raw in reader.messages([c for c in reader.connections if c.topic in COMPARED]):
+        for connection, _t, raw in reader.messages([c for c in reader.connections if c.topic in out]):
             msg = reader.deserialize(raw, connection.msgtype)
+            if connection.topic == topics.DIAGNOSTICS_TOPIC.name:
+                for status in msg.status:
+                    values = {kv.key: kv.value for kv in status.values if not kv.key.endswith("_ms")}
+                    if status.name == "vtt_ros/planner_node" and "plan_stamp_ns" in values:
+                        out[connection.topic][int(values["plan_stamp_ns"])] = values
+                continue
             stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
             if connection.topic == topics.TRAJECTORY.name:
                 values = np.array([[p.pose.position.x, p.pose.position.y, p.pose.orientation.z,
@@ -70,3 +77,5 @@ def test_two_runs_of_the_same_replay_are_identical(logs, mode):
         assert first[topic].keys() == second[topic].keys(), topic
         differing = [s for s in first[topic] if not np.array_equal(first[topic][s], second[topic][s])]
         assert differing == [], f"{topic}: {len(differing)} messages differ, first at stamp {differing[:1]}"
+    reports = topics.DIAGNOSTICS_TOPIC.name  # the planner's report of every frame is in the bag, and the same
+    assert first[reports].keys() == first[topics.TRAJECTORY.name].keys() and first[reports] == second[reports]

@@ -187,6 +187,7 @@ class Harness:
         self.commands: dict[int, Any] = {}
         self.cost_maps: dict[int, dict[int, Any]] = {}  # stamp -> step index -> OccupancyGrid
         self.plan_reports: dict[int, str | None] = {}  # plan stamp -> safe-stop reason or None (planner diagnostics)
+        self.diagnostics_received = 0  # /diagnostics messages this node's own subscription got (any node's)
         self.node.create_subscription(rclpy_class(topics.DIAGNOSTICS_TOPIC.msg_type), topics.DIAGNOSTICS_TOPIC.name,
                                       self._on_diagnostics, REPORT_QOS)
         # a deep queue: with frames in flight several plans can arrive between two spins (depth 1 would drop them)
@@ -211,6 +212,7 @@ class Harness:
         self.plan_received_ns.setdefault(stamp_ns, time.time_ns())
 
     def _on_diagnostics(self, msg: Any) -> None:
+        self.diagnostics_received += 1
         for status in diagnostics_to_health(msg):
             stamp = status.values.get("plan_stamp_ns")
             if status.name == PLANNER_STATUS and stamp is not None:
@@ -390,8 +392,13 @@ def check_no_loss(harness: Harness, result: ReplayResult, frames: int,
     """Every frame must have produced a recorded message on each ``per_frame`` topic (plan and BEV states; the
     command too in closed loop); raise ReplayLossError otherwise. The recorder's subscriptions are spun until
     they have caught up with what the harness's own subscriptions already saw."""
-    harness.spin_until(lambda: all(harness.recorder.counts[t] >= frames for t in per_frame), 5.0)
-    result.recorded = dict(harness.recorder.counts)
+    counts = harness.recorder.counts
+    harness.spin_until(lambda: all(counts[t] >= frames for t in per_frame), 5.0)
+    if topics.DIAGNOSTICS_TOPIC.name in counts:
+        # the bag gets every report the harness saw, the last frame's too (bounded: the recorder's queue is the
+        # standard depth 10, so a burst it missed must not hold every episode up)
+        harness.spin_until(lambda: counts[topics.DIAGNOSTICS_TOPIC.name] >= harness.diagnostics_received, 1.0)
+    result.recorded = dict(counts)
     missing = {t: frames - result.recorded[t] for t in per_frame if result.recorded[t] < frames}
     if missing:
         raise ReplayLossError(f"{frames} frames published but recorded fewer outputs: {missing}")
