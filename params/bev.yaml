@@ -23,7 +23,7 @@
       wheelbase_m: 2.8  # rear axle to front axle, m [0.5, 10.0]
     raster_rate_hz: 10.0  # BEV frames per second with trigger=timer, Hz (a change restarts the timer) [0.1, 100.0]
     trigger: "odometry"  # 'odometry': draw one frame for every new odometry stamp, once the perception and lights of that stamp are in (or sync_timeout_s passed, or the next odometry came); 'timer': draw the newest odometry at raster_rate_hz, to thin out odometry that comes faster than the planner needs (at matched rates a timer aliases: stamps that fall into one period are lost) (odometry | timer)
-    sync_timeout_s: 0.2  # trigger=odometry: wall time to wait for same-stamp perception before drawing without it, s [0.0, 5.0]
+    sync_timeout_s: 0.2  # trigger=odometry: wall time to wait for same-stamp perception before drawing without it (the first frame also waits this long for a stream not seen yet), s [0.0, 5.0]
     map_frame: "map"  # fixed frame every input must be in (REP 105); other frames are rejected
     base_frame: "base_link"  # ego frame (rear axle): odometry child frame and frame of the outputs
     max_odometry_age_s: 0.5  # no frame is drawn when the newest odometry is older than this (node clock), s [0.0, 60.0]

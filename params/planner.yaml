@@ -11,6 +11,7 @@
     vi_temperature: 1.0  # soft value iteration temperature (1 = as trained; lower: greedier plans) [0.05, 20.0]
     map_frame: "map"  # frame of the published trajectory and grids
     publish_cost_maps: true  # publish the 12 temporal cost maps, the aggregate and the route SVF (each only while it has a subscriber)
+    input_sync_timeout_s: 0.2  # wall time a BEV frame waits for the perception / traffic-light frame bev_node drew it from (they come on other topics, in any order) before it is planned with the newest one not after its stamp (warned), s [0.0, 60.0]
     input_queue_depth: 1  # BEV images queued: 1 = always plan on the newest (a planner slower than its input skips frames instead of falling ever further behind); a replay that publishes frames ahead sets more; a change resubscribes [1, 100]
     hybrid:
       weights:
