@@ -3,7 +3,9 @@
 Run: ``python -m vtt_ros.model_card --checkpoints out/train/vtt_default/best.pt out/train/vtn_default/best.pt
 ... --cache data/cache_fast --out vtt_ros/resources/MODEL_CARD.md`` (ROS-free; the cache holds the samples).
 ``--dagger-table out/dagger/eval/table.json [--dagger-notes NOTES.md]`` adds the closed-loop DAgger section
-(alone, without ``--checkpoints``, it only rewrites that section of an existing card).
+(alone, without ``--checkpoints``, it only rewrites that section of an existing card). ``--equal-budget
+out/equal_budget/equal_budget.json`` (re)writes the equal-budget Table I section and the JSON's ``equal_budget``
+rows of an existing card (``python -m vtt_ros.train_equal_budget``; nothing is re-evaluated).
 
 An entry point above both ``vtt_ros.train`` and ``vtt_ros.dagger`` (the card has a section of each), so neither
 package imports the other's reporting code.
@@ -188,9 +190,100 @@ def with_section(card_text: str, heading: str, section: str) -> str:
     return card_text[:start] + section + ("" if end < 0 else "\n" + card_text[end + 1:])
 
 
+EQUAL_BUDGET_HEADING = "## Equal-budget Table I"
+# the open-loop columns of an equal-budget row (vtt_ros.train_equal_budget), in the issue's order
+EQUAL_BUDGET_METRICS = ("ade_3s_m", "fde_3s_m", "ade_6s_m", "fde_6s_m", "crash_rate_3s_pct", "crash_rate_6s_pct",
+                        "offroad_rate_3s_pct", "offroad_rate_6s_pct", "svf_diff_pct")
+_EB_COLUMNS = [c for key in EQUAL_BUDGET_METRICS for c in OPEN_LOOP_COLUMNS if c[0] == key]  # (key, header, fmt)
+SPREAD = "half the range over seeds (for two seeds: the distance from the mean to either)"
+
+
+def mean_spread(values: list[float | None]) -> tuple[float, float] | None:
+    """(mean, half the range) of the non-null ``values``; None when there are none."""
+    present = [float(v) for v in values if v is not None]
+    if not present:
+        return None
+    return float(np.mean(present)), 0.5 * (max(present) - min(present))
+
+
+def equal_budget_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per model (in the rows' order): seeds, steps, epochs / minutes (mean, spread) and each metric's
+    (mean, spread) over its seeds (None for a metric no seed has, e.g. bc's svf_diff_pct)."""
+    by_model: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        by_model.setdefault(row["model"], []).append(row)
+    return {model: {"seeds": [r["seed"] for r in runs], "steps": sorted({int(r["steps"]) for r in runs}),
+                    **{k: mean_spread([r.get(k) for r in runs]) for k in ("epochs", "minutes", *EQUAL_BUDGET_METRICS)}}
+            for model, runs in by_model.items()}
+
+
+def _pm(value: tuple[float, float] | None, fmt: str = "{:.2f}") -> str | None:
+    return None if value is None else f"{fmt.format(value[0])} ± {fmt.format(value[1])}"
+
+
+def equal_budget_verdict(summary: dict[str, dict[str, Any]], reference: str = "vtt") -> str:
+    """Which model is best on FDE@6s (lowest mean), and where ``reference`` is not, by how much and whether the
+    gap is larger than the seed spread (the sum of both half-ranges)."""
+    scored = {m: s["fde_6s_m"] for m, s in summary.items() if s["fde_6s_m"] is not None}
+    if not scored:
+        return "No run has an FDE@6s."
+    best = min(scored, key=lambda m: scored[m][0])
+    text = f"Best on FDE@6s: **{best}** ({_pm(scored[best])} m)."
+    others = [m for m in scored if m != best]
+    if reference not in scored or not others:
+        return text
+    if best == reference:
+        runner = min(others, key=lambda m: scored[m][0])
+        gap, spread = scored[runner][0] - scored[best][0], scored[runner][1] + scored[best][1]
+        return text + (f" VTT leads the next best ({runner}, {_pm(scored[runner])} m) by {gap:.2f} m, "
+                       f"{'more' if gap > spread else 'no more'} than the seed spread ({spread:.2f} m).")
+    gap, spread = scored[reference][0] - scored[best][0], scored[reference][1] + scored[best][1]
+    return text + (f" **VTT is not the best at this budget**: its FDE@6s is {_pm(scored[reference])} m, "
+                   f"{gap:.2f} m ({100 * gap / scored[best][0]:.0f} %) above {best}'s; the gap is "
+                   + ("larger than the seed spread" if gap > spread else "within the seed spread")
+                   + f" ({spread:.2f} m).")
+
+
+def equal_budget_section(result: dict[str, Any], notes: str = "") -> str:
+    """The card section of an ``equal_budget.json`` (vtt_ros.train_equal_budget): per model mean ± spread."""
+    summary = equal_budget_summary(result["rows"])
+    header = ["model", "seeds", "steps", "batch", "epochs", "minutes / run", *(c[1] for c in _EB_COLUMNS)]
+    table = [[model, ", ".join(str(s) for s in info["seeds"]), ", ".join(str(s) for s in info["steps"]),
+              str(result.get("batch_size", "-")), _pm(info["epochs"]), _pm(info["minutes"], "{:.1f}"),
+              *(_pm(info[c[0]]) for c in _EB_COLUMNS)] for model, info in summary.items()]
+    steps = sorted({s for info in summary.values() for s in info["steps"]})
+    lines = [EQUAL_BUDGET_HEADING, "",
+             f"Every model trained on the same cache (data hash `{result.get('data_hash', '?')}`) for the same "
+             f"number of optimiser steps with batch {result.get('batch_size', '?')}, seeds "
+             f"{', '.join(str(s) for s in result.get('seeds', []))}; `{result.get('checkpoint', 'last.pt')}` "
+             f"(after exactly those steps) evaluated on the held-out `{result.get('split', 'test')}` maps "
+             f"(unperturbed samples). Cells: mean ± {SPREAD}. Minutes: training wall time of one run "
+             f"({result.get('parallel', 1)} runs side by side, one torch thread each).", "",
+             markdown_table(header, table, {}),
+             equal_budget_verdict(summary)]
+    if len(steps) > 1:
+        lines.append(f"**Not an equal budget:** the runs differ in steps ({', '.join(map(str, steps))}).")
+    if result.get("failed"):
+        lines.append("Failed runs (not in the table): " + ", ".join(
+            f"{f['model']} seed {f['seed']} ({f.get('stage', '?')})" for f in result["failed"]) + ".")
+    lines += ["", f"Command: `{result.get('command', '?')}`.", "", notes.strip(), ""]
+    return "\n".join(lines)
+
+
 def _epoch_one(meta: dict[str, Any]) -> float:
     history = meta.get("history", [])
     return float(history[0]["fde_6s_m"]) if history else float("nan")
+
+
+def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "") -> None:
+    """Replace (or append) the equal-budget section of the card ``out`` and its JSON's ``equal_budget`` rows
+    (``equal_budget_run``: the settings and failures of that run); no checkpoint is evaluated."""
+    out.write_text(with_section(out.read_text(), EQUAL_BUDGET_HEADING, equal_budget_section(result, notes)))
+    card_json = out.with_suffix(".json")
+    payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
+    payload["equal_budget"] = result["rows"]
+    payload["equal_budget_run"] = {k: v for k, v in result.items() if k != "rows"}
+    card_json.write_text(json.dumps(payload, indent=2))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -206,7 +299,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--closed-loop-notes", type=Path, help="Markdown under the closed-loop table")
     parser.add_argument("--closed-loop-dense", type=Path, help="metrics.json of the same planners on the "
                         "dense-traffic set: a second table and the card's closed_loop_dense rows")
+    parser.add_argument("--equal-budget", type=Path, help="equal_budget.json of `python -m "
+                        "vtt_ros.train_equal_budget`: (re)writes the card's equal_budget rows and section only")
+    parser.add_argument("--equal-budget-notes", type=Path, help="Markdown under the equal-budget table")
     args = parser.parse_args(argv)
+    if args.equal_budget is not None:
+        if args.checkpoints:
+            parser.error("--equal-budget only (re)writes its section of an existing card: run it without "
+                         "--checkpoints, after the card is written")
+        write_equal_budget(args.out, json.loads(args.equal_budget.read_text()),
+                           args.equal_budget_notes.read_text() if args.equal_budget_notes else "")
+        print(f"wrote the equal-budget section of {args.out}")
+        if args.closed_loop is None and args.dagger_table is None:
+            return 0
     if args.closed_loop is not None:
         rows = closed_loop_rows(json.loads(args.closed_loop.read_text()))
         dense = closed_loop_rows(json.loads(args.closed_loop_dense.read_text())) if args.closed_loop_dense else None

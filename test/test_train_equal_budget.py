@@ -1,0 +1,154 @@
+"""Equal-budget Table I tooling: tiny runs of two model kinds end to end, resume, a failed run, the card section."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from vtt_ros.model_card import EQUAL_BUDGET_HEADING, equal_budget_section, equal_budget_summary
+from vtt_ros.model_card import main as card_main
+from vtt_ros.train.checkpoint import read_checkpoint
+from vtt_ros.train_equal_budget import RESULT_FILE, run_state
+from vtt_ros.train_equal_budget import main as eb_main
+
+BAGS = Path(__file__).resolve().parents[1] / "bags"
+SPLITS = {"car_following": "train", "lane_change": "test", "signalised_left_turn": "val"}
+ROW_KEYS = {"model", "seed", "steps", "epochs", "minutes", "ade_3s_m", "fde_3s_m", "ade_6s_m", "fde_6s_m",
+            "crash_rate_3s_pct", "crash_rate_6s_pct", "offroad_rate_3s_pct", "offroad_rate_6s_pct", "svf_diff_pct"}
+STEPS = 3
+
+
+def _tiny_config(root: Path, kind: str) -> dict:
+    return {"model_preset": "tiny", "model_kind": kind,
+            "data": {"manifest": str(root / "bags" / "manifest.json"), "cache_dir": str(root / "cache"),
+                     "bev_preset": "fast", "augment_probability": 0.0},
+            "optim": {"batch_size": 16, "epochs": 6, "time_budget_s": 6000, "warmup_steps": 2},
+            "out_dir": str(root / "unused"), "num_threads": 2, "log_every": 1, "checkpoint_every": 500,
+            "val_batches": 1}
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    """vtt and bc, seeds 0 and 1, 3 steps each on the sample bags (one log per split); bc seed 1 fails: its
+    out_dir holds a corrupt last.pt (vtt-train refuses to resume from it)."""
+    root = tmp_path_factory.mktemp("eb")
+    shutil.copytree(BAGS, root / "bags")
+    manifest = json.loads((root / "bags" / "manifest.json").read_text())
+    for entry in manifest["logs"]:
+        entry["split"] = SPLITS[entry["log"]]
+    (root / "bags" / "manifest.json").write_text(json.dumps(manifest))
+    configs = root / "params"
+    configs.mkdir()
+    (configs / "train_default.yaml").write_text(yaml.safe_dump(_tiny_config(root, "vtt")))
+    (configs / "train_bc.yaml").write_text(yaml.safe_dump(_tiny_config(root, "bc")))
+    out = root / "out"
+    (out / "bc_s1").mkdir(parents=True)
+    (out / "bc_s1" / "last.pt").write_bytes(b"not a checkpoint")
+    argv = ["--steps", str(STEPS), "--models", "vtt", "bc", "--seeds", "0", "1", "--batch-size", "4",
+            "--parallel", "2", "--out", str(out), "--config-dir", str(configs), "--split", "test"]
+    code = eb_main(argv)
+    return {"root": root, "out": out, "argv": argv, "code": code,
+            "result": json.loads((out / RESULT_FILE).read_text())}
+
+
+def test_every_finished_run_is_a_row_of_the_schema_at_equal_steps(table):
+    rows = table["result"]["rows"]
+    assert sorted((r["model"], r["seed"]) for r in rows) == [("bc", 0), ("vtt", 0), ("vtt", 1)]
+    for row in rows:
+        assert set(row) == ROW_KEYS
+        assert row["steps"] == STEPS and row["minutes"] > 0
+        assert row["epochs"] == pytest.approx(STEPS / table["result"]["steps_per_epoch"], abs=0.01)
+        assert row["fde_6s_m"] > 0 and row["ade_3s_m"] <= row["ade_6s_m"] + 1e-9
+    by = {(r["model"], r["seed"]): r for r in rows}
+    assert by[("bc", 0)]["svf_diff_pct"] is None and by[("vtt", 0)]["svf_diff_pct"] is not None  # bc: no cost maps
+    assert by[("vtt", 0)]["fde_6s_m"] != by[("vtt", 1)]["fde_6s_m"]  # the seeds are different runs
+
+
+def test_each_run_trained_with_the_same_budget_and_its_own_seed(table):
+    out = table["out"]
+    weights = {}
+    for name in ("vtt_s0", "vtt_s1", "bc_s0"):
+        payload = read_checkpoint(out / name / "last.pt")
+        optim = payload["train_config"]["optim"]
+        assert payload["step"] == optim["max_steps"] == STEPS and optim["batch_size"] == 4
+        assert optim["time_budget_s"] is None and optim["epochs"] > STEPS / table["result"]["steps_per_epoch"]
+        assert payload["train_config"]["num_threads"] == 1 and payload["train_config"]["seed"] == int(name[-1])
+        assert payload["data_hash"] == table["result"]["data_hash"]
+        weights[name] = next(iter(payload["state_dict"].values()))
+    assert not torch.equal(weights["vtt_s0"], weights["vtt_s1"])
+
+
+def test_a_failed_run_is_reported_while_the_others_finish(table):
+    assert table["code"] == 1
+    (failed,) = table["result"]["failed"]
+    assert (failed["model"], failed["seed"], failed["stage"]) == ("bc", 1, "train")
+    assert failed["returncode"] != 0 and "vtt-train: error" in failed["error"]
+    assert len(table["result"]["rows"]) == 3
+
+
+def test_a_second_invocation_trains_nothing_again(table):
+    out = table["out"]
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("*_s*/last.pt")}
+    evals = {p: p.stat().st_mtime_ns for p in out.glob("*_s*/eval_test_last.json")}
+    assert len(evals) == 3
+    assert eb_main(table["argv"]) == 1  # bc seed 1 still refused
+    assert {p: p.stat().st_mtime_ns for p in out.glob("*_s*/last.pt")} == stamps
+    assert {p: p.stat().st_mtime_ns for p in out.glob("*_s*/eval_test_last.json")} == evals  # not re-evaluated
+    assert json.loads((out / RESULT_FILE).read_text())["rows"] == table["result"]["rows"]
+
+
+def test_run_state_resumes_a_shorter_run_and_refuses_a_longer_or_other_batch(table, tmp_path):
+    run = table["out"] / "vtt_s0"
+    assert run_state(run, STEPS, 4)[0] == "done"
+    assert run_state(run, STEPS + 5, 4) == ("resume", f"from step {STEPS}")
+    assert run_state(run, STEPS - 1, 4)[0] == "failed"
+    assert run_state(run, STEPS, 8)[0] == "failed"
+    assert run_state(tmp_path, STEPS, 4)[0] == "fresh"
+
+
+def test_the_card_gets_the_section_and_the_rows(table, tmp_path):
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# card\n\n## Other\n\ntext\n")
+    card.with_suffix(".json").write_text(json.dumps({"vtt": {"fde_6s_m": 1.0}}))
+    for _ in range(2):  # replaced, not appended twice
+        assert card_main(["--equal-budget", str(table["out"] / RESULT_FILE), "--out", str(card)]) == 0
+    text = card.read_text()
+    assert text.count(EQUAL_BUDGET_HEADING) == 1 and "## Other" in text and "| vtt | 0, 1 | 3 | 4 |" in text
+    payload = json.loads(card.with_suffix(".json").read_text())
+    assert payload["equal_budget"] == table["result"]["rows"] and payload["vtt"] == {"fde_6s_m": 1.0}
+    assert payload["equal_budget_run"]["failed"][0]["model"] == "bc"
+
+
+def _row(model: str, seed: int, fde_6s: float, svf: float | None = 1.0) -> dict:
+    return {"model": model, "seed": seed, "steps": 100, "epochs": 2.5, "minutes": 10.0 + seed, "ade_3s_m": 1.0,
+            "fde_3s_m": 2.0, "ade_6s_m": 3.0, "fde_6s_m": fde_6s, "crash_rate_3s_pct": 1.0,
+            "crash_rate_6s_pct": 2.0 * (seed + 1), "offroad_rate_3s_pct": 0.0, "offroad_rate_6s_pct": 0.5,
+            "svf_diff_pct": svf}
+
+
+def test_mean_and_half_range_come_from_the_rows_and_the_verdict_from_the_numbers():
+    rows = [_row("vtt", 0, 6.0), _row("vtt", 1, 7.0), _row("vtn", 0, 5.0), _row("vtn", 1, 5.4),
+            _row("bc", 0, 9.0, None), _row("bc", 1, 8.0, None)]
+    summary = equal_budget_summary(rows)
+    assert summary["vtt"]["fde_6s_m"] == pytest.approx((6.5, 0.5))
+    assert summary["vtn"]["fde_6s_m"] == pytest.approx((5.2, 0.2))
+    assert summary["vtt"]["crash_rate_6s_pct"] == pytest.approx((3.0, 1.0))
+    assert summary["bc"]["svf_diff_pct"] is None and summary["vtt"]["minutes"] == pytest.approx((10.5, 0.5))
+    text = equal_budget_section({"rows": rows, "batch_size": 16, "seeds": [0, 1], "steps": 100})
+    assert "| vtt | 0, 1 | 100 | 16 | 2.50 ± 0.00 | 10.5 ± 0.5 |" in text
+    assert "6.50 ± 0.50" in text and "5.20 ± 0.20" in text and "| bc |" in text
+    assert "Best on FDE@6s: **vtn** (5.20 ± 0.20 m)" in text
+    assert "VTT is not the best at this budget" in text and "1.30 m (25 %) above vtn's" in text
+    assert "larger than the seed spread (0.70 m)" in text
+    # VTT ahead, by less than the spread
+    close = [_row("vtt", 0, 5.0), _row("vtt", 1, 5.6), _row("vtn", 0, 5.2), _row("vtn", 1, 5.8)]
+    text = equal_budget_section({"rows": close})
+    assert "Best on FDE@6s: **vtt**" in text and "not the best" not in text
+    assert "by 0.20 m, no more than the seed spread (0.60 m)" in text
+    uneven = equal_budget_section({"rows": [_row("vtt", 0, 5.0), {**_row("vtn", 0, 5.0), "steps": 90}]})
+    assert "Not an equal budget" in uneven

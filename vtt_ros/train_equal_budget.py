@@ -1,0 +1,330 @@
+"""Table I at an equal budget (issue 14): VTT, VTN, P2T and BC on the same cache, the same optimiser steps and
+batch, several seeds each, evaluated on the held-out split.
+
+Run: ``python -m vtt_ros.train_equal_budget --steps 4000 --parallel 2 --out out/equal_budget`` (``--set KEY=VALUE``
+goes to every run, e.g. ``--set data.manifest=... --set data.cache_dir=...``), then
+``python -m vtt_ros.model_card --equal-budget out/equal_budget/equal_budget.json --out
+vtt_ros/resources/MODEL_CARD.md``.
+
+Each (model, seed) is one ``vtt-train`` subprocess (``params/train_<kind>.yaml``, ``train_default.yaml`` for vtt)
+with ``optim.max_steps=N``, ``optim.batch_size``, ``optim.epochs`` one more than N steps need (so max_steps
+decides), no time budget, its ``seed``, one torch thread, and out_dir ``OUT/<model>_s<seed>``; ``--parallel`` of
+them side by side. The cache is built once beforehand (every run must read the same data hash; parallel runs would
+otherwise race to build it). Resumable: a run whose ``last.pt`` holds N steps is not rerun, a shorter one resumes
+(vtt-train's own resume); its evaluation is kept next to it (``eval_<split>_<checkpoint>.json``).
+
+Evaluated checkpoint: ``last.pt`` by default, the weights after exactly N steps. ``best.pt`` is the best on the
+*val* split among the epoch ends, i.e. after a different number of steps per model (and picked with a split the
+other models' runs see differently): equal steps is the budget this table is about. ``--checkpoint best`` is there
+to compare.
+
+Writes ``OUT/equal_budget.json``: ``rows`` (one per finished run: model, seed, steps, epochs, minutes and the
+open-loop metrics; ``svf_diff_pct`` is null for a model without cost maps, bc), ``failed`` (model, seed, stage,
+error, log), and the command and settings. ``minutes`` is the run's training wall time (``train_seconds`` of the
+checkpoint: summed over resumes, validation included, process start-up and evaluation not). A failed run is
+reported and the others still finish; the exit status is 1 when any failed.
+
+An entry point next to ``vtt-train`` and the model card (it uses both; vtt_ros.train may import neither).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import shlex
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from vtt_ros.cli_format import HelpFormatter
+
+if TYPE_CHECKING:
+    from vtt_ros.train.config import TrainConfig
+
+MODELS = ("vtt", "vtn", "p2t", "bc")
+RESULT_FILE = "equal_budget.json"
+ERROR_TAIL_LINES = 25  # of a failed run's stderr, into the report
+
+
+@dataclass
+class Run:
+    """One (model, seed) of the table."""
+
+    model: str
+    seed: int
+    config: Path
+    overrides: list[str]
+    out_dir: Path
+    cfg: TrainConfig | None = None
+    state: str = "fresh"  # fresh | resume | done | failed
+    error: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return f"{self.model}_s{self.seed}"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser (imports nothing beyond argparse)."""
+    parser = argparse.ArgumentParser(prog="python -m vtt_ros.train_equal_budget", description=__doc__,
+                                     formatter_class=HelpFormatter)
+    parser.add_argument("--steps", type=int, required=True, help="optimiser steps of every run")
+    parser.add_argument("--models", nargs="+", default=list(MODELS), help="model kinds")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1], help="seeds of every model")
+    parser.add_argument("--batch-size", type=int, default=16, help="batch of every run")
+    parser.add_argument("--parallel", type=int, default=2, help="runs side by side (one torch thread each)")
+    parser.add_argument("--out", type=Path, required=True, help="OUT/<model>_s<seed> per run, OUT/equal_budget.json")
+    parser.add_argument("--config-dir", type=Path, default=Path("params"),
+                        help="where train_<kind>.yaml (train_default.yaml for vtt) are")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config entry of every run, e.g. --set data.cache_dir=data/cache_fast")
+    parser.add_argument("--split", default="test", help="cache split the checkpoints are evaluated on")
+    parser.add_argument("--checkpoint", choices=("last", "best"), default="last",
+                        help="evaluate last.pt (after exactly --steps) or best.pt (best on val at an epoch end)")
+    parser.add_argument("--nice", type=int, default=0, help="niceness of the training subprocesses")
+    return parser
+
+
+def config_path(config_dir: Path, model: str) -> Path:
+    """``train_<model>.yaml``, or ``train_default.yaml`` for vtt (the shipped model's config)."""
+    own = config_dir / f"train_{model}.yaml"
+    if own.is_file() or model != "vtt":
+        return own
+    return config_dir / "train_default.yaml"
+
+
+def run_overrides(common: list[str], model: str, seed: int, steps: int, batch_size: int, epochs: int,
+                  out_dir: Path) -> list[str]:
+    """The ``--set`` list of one run: the user's, then what makes the budget equal (those win)."""
+    return [*common, f"model_kind={model}", f"seed={seed}", f"optim.max_steps={steps}",
+            f"optim.batch_size={batch_size}", f"optim.epochs={epochs}", "optim.time_budget_s=null",
+            "num_threads=1", f"out_dir={out_dir}"]
+
+
+def load_config(path: Path, overrides: list[str]) -> TrainConfig:
+    import yaml
+
+    from vtt_ros.train.config import TrainConfig
+    from vtt_ros.train_cli import apply_overrides
+
+    values = yaml.safe_load(path.read_text()) or {}
+    return TrainConfig.from_dict(apply_overrides(values, overrides))
+
+
+def expected_hash(cfg: TrainConfig) -> str:
+    """The data hash vtt-train computes for ``cfg`` (manifest + cache settings)."""
+    from vtt_ros.train.cache import data_hash
+    from vtt_ros.train_cli import _settings
+
+    manifest = Path(cfg.data.manifest)
+    if not manifest.is_file():
+        raise FileNotFoundError(f"no manifest at {manifest}: generate logs first (vtt-data generate --out ...)")
+    return data_hash(manifest.read_text(), dataclasses.asdict(_settings(cfg)))
+
+
+def train_samples(cache_dir: Path, limit: int | None) -> int:
+    """Samples in the cache's train split (augmented copies included, as SampleDataset loads them)."""
+    from vtt_ros.train.cache import read_index
+
+    total = sum(e["samples"] for e in (read_index(cache_dir) or {}).get("logs", []) if e["split"] == "train")
+    return total if limit is None else min(total, limit)
+
+
+def epochs_for(steps: int, steps_per_epoch: int) -> int:
+    """Epochs to configure so that max_steps, not the epoch count, ends the run (one to spare)."""
+    return math.ceil(steps / max(1, steps_per_epoch)) + 1
+
+
+def run_state(out_dir: Path, steps: int, batch_size: int) -> tuple[str, str]:
+    """(fresh | resume | done | failed, why) of a run directory for a budget of ``steps``.
+
+    An unreadable last.pt or one of other data is left to vtt-train, which refuses it with its own message."""
+    from vtt_ros.train.checkpoint import CheckpointError, read_checkpoint
+
+    last = out_dir / "last.pt"
+    if not last.is_file():
+        return "fresh", ""
+    try:
+        payload = read_checkpoint(last)
+    except CheckpointError as err:
+        return "resume", str(err)
+    done = int(payload.get("step", 0))
+    batch = payload.get("train_config", {}).get("optim", {}).get("batch_size")
+    if batch is not None and batch != batch_size:
+        return "failed", f"{last} was trained with batch {batch}, not {batch_size}: use another --out"
+    if done > steps:
+        return "failed", f"{last} has {done} steps, more than the budget {steps}: use another --out"
+    return ("done", "") if done == steps else ("resume", f"from step {done}")
+
+
+def train_run(run: Run, nice: int) -> Run:
+    """One ``vtt-train`` subprocess; stdout to OUT/<run>/train.log, stderr (tqdm, errors) to train.err."""
+    run.out_dir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "vtt_ros.train_cli", "--config", str(run.config)]
+    for item in run.overrides:
+        cmd += ["--set", item]
+    if nice > 0:
+        cmd = ["nice", "-n", str(nice), *cmd]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    log, err = run.out_dir / "train.log", run.out_dir / "train.err"
+    with log.open("a") as out, err.open("a") as errors:
+        out.write(f"$ {shlex.join(cmd)}\n")
+        out.flush()
+        start = len(err.read_text()) if err.is_file() else 0
+        code = subprocess.run(cmd, stdout=out, stderr=errors, env=env, check=False).returncode
+    if code != 0:
+        run.state = "failed"
+        run.error = {"stage": "train", "returncode": code, "error": error_tail(err.read_text()[start:]),
+                     "log": str(err)}
+    else:
+        run.state = "done"
+    return run
+
+
+def error_tail(text: str) -> str:
+    """The last lines of a stderr, tqdm's carriage-return redraws folded into their last state."""
+    lines = [line.rsplit("\r", 1)[-1] for line in text.split("\n")]
+    return "\n".join([line for line in lines if line.strip()][-ERROR_TAIL_LINES:])
+
+
+def evaluate_run(run: Run, checkpoint: str, split: str, steps_per_epoch: int) -> dict[str, Any]:
+    """The table row of a finished run; the evaluation is cached next to the checkpoint."""
+    from vtt_ros.model_card import EQUAL_BUDGET_METRICS, evaluate_checkpoint
+    from vtt_ros.train.checkpoint import read_checkpoint
+
+    last = read_checkpoint(run.out_dir / "last.pt")
+    path = run.out_dir / f"{checkpoint}.pt"
+    payload = last if checkpoint == "last" else read_checkpoint(path)
+    cached = run.out_dir / f"eval_{split}_{checkpoint}.json"
+    key = {"step": payload["step"], "data_hash": payload["data_hash"], "checkpoint": str(path)}
+    previous = json.loads(cached.read_text()) if cached.is_file() else {}
+    if {k: previous.get(k) for k in key} == key:
+        metrics = previous["metrics"]
+    else:
+        metrics, _meta = evaluate_checkpoint(path, Path(run.cfg.data.cache_dir), split)
+        cached.write_text(json.dumps({**key, "metrics": metrics}, indent=2))
+    row = {"model": run.model, "seed": run.seed, "steps": int(payload["step"]),
+           "epochs": round(payload["step"] / steps_per_epoch, 2), "minutes": round(last["train_seconds"] / 60, 2)}
+    row.update({k: (float(metrics[k]) if metrics.get(k) is not None else None) for k in EQUAL_BUDGET_METRICS})
+    return row
+
+
+def plan_runs(args: argparse.Namespace) -> tuple[list[Run], dict[str, Any]]:
+    """Configs of every run, the cache built once, each run's state; the settings shared by all."""
+    from vtt_ros.train_cli import ensure_cache
+
+    runs = []
+    for model in args.models:
+        for seed in args.seeds:
+            out_dir = args.out / f"{model}_s{seed}"
+            runs.append(Run(model, seed, config_path(args.config_dir, model), [], out_dir))
+    hashes: dict[str, str] = {}
+    for run in runs:  # epochs unknown until the cache is there: parse once with a placeholder
+        try:
+            run.cfg = load_config(run.config, run_overrides(args.set, run.model, run.seed, args.steps,
+                                                            args.batch_size, 1, run.out_dir))
+            hashes[run.name] = expected_hash(run.cfg)
+        except (FileNotFoundError, ValueError) as err:
+            run.state, run.error = "failed", {"stage": "config", "error": str(err), "log": str(run.config)}
+    ok = [r for r in runs if r.state != "failed"]
+    if not ok:
+        return runs, {}
+    if len(set(hashes.values())) > 1 or len({r.cfg.data.cache_dir for r in ok}) > 1:
+        raise ValueError("the runs do not read the same data (data hash / cache_dir per run: "
+                         f"{ {r.name: (hashes[r.name], r.cfg.data.cache_dir) for r in ok} }); "
+                         "set the same data.* for all")
+    first = ok[0].cfg
+    data_hash = ensure_cache(first, rank=0)
+    per_epoch = math.ceil(train_samples(Path(first.data.cache_dir), first.data.train_limit) / args.batch_size)
+    epochs = epochs_for(args.steps, per_epoch)
+    for run in ok:
+        run.overrides = run_overrides(args.set, run.model, run.seed, args.steps, args.batch_size, epochs,
+                                      run.out_dir)
+        run.state, why = run_state(run.out_dir, args.steps, args.batch_size)
+        if run.state == "failed":
+            run.error = {"stage": "config", "error": why, "log": str(run.out_dir / "last.pt")}
+    shared = {"data_hash": data_hash, "cache_dir": first.data.cache_dir, "manifest": first.data.manifest,
+              "steps_per_epoch": per_epoch, "epochs_configured": epochs}
+    return runs, shared
+
+
+def train_all(runs: list[Run], parallel: int, nice: int) -> None:
+    """Train every run not done yet, ``parallel`` at a time, with a progress bar over runs."""
+    from tqdm import tqdm
+
+    todo = [r for r in runs if r.state in ("fresh", "resume")]
+    bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc="equal-budget runs", unit="run")
+    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool:
+        futures = {pool.submit(train_run, run, nice): run for run in todo}
+        for future in as_completed(futures):
+            run = future.result()
+            bar.set_postfix_str(f"{run.name} {run.state}")
+            bar.update(1)
+            if run.state == "failed":
+                tqdm.write(f"{run.name} failed (exit {run.error['returncode']}; {run.error['log']}):\n"
+                           f"{run.error['error']}", file=sys.stderr)
+    bar.close()
+
+
+def evaluate_all(runs: list[Run], checkpoint: str, split: str, steps_per_epoch: int) -> list[dict[str, Any]]:
+    from tqdm import tqdm
+
+    rows = []
+    for run in tqdm([r for r in runs if r.state == "done"], desc=f"evaluating on {split}", unit="run"):
+        try:
+            rows.append(evaluate_run(run, checkpoint, split, steps_per_epoch))
+        except (FileNotFoundError, ValueError, KeyError) as err:
+            run.state, run.error = "failed", {"stage": "eval", "error": str(err), "log": str(run.out_dir)}
+            print(f"{run.name}: evaluation failed: {err}", file=sys.stderr)
+    return rows
+
+
+def print_table(rows: list[dict[str, Any]], failed: list[dict[str, Any]]) -> None:
+    from vtt_ros.metrics.report import markdown_table
+    from vtt_ros.model_card import EQUAL_BUDGET_METRICS
+
+    header = ["model", "seed", "steps", "epochs", "minutes", *EQUAL_BUDGET_METRICS]
+    print(markdown_table(header, [[r[k] for k in header] for r in rows], {"seed": "{:d}", "steps": "{:d}"}))
+    for entry in failed:
+        print(f"FAILED {entry['model']} seed {entry['seed']} ({entry['stage']}): {entry['log']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    started = time.time()
+    try:
+        runs, shared = plan_runs(args)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"equal_budget: error: {err}", file=sys.stderr)
+        return 2
+    if shared:
+        import torch
+
+        torch.set_num_threads(max(1, args.parallel))  # evaluation runs after the training, on the same cores
+        train_all(runs, args.parallel, args.nice)
+        rows = evaluate_all(runs, args.checkpoint, args.split, shared["steps_per_epoch"])
+    else:
+        rows = []
+    failed = [{"model": r.model, "seed": r.seed, **r.error} for r in runs if r.state == "failed"]
+    result = {"command": shlex.join(["python", "-m", "vtt_ros.train_equal_budget", *argv]),
+              "steps": args.steps, "batch_size": args.batch_size, "models": args.models, "seeds": args.seeds,
+              "split": args.split, "checkpoint": f"{args.checkpoint}.pt", "parallel": args.parallel,
+              "overrides": args.set, **shared, "rows": rows, "failed": failed,
+              "wall_minutes_this_invocation": round((time.time() - started) / 60, 2)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / RESULT_FILE).write_text(json.dumps(result, indent=2))
+    print_table(rows, failed)
+    print(f"wrote {args.out / RESULT_FILE} ({len(rows)} runs, {len(failed)} failed)")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
