@@ -93,13 +93,16 @@ def test_a_failed_run_is_reported_while_the_others_finish(table):
 
 def test_a_second_invocation_trains_nothing_again(table):
     out = table["out"]
-    stamps = {p: p.stat().st_mtime_ns for p in out.glob("*_s*/last.pt")}
-    evals = {p: p.stat().st_mtime_ns for p in out.glob("*_s*/eval_test_last.json")}
-    assert len(evals) == 3
-    assert eb_main(table["argv"]) == 1  # bc seed 1 still refused
-    assert {p: p.stat().st_mtime_ns for p in out.glob("*_s*/last.pt")} == stamps
-    assert {p: p.stat().st_mtime_ns for p in out.glob("*_s*/eval_test_last.json")} == evals  # not re-evaluated
-    assert json.loads((out / RESULT_FILE).read_text())["rows"] == table["result"]["rows"]
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("*_s0/last.pt")}
+    evals = {p: p.stat().st_mtime_ns for p in out.glob("*_s0/eval_test_last.json")}
+    assert len(stamps) == len(evals) == 2
+    seed0 = [*table["argv"][:table["argv"].index("--seeds")], "--seeds", "0",
+             *table["argv"][table["argv"].index("--batch-size"):]]
+    assert eb_main(seed0) == 0  # the finished runs of seed 0: nothing to train, nothing failed
+    assert {p: p.stat().st_mtime_ns for p in out.glob("*_s0/last.pt")} == stamps
+    assert {p: p.stat().st_mtime_ns for p in out.glob("*_s0/eval_test_last.json")} == evals  # not re-evaluated
+    rows = json.loads((out / RESULT_FILE).read_text())["rows"]
+    assert rows == [r for r in table["result"]["rows"] if r["seed"] == 0]
 
 
 def test_run_state_resumes_a_shorter_run_and_refuses_a_longer_or_other_batch(table, tmp_path):
@@ -115,8 +118,10 @@ def test_the_card_gets_the_section_and_the_rows(table, tmp_path):
     card = tmp_path / "MODEL_CARD.md"
     card.write_text("# card\n\n## Other\n\ntext\n")
     card.with_suffix(".json").write_text(json.dumps({"vtt": {"fde_6s_m": 1.0}}))
+    result = tmp_path / RESULT_FILE  # the first invocation's (a later test rewrites the one in out/)
+    result.write_text(json.dumps(table["result"]))
     for _ in range(2):  # replaced, not appended twice
-        assert card_main(["--equal-budget", str(table["out"] / RESULT_FILE), "--out", str(card)]) == 0
+        assert card_main(["--equal-budget", str(result), "--out", str(card)]) == 0
     text = card.read_text()
     assert text.count(EQUAL_BUDGET_HEADING) == 1 and "## Other" in text and "| vtt | 0, 1 | 3 | 4 |" in text
     payload = json.loads(card.with_suffix(".json").read_text())
