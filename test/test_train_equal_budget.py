@@ -67,6 +67,8 @@ def test_every_finished_run_is_a_row_of_the_schema_at_equal_steps(table):
     by = {(r["model"], r["seed"]): r for r in rows}
     assert by[("bc", 0)]["svf_diff_pct"] is None and by[("vtt", 0)]["svf_diff_pct"] is not None  # bc: no cost maps
     assert by[("vtt", 0)]["fde_6s_m"] != by[("vtt", 1)]["fde_6s_m"]  # the seeds are different runs
+    curve = table["result"]["val_curves"]["vtt_s0"]  # validated once: the run stopped inside its first epoch
+    assert [p["step"] for p in curve] == [STEPS] and curve[0]["fde_6s_m"] > 0
 
 
 def test_each_run_trained_with_the_same_budget_and_its_own_seed(table):
@@ -155,5 +157,9 @@ def test_mean_and_half_range_come_from_the_rows_and_the_verdict_from_the_numbers
     text = equal_budget_section({"rows": close})
     assert "Best on FDE@6s: **vtt**" in text and "not the best" not in text
     assert "by 0.20 m, no more than the seed spread (0.60 m)" in text
+    curves = {"vtt_s0": [{"step": 50, "fde_6s_m": 9.0}, {"step": 100, "fde_6s_m": 7.0}],
+              "vtt_s1": [{"step": 50, "fde_6s_m": 8.0}, {"step": 100, "fde_6s_m": 6.0}]}
+    text = equal_budget_section({"rows": rows, "val_curves": curves})
+    assert "- vtt: 8.50 @ 50, 6.50 @ 100" in text and "- vtn:" not in text  # vtn has no curve here
     uneven = equal_budget_section({"rows": [_row("vtt", 0, 5.0), {**_row("vtn", 0, 5.0), "steps": 90}]})
     assert "Not an equal budget" in uneven

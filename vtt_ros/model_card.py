@@ -194,6 +194,18 @@ EQUAL_BUDGET_HEADING = "## Equal-budget Table I"
 # the open-loop columns of an equal-budget row (vtt_ros.train_equal_budget), in the issue's order
 EQUAL_BUDGET_METRICS = ("ade_3s_m", "fde_3s_m", "ade_6s_m", "fde_6s_m", "crash_rate_3s_pct", "crash_rate_6s_pct",
                         "offroad_rate_3s_pct", "offroad_rate_6s_pct", "svf_diff_pct")
+def val_curve_lines(result: dict[str, Any]) -> list[str]:
+    """One Markdown bullet per model: its validation FDE@6s by step, the mean over the seeds that reached it."""
+    by_model: dict[str, dict[int, list[float]]] = {}
+    for row in result["rows"]:
+        curve = result.get("val_curves", {}).get(f"{row['model']}_s{row['seed']}", [])
+        for point in curve:
+            if point.get("fde_6s_m") is not None:
+                by_model.setdefault(row["model"], {}).setdefault(int(point["step"]), []).append(point["fde_6s_m"])
+    return [f"- {model}: " + ", ".join(f"{np.mean(v):.2f} @ {step}" for step, v in sorted(points.items()))
+            for model, points in by_model.items()]
+
+
 _EB_COLUMNS = [c for key in EQUAL_BUDGET_METRICS for c in OPEN_LOOP_COLUMNS if c[0] == key]  # (key, header, fmt)
 SPREAD = "half the range over seeds (for two seeds: the distance from the mean to either)"
 
@@ -263,6 +275,10 @@ def equal_budget_section(result: dict[str, Any], notes: str = "") -> str:
              equal_budget_verdict(summary)]
     if len(steps) > 1:
         lines.append(f"**Not an equal budget:** the runs differ in steps ({', '.join(map(str, steps))}).")
+    curves = val_curve_lines(result)
+    if curves:
+        lines += ["", "Validation FDE@6s (m, mean over seeds) at the epoch ends and the last step, to tell a model "
+                  "still improving at this budget from a converged one:", "", *curves]
     if result.get("failed"):
         lines.append("Failed runs (not in the table): " + ", ".join(
             f"{f['model']} seed {f['seed']} ({f.get('stage', '?')})" for f in result["failed"]) + ".")

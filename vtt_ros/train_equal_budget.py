@@ -14,15 +14,17 @@ otherwise race to build it). Resumable: a run whose ``last.pt`` holds N steps is
 (vtt-train's own resume); its evaluation is kept next to it (``eval_<split>_<checkpoint>.json``).
 
 Evaluated checkpoint: ``last.pt`` by default, the weights after exactly N steps. ``best.pt`` is the best on the
-*val* split among the epoch ends, i.e. after a different number of steps per model (and picked with a split the
-other models' runs see differently): equal steps is the budget this table is about. ``--checkpoint best`` is there
-to compare.
+*val* split among the validations (each epoch end and the last step), i.e. after a step count that differs from
+model to model and seed to seed: equal steps is the budget this table is about. ``--checkpoint best`` is there to
+compare.
 
 Writes ``OUT/equal_budget.json``: ``rows`` (one per finished run: model, seed, steps, epochs, minutes and the
 open-loop metrics; ``svf_diff_pct`` is null for a model without cost maps, bc), ``failed`` (model, seed, stage,
-error, log), and the command and settings. ``minutes`` is the run's training wall time (``train_seconds`` of the
-checkpoint: summed over resumes, validation included, process start-up and evaluation not). A failed run is
-reported and the others still finish; the exit status is 1 when any failed.
+error, log), ``val_curves`` (per run: validation FDE@6s and loss at each epoch end and the last step, to tell a
+model still improving at N steps from a converged one), and the command and settings. ``minutes`` is the run's
+training wall time (``train_seconds`` of the checkpoint: summed over resumes, validation included, process
+start-up and evaluation not). A failed run is reported and the others still finish; the exit status is 1 when
+any failed.
 
 An entry point next to ``vtt-train`` and the model card (it uses both; vtt_ros.train may import neither).
 """
@@ -194,8 +196,10 @@ def error_tail(text: str) -> str:
     return "\n".join([line for line in lines if line.strip()][-ERROR_TAIL_LINES:])
 
 
-def evaluate_run(run: Run, checkpoint: str, split: str, steps_per_epoch: int) -> dict[str, Any]:
-    """The table row of a finished run; the evaluation is cached next to the checkpoint."""
+def evaluate_run(run: Run, checkpoint: str, split: str,
+                 steps_per_epoch: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The table row of a finished run and its validation curve ({step, fde_6s_m, val_loss} at each epoch end
+    and at the last step); the evaluation is cached next to the checkpoint."""
     from vtt_ros.model_card import EQUAL_BUDGET_METRICS, evaluate_checkpoint
     from vtt_ros.train.checkpoint import read_checkpoint
 
@@ -213,7 +217,9 @@ def evaluate_run(run: Run, checkpoint: str, split: str, steps_per_epoch: int) ->
     row = {"model": run.model, "seed": run.seed, "steps": int(payload["step"]),
            "epochs": round(payload["step"] / steps_per_epoch, 2), "minutes": round(last["train_seconds"] / 60, 2)}
     row.update({k: (float(metrics[k]) if metrics.get(k) is not None else None) for k in EQUAL_BUDGET_METRICS})
-    return row
+    curve = [{"step": h["step"], "fde_6s_m": h.get("fde_6s_m"), "val_loss": h.get("val_loss")}
+             for h in last.get("history", [])]
+    return row, curve
 
 
 def plan_runs(args: argparse.Namespace) -> tuple[list[Run], dict[str, Any]]:
@@ -273,17 +279,20 @@ def train_all(runs: list[Run], parallel: int, nice: int) -> None:
     bar.close()
 
 
-def evaluate_all(runs: list[Run], checkpoint: str, split: str, steps_per_epoch: int) -> list[dict[str, Any]]:
+def evaluate_all(runs: list[Run], checkpoint: str, split: str,
+                 steps_per_epoch: int) -> tuple[list[dict[str, Any]], dict[str, list[dict[str, Any]]]]:
+    """Rows of the finished runs, and their validation curves by run name."""
     from tqdm import tqdm
 
-    rows = []
+    rows, curves = [], {}
     for run in tqdm([r for r in runs if r.state == "done"], desc=f"evaluating on {split}", unit="run"):
         try:
-            rows.append(evaluate_run(run, checkpoint, split, steps_per_epoch))
+            row, curves[run.name] = evaluate_run(run, checkpoint, split, steps_per_epoch)
+            rows.append(row)
         except (FileNotFoundError, ValueError, KeyError) as err:
             run.state, run.error = "failed", {"stage": "eval", "error": str(err), "log": str(run.out_dir)}
             print(f"{run.name}: evaluation failed: {err}", file=sys.stderr)
-    return rows
+    return rows, curves
 
 
 def print_table(rows: list[dict[str, Any]], failed: list[dict[str, Any]]) -> None:
@@ -310,14 +319,14 @@ def main(argv: list[str] | None = None) -> int:
 
         torch.set_num_threads(max(1, args.parallel))  # evaluation runs after the training, on the same cores
         train_all(runs, args.parallel, args.nice)
-        rows = evaluate_all(runs, args.checkpoint, args.split, shared["steps_per_epoch"])
+        rows, curves = evaluate_all(runs, args.checkpoint, args.split, shared["steps_per_epoch"])
     else:
-        rows = []
+        rows, curves = [], {}
     failed = [{"model": r.model, "seed": r.seed, **r.error} for r in runs if r.state == "failed"]
     result = {"command": shlex.join(["python", "-m", "vtt_ros.train_equal_budget", *argv]),
               "steps": args.steps, "batch_size": args.batch_size, "models": args.models, "seeds": args.seeds,
               "split": args.split, "checkpoint": f"{args.checkpoint}.pt", "parallel": args.parallel,
-              "overrides": args.set, **shared, "rows": rows, "failed": failed,
+              "overrides": args.set, **shared, "rows": rows, "failed": failed, "val_curves": curves,
               "wall_minutes_this_invocation": round((time.time() - started) / 60, 2)}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / RESULT_FILE).write_text(json.dumps(result, indent=2))
