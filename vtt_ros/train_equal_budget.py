@@ -166,8 +166,9 @@ def run_state(out_dir: Path, steps: int, batch_size: int) -> tuple[str, str]:
     return ("done", "") if done == steps else ("resume", f"from step {done}")
 
 
-def train_run(run: Run, nice: int) -> Run:
-    """One ``vtt-train`` subprocess; stdout to OUT/<run>/train.log, stderr (tqdm, errors) to train.err."""
+def train_run(run: Run, nice: int, steps: int, batch_size: int) -> Run:
+    """One ``vtt-train`` subprocess; stdout to OUT/<run>/train.log, stderr (tqdm, errors) to train.err. Done when
+    it exits 0 with ``last.pt`` at ``steps``."""
     run.out_dir.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "vtt_ros.train_cli", "--config", str(run.config)]
     for item in run.overrides:
@@ -179,14 +180,17 @@ def train_run(run: Run, nice: int) -> Run:
     with log.open("a") as out, err.open("a") as errors:
         out.write(f"$ {shlex.join(cmd)}\n")
         out.flush()
-        start = len(err.read_text()) if err.is_file() else 0
+        start = err.stat().st_size
         code = subprocess.run(cmd, stdout=out, stderr=errors, env=env, check=False).returncode
     if code != 0:
-        run.state = "failed"
-        run.error = {"stage": "train", "returncode": code, "error": error_tail(err.read_text()[start:]),
-                     "log": str(err)}
-    else:
-        run.state = "done"
+        tail = error_tail(err.read_bytes()[start:].decode(errors="replace"))
+        run.state, run.error = "failed", {"stage": "train", "returncode": code, "error": tail, "log": str(err)}
+        return run
+    state, why = run_state(run.out_dir, steps, batch_size)
+    run.state = "done" if state == "done" else "failed"
+    if state != "done":
+        run.error = {"stage": "train", "returncode": code, "log": str(err),
+                     "error": f"vtt-train exited 0 without {steps} steps in last.pt ({state} {why})"}
     return run
 
 
@@ -261,14 +265,14 @@ def plan_runs(args: argparse.Namespace) -> tuple[list[Run], dict[str, Any]]:
     return runs, shared
 
 
-def train_all(runs: list[Run], parallel: int, nice: int) -> None:
+def train_all(runs: list[Run], parallel: int, nice: int, steps: int, batch_size: int) -> None:
     """Train every run not done yet, ``parallel`` at a time, with a progress bar over runs."""
     from tqdm import tqdm
 
     todo = [r for r in runs if r.state in ("fresh", "resume")]
     bar = tqdm(total=len(runs), initial=len(runs) - len(todo), desc="equal-budget runs", unit="run")
     with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool:
-        futures = {pool.submit(train_run, run, nice): run for run in todo}
+        futures = {pool.submit(train_run, run, nice, steps, batch_size): run for run in todo}
         for future in as_completed(futures):
             run = future.result()
             bar.set_postfix_str(f"{run.name} {run.state}")
@@ -309,19 +313,25 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
     started = time.time()
+    from vtt_ros.logs.reader import LogError
+
     try:
         runs, shared = plan_runs(args)
-    except (FileNotFoundError, ValueError) as err:
+    except (FileNotFoundError, ValueError, LogError) as err:
         print(f"equal_budget: error: {err}", file=sys.stderr)
         return 2
+    rows: list[dict[str, Any]] = []
+    curves: dict[str, list[dict[str, Any]]] = {}
     if shared:
         import torch
 
-        torch.set_num_threads(max(1, args.parallel))  # evaluation runs after the training, on the same cores
-        train_all(runs, args.parallel, args.nice)
-        rows, curves = evaluate_all(runs, args.checkpoint, args.split, shared["steps_per_epoch"])
-    else:
-        rows, curves = [], {}
+        train_all(runs, args.parallel, args.nice, args.steps, args.batch_size)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(max(1, args.parallel))  # the evaluation has the cores the runs had
+        try:
+            rows, curves = evaluate_all(runs, args.checkpoint, args.split, shared["steps_per_epoch"])
+        finally:
+            torch.set_num_threads(threads)
     failed = [{"model": r.model, "seed": r.seed, **r.error} for r in runs if r.state == "failed"]
     result = {"command": shlex.join(["python", "-m", "vtt_ros.train_equal_budget", *argv]),
               "steps": args.steps, "batch_size": args.batch_size, "models": args.models, "seeds": args.seeds,
