@@ -161,5 +161,7 @@ def test_mean_and_half_range_come_from_the_rows_and_the_verdict_from_the_numbers
               "vtt_s1": [{"step": 50, "fde_6s_m": 8.0}, {"step": 100, "fde_6s_m": 6.0}]}
     text = equal_budget_section({"rows": rows, "val_curves": curves})
     assert "- vtt: 8.50 @ 50, 6.50 @ 100" in text and "- vtn:" not in text  # vtn has no curve here
+    single = equal_budget_section({"rows": [_row("vtt", 0, 6.0), _row("vtn", 0, 5.0), _row("vtn", 1, 5.2)]})
+    assert "with one seed of vtt no seed spread to compare with" in single
     uneven = equal_budget_section({"rows": [_row("vtt", 0, 5.0), {**_row("vtn", 0, 5.0), "steps": 90}]})
     assert "Not an equal budget" in uneven

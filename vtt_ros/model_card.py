@@ -248,12 +248,21 @@ def equal_budget_verdict(summary: dict[str, dict[str, Any]], reference: str = "v
         runner = min(others, key=lambda m: scored[m][0])
         gap, spread = scored[runner][0] - scored[best][0], scored[runner][1] + scored[best][1]
         return text + (f" VTT leads the next best ({runner}, {_pm(scored[runner])} m) by {gap:.2f} m, "
-                       f"{'more' if gap > spread else 'no more'} than the seed spread ({spread:.2f} m).")
+                       + _against_spread(gap, spread, summary, (best, runner), "more than", "no more than")
+                       + ".")
     gap, spread = scored[reference][0] - scored[best][0], scored[reference][1] + scored[best][1]
     return text + (f" **VTT is not the best at this budget**: its FDE@6s is {_pm(scored[reference])} m, "
                    f"{gap:.2f} m ({100 * gap / scored[best][0]:.0f} %) above {best}'s; the gap is "
-                   + ("larger than the seed spread" if gap > spread else "within the seed spread")
-                   + f" ({spread:.2f} m).")
+                   + _against_spread(gap, spread, summary, (best, reference), "larger than", "within") + ".")
+
+
+def _against_spread(gap: float, spread: float, summary: dict[str, dict[str, Any]], models: tuple[str, str],
+                    larger: str, within: str) -> str:
+    """'<larger|within> the seed spread (x m)', or that there is none to compare with (a model of one seed)."""
+    if min(len(summary[m]["seeds"]) for m in models) < 2:
+        return "with one seed of " + " / ".join(m for m in models if len(summary[m]["seeds"]) < 2) + \
+            " no seed spread to compare with"
+    return f"{larger if gap > spread else within} the seed spread ({spread:.2f} m)"
 
 
 def equal_budget_section(result: dict[str, Any], notes: str = "") -> str:
