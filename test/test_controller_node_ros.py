@@ -157,7 +157,7 @@ def test_malformed_inputs_do_not_crash_and_bad_paths_brake(running):
     assert proc.poll() is None
     assert harness.latest().accel_mps2 == pytest.approx(-BRAKE_MPS2)
     recovered = False
-    for _ in range(20):  # rclpy needs a while to convert 100k poses; then fresh plans are tracked again
+    for _ in range(60):  # rclpy needs a while to convert 100k poses (seconds under load); then fresh plans are tracked
         harness.drive(0.3)
         recovered = harness.latest().accel_mps2 > -1.0
         if recovered:

@@ -36,6 +36,7 @@ from msg_adapters.diagnostics import ERROR, Health, diagnostics_to_health
 from vtt_ros import examples, topics
 from vtt_ros.harness.play import index_bag
 from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+from vtt_ros.nodes.stack import STOP_TIMEOUT_S as SUPERVISOR_STOP_S
 from vtt_ros.scene import EgoState
 
 F = ma.RclpyFactory()
@@ -370,7 +371,7 @@ def isolated_stack(tmp_path_factory):
         yield proc, harness, log_path
     finally:
         harness.close()
-        stop(proc)
+        stop(proc, SUPERVISOR_STOP_S + 10.0)  # the supervisor's own kill of a hung node comes first: no orphans
         log.close()
 
 
@@ -389,8 +390,9 @@ def test_isolated_stack_respawns_a_killed_planner_and_brakes_meanwhile(isolated_
     latency_s, _brake = brake_latency_s(harness, fault_s)
     assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
     # the new process is up in < 0.5 s; its first plan comes once Python and rclpy have loaded (~2.5 s on 2
-    # loaded cores with this backend), so the bound here is looser than the 3 s for the process
-    assert harness.wait_for(lambda: any(t > fault_s + respawned_s for t, _ in harness.plans), 10.0)
+    # loaded cores with this backend, 10 s and more when CI shares the machine), so the bound here is looser
+    assert harness.wait_for(lambda: any(t > fault_s + respawned_s for t, _ in harness.plans), 30.0), \
+        f"no plan from the respawned planner within 30 s; log:\n{log_path.read_text()[-3000:]}"
     assert recovery_s(harness, fault_s + respawned_s) <= RECOVERY_S
     assert _node_pid(proc.pid, "controller_node") == controller_pid  # never taken down
     assert proc.poll() is None
@@ -405,7 +407,7 @@ def test_isolated_stack_respawns_a_killed_controller_and_ctrl_c_stops_everything
     assert harness.wait_for(lambda: _node_pid(proc.pid, "controller_node") not in (None, old_pid), 3.0)
     assert harness.wait_for(lambda: any(c.received_s > killed_s + 0.5 for c in harness.commands), 30.0)
     children = child_pids(proc.pid)
-    assert stop(proc) == 0
+    assert stop(proc, SUPERVISOR_STOP_S + 10.0) == 0
     assert not any(FsPath(f"/proc/{pid}").exists() and "zombie" not in FsPath(f"/proc/{pid}/status").read_text()
                    for pid in children)
 

@@ -39,6 +39,8 @@ CONTROLLER = "controller_node"
 MAX_RESPAWN_DELAY_S = 4.0  # the backoff stops doubling here
 RESPAWN_RESET_S = 30.0  # a node up this long has its restart count and delay reset
 
+STOP_TIMEOUT_S = 10.0  # Ctrl-C: how long the nodes get to stop before the supervisor kills them
+
 
 def params_dir() -> Path:
     """share/vtt_ros/params of an installed package (colcon or pip), else the checkout's params/."""
@@ -215,7 +217,7 @@ class Supervisor:
             self._start(child)
         return None
 
-    def stop(self, timeout_s: float = 10.0) -> int:
+    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> int:
         """SIGINT to every running node (the controller last: it brakes while the others go), wait, kill the
         ones that hang. Returns the exit code of a node that was given up on, else 0."""
         running = [c.proc for c in sorted(self.children.values(), key=lambda c: c.name == CONTROLLER)
@@ -232,7 +234,7 @@ class Supervisor:
         return next((c.gave_up_code for c in self.children.values() if c.gave_up_code), 0)
 
 
-def run_isolated(names: list[str], rcl_args: list[str], stop_timeout_s: float = 10.0,
+def run_isolated(names: list[str], rcl_args: list[str], stop_timeout_s: float = STOP_TIMEOUT_S,
                  policy: RespawnPolicy | None = None) -> int:
     """Start one ``python -m vtt_ros.nodes.<name>`` per node with the same ROS arguments; supervise them."""
     from vtt_ros.dds import confine_this_process
