@@ -380,6 +380,8 @@ def test_isolated_stack_respawns_a_killed_planner_and_brakes_meanwhile(isolated_
     old_pid = _node_pid(proc.pid, "planner_node")
     controller_pid = _node_pid(proc.pid, "controller_node")
     assert old_pid and controller_pid
+    # the fixture saw the controller track; the harness's own plan subscription may match a little later
+    assert harness.wait_for(lambda: len(harness.plans) >= 5, 20.0), "the harness received no plans"
     harness.spin(0.5)
     fault_s = time.monotonic()
     os.kill(old_pid, signal.SIGKILL)

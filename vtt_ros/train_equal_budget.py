@@ -219,7 +219,7 @@ def evaluate_run(run: Run, checkpoint: str, split: str,
         metrics, _meta = evaluate_checkpoint(path, Path(run.cfg.data.cache_dir), split)
         cached.write_text(json.dumps({**key, "metrics": metrics}, indent=2))
     row = {"model": run.model, "seed": run.seed, "steps": int(payload["step"]),
-           "epochs": round(payload["step"] / steps_per_epoch, 2), "minutes": round(last["train_seconds"] / 60, 2)}
+           "epochs": round(payload["step"] / steps_per_epoch, 2), "minutes": round(last["train_seconds"] / 60, 3)}
     row.update({k: (float(metrics[k]) if metrics.get(k) is not None else None) for k in EQUAL_BUDGET_METRICS})
     curve = [{"step": h["step"], "fde_6s_m": h.get("fde_6s_m"), "val_loss": h.get("val_loss")}
              for h in last.get("history", [])]
