@@ -72,7 +72,14 @@ def bev_from_image(msg: Any) -> tuple[int, np.ndarray]:
 
 
 INPUT_STREAMS = ("perception", "lights")  # the stamped inputs a BEV frame is drawn from
-INPUT_STAMP_NAMES = tuple(f"{stream}_stamp_{part}" for stream in INPUT_STREAMS for part in ("sec", "nanosec"))
+
+
+def _stamp_names(stream: str) -> tuple[str, str]:
+    """The two JointState names of a stream's stamp (seconds, nanoseconds)."""
+    return f"{stream}_stamp_sec", f"{stream}_stamp_nanosec"
+
+
+INPUT_STAMP_NAMES = tuple(name for stream in INPUT_STREAMS for name in _stamp_names(stream))
 
 
 def states_to_msg(values: np.ndarray, pose: EgoPose, stamp_ns: int, factory: MessageFactory,
@@ -91,7 +98,7 @@ def states_to_msg(values: np.ndarray, pose: EgoPose, stamp_ns: int, factory: Mes
     if unknown:
         raise AdapterError(f"input stamps of unknown streams {sorted(unknown)} (known: {list(INPUT_STREAMS)})")
     drawn = [stream for stream in INPUT_STREAMS if stream in stamps]
-    extra_names = [f"{stream}_stamp_{part}" for stream in drawn for part in ("sec", "nanosec")]
+    extra_names = [name for stream in drawn for name in _stamp_names(stream)]
     extra_values = [v for stream in drawn for v in divmod(int(stamps[stream]), NS_PER_S)]
     position = np.concatenate([np.asarray(values, dtype=np.float64), [pose.x_m, pose.y_m, pose.yaw_rad],
                                np.asarray(extra_values, dtype=np.float64)])
@@ -106,7 +113,7 @@ def input_stamps_from_msg(msg: Any) -> dict[str, int]:
     values = np.asarray(msg.position, dtype=np.float64)
     stamps = {}
     for stream in INPUT_STREAMS:
-        sec_name, nanosec_name = f"{stream}_stamp_sec", f"{stream}_stamp_nanosec"
+        sec_name, nanosec_name = _stamp_names(stream)
         if sec_name in received and nanosec_name in received and len(received) == len(values):
             sec, nanosec = values[received.index(sec_name)], values[received.index(nanosec_name)]
             if np.isfinite(sec) and np.isfinite(nanosec) and sec >= 0 and 0 <= nanosec < NS_PER_S:
