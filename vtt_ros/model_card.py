@@ -194,6 +194,8 @@ EQUAL_BUDGET_HEADING = "## Equal-budget Table I"
 # the open-loop columns of an equal-budget row (vtt_ros.train_equal_budget), in the issue's order
 EQUAL_BUDGET_METRICS = ("ade_3s_m", "fde_3s_m", "ade_6s_m", "fde_6s_m", "crash_rate_3s_pct", "crash_rate_6s_pct",
                         "offroad_rate_3s_pct", "offroad_rate_6s_pct", "svf_diff_pct")
+
+
 def val_curve_lines(result: dict[str, Any]) -> list[str]:
     """One Markdown bullet per model: its validation FDE@6s by step, the mean over the seeds that reached it."""
     by_model: dict[str, dict[int, list[float]]] = {}
