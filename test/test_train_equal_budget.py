@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import pytest
 import torch
 import yaml
+from sample_bags import split_sample_bags
 
 from vtt_ros.model_card import EQUAL_BUDGET_HEADING, equal_budget_section, equal_budget_summary
 from vtt_ros.model_card import main as card_main
@@ -16,7 +16,6 @@ from vtt_ros.train.checkpoint import read_checkpoint
 from vtt_ros.train_equal_budget import RESULT_FILE, run_state
 from vtt_ros.train_equal_budget import main as eb_main
 
-BAGS = Path(__file__).resolve().parents[1] / "bags"
 SPLITS = {"car_following": "train", "lane_change": "test", "signalised_left_turn": "val"}
 ROW_KEYS = {"model", "seed", "steps", "epochs", "minutes", "ade_3s_m", "fde_3s_m", "ade_6s_m", "fde_6s_m",
             "crash_rate_3s_pct", "crash_rate_6s_pct", "offroad_rate_3s_pct", "offroad_rate_6s_pct", "svf_diff_pct"}
@@ -37,11 +36,7 @@ def table(tmp_path_factory):
     """vtt and bc, seeds 0 and 1, 3 steps each on the sample bags (one log per split); bc seed 1 fails: its
     out_dir holds a corrupt last.pt (vtt-train refuses to resume from it)."""
     root = tmp_path_factory.mktemp("eb")
-    shutil.copytree(BAGS, root / "bags")
-    manifest = json.loads((root / "bags" / "manifest.json").read_text())
-    for entry in manifest["logs"]:
-        entry["split"] = SPLITS[entry["log"]]
-    (root / "bags" / "manifest.json").write_text(json.dumps(manifest))
+    split_sample_bags(root, SPLITS)
     configs = root / "params"
     configs.mkdir()
     (configs / "train_default.yaml").write_text(yaml.safe_dump(_tiny_config(root, "vtt")))

@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
+from sample_bags import split_sample_bags
 
 from vtt_ros.train.checkpoint import CheckpointError, export_checkpoint, load_model, read_checkpoint
 from vtt_ros.train_cli import main
 
-BAGS = Path(__file__).resolve().parents[1] / "bags"
 SPLITS = {"car_following": "train", "lane_change": "train", "signalised_left_turn": "val"}
 
 
@@ -23,11 +22,7 @@ SPLITS = {"car_following": "train", "lane_change": "train", "signalised_left_tur
 def data_root(tmp_path_factory):
     """The sample bags with a train/val split (they are all 'test' in bags/manifest.json)."""
     root = tmp_path_factory.mktemp("data")
-    shutil.copytree(BAGS, root / "bags")
-    manifest = json.loads((root / "bags" / "manifest.json").read_text())
-    for entry in manifest["logs"]:
-        entry["split"] = SPLITS[entry["log"]]
-    (root / "bags" / "manifest.json").write_text(json.dumps(manifest))
+    split_sample_bags(root, SPLITS)
     return root
 
 

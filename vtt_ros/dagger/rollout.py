@@ -37,7 +37,7 @@ from vtt_ros.sim.sumo_env import SimError
 from vtt_ros.units import NS_PER_S
 
 SIM_STEP_NS = NS_PER_S // 10  # the harness's step
-# the controller of a rollout, as the harness's replay runs it (runner.REPLAY_CONTROLLER_PARAMS): no wall-time
+# the controller of a rollout, as the harness's replay runs it (runner.REPLAY_PARAMS): no wall-time
 # limit on a solve (max_iter still bounds it), which under load would cut solves short (brakes): a rollout is
 # then the same on any machine load, in any process or Ray task
 ROLLOUT_MPC = MpcConfig(time_limit_s=0.0)

@@ -54,18 +54,17 @@ from vtt_ros.scene import EgoState, ObjectsFrame, Route, TrafficLightsFrame, Tra
 from vtt_ros.units import NS_PER_S
 
 SIM_STEP_NS = NS_PER_S // 10
-# controller_node in replays: one command per plan at the plan's stamp, no wall-time limit on a solve
 PLANNER_STATUS = "vtt_ros/planner_node"  # planner_node's DiagnosticStatus name
 ROUTE_DONE_M = ClosedLoopConfig.route_end_tolerance_m  # the route is done this close to its end
 ROUTE_DONE_LATERAL_M = ClosedLoopConfig.route_lateral_m  # ... with the rear axle this close to the route
 REPORT_QOS = QoSProfile(depth=100)  # volatile like /diagnostics itself, deep enough for pipelined frames
 REPORT_WAIT_S = 5.0  # the planner's per-frame report follows its plan at once; this only bounds a lost one
-REPLAY_CONTROLLER_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0",
-                            # the harness waits for every frame (a lost one fails loudly): no starvation stops
-                            "liveness.frame_deadline_s": "0.0",
-                            # planner_node waits for the perception a frame was drawn from however loaded the
-                            # machine is (only a lost message would cost this wait)
-                            "input_sync_timeout_s": "20.0"}
+# every node of the stack in replays (each takes the ones it declares): controller_node one command per plan at
+# the plan's stamp with no wall-time limit on a solve; the harness waits for every frame (a lost one fails
+# loudly), so no starvation stops; planner_node waits for the perception a frame was drawn from however loaded
+# the machine is (only a lost message would cost this wait)
+REPLAY_PARAMS = {"lockstep": "true", "solver.time_limit_s": "0.0", "liveness.frame_deadline_s": "0.0",
+                 "input_sync_timeout_s": "20.0"}
 RECORD_QOS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COST_TOPICS = [t.name for t in topics.GRIDS]
 # topic -> (msgtype, QoS) of every stack output the harness records
@@ -140,7 +139,7 @@ class StackProcess:
         for params_file in options.params_files:
             args += ["--params-file", params_file]
         params = {"use_sim_time": "true", "trigger": "odometry", "backend": options.backend,
-                  "num_threads": str(options.num_threads), **REPLAY_CONTROLLER_PARAMS, **options.extra_params}
+                  "num_threads": str(options.num_threads), **REPLAY_PARAMS, **options.extra_params}
         if options.checkpoint:
             params["checkpoint"] = options.checkpoint
         if options.input_queue_depth is not None:

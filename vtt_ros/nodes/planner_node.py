@@ -208,12 +208,12 @@ class PlannerNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.backend_error = ""
         self.pipeline: PlanningPipeline | None = None
-        self._configure(make_backend_safely=True)
-        self.images: dict[int, Image] = {}
-        self.states: dict[int, JointState] = {}
         # perception / light frames by stamp, and the BEV frames waiting for the ones they were drawn from
         self.sync = InputSync(self.param("input_sync_timeout_s"), OBJECTS_BUFFER, PAIR_BUFFER)
         self.sync_timer: Any = None
+        self._configure(make_backend_safely=True)
+        self.images: dict[int, Image] = {}
+        self.states: dict[int, JointState] = {}
         self.lane_map: Any = None  # the newest LaneMap: one object per map message (the planner caches by it)
         self.route: Any = None
         self.plans_published = 0
@@ -292,8 +292,7 @@ class PlannerNode(Node):
 
     def _configure(self, make_backend_safely: bool) -> None:
         values = table_values(self, PARAMETERS)
-        if hasattr(self, "sync"):
-            self.sync.timeout_s = values["input_sync_timeout_s"]
+        self.sync.timeout_s = values["input_sync_timeout_s"]
         backend = self._pending_backend or (self.pipeline.backend if self.pipeline else None)
         self._pending_backend = None
         if backend is None and make_backend_safely:
