@@ -85,6 +85,40 @@ def test_footprint_targets_cover_the_box_and_follow_the_trajectory():
     assert gone[-1].sum() == 0  # 240 m ahead: off the map
 
 
+def _footprint_every_cell(wp: np.ndarray, grid: GridGeometry, length_m: float, width_m: float,
+                          rear_overhang_m: float, s: int = 3) -> np.ndarray:
+    """Reference: every sample point of the whole grid against every box (what the windowed version skips)."""
+    off = (np.arange(s) + 0.5) / s
+    rows_f = (np.arange(grid.height)[:, None] + off).reshape(-1)
+    cols_f = (np.arange(grid.width)[:, None] + off).reshape(-1)
+    x_m = (grid.ego_row + 0.5 - rows_f * grid.stride_px) * grid.resolution_m
+    y_m = (grid.ego_col + 0.5 - cols_f * grid.stride_px) * grid.resolution_m
+    centre = length_m / 2 - rear_overhang_m
+    cx, cy = wp[:, 0] + centre * np.cos(wp[:, 2]), wp[:, 1] + centre * np.sin(wp[:, 2])
+    cos, sin = np.cos(wp[:, 2])[:, None, None], np.sin(wp[:, 2])[:, None, None]
+    dx, dy = x_m[None, :, None] - cx[:, None, None], y_m[None, None, :] - cy[:, None, None]
+    lon, lat = dx * cos + dy * sin, dy * cos - dx * sin
+    covered = ((np.abs(lon) <= length_m / 2) & (np.abs(lat) <= width_m / 2))
+    covered = covered.reshape(len(wp), grid.height, s, grid.width, s).any(axis=(2, 4))
+    rows, cols = grid.ego_to_cell(cx, cy)
+    for t in np.flatnonzero(grid.inside(rows, cols)):
+        covered[t, rows[t], cols[t]] = True
+    return covered.astype(np.float32)
+
+
+def test_footprint_targets_equal_testing_every_cell():
+    """The windowed footprint is the whole-grid one, bit for bit: boxes anywhere, at the edges and off the grid."""
+    rng = np.random.default_rng(3)
+    grid = CFG.cost_grid
+    for _ in range(300):
+        wp = np.zeros((12, 4))
+        wp[:, 0], wp[:, 1] = rng.uniform(-80, 120, 12), rng.uniform(-70, 70, 12)
+        wp[:, 2] = rng.uniform(-4, 4, 12)
+        length_m, width_m = rng.uniform(2, 12), rng.uniform(1, 3)
+        np.testing.assert_array_equal(footprint_targets(wp, grid, length_m, width_m, 1.0),
+                                      _footprint_every_cell(wp, grid, length_m, width_m, 1.0))
+
+
 def test_build_targets_keys_shapes_and_validation():
     out = build_targets(straight(8.0), 8.0, CFG)
     shapes = {k: v.shape for k, v in out.items()}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 from pathlib import Path
 
@@ -48,6 +49,30 @@ def test_cache_is_reused_while_the_hash_matches(cache):
     from vtt_ros.train.cache import data_hash
 
     assert data_hash((BAGS / "manifest.json").read_text(), dataclasses.asdict(changed)) != index["data_hash"]
+
+
+def test_a_split_is_memory_mapped_equal_to_its_logs_and_rebuilt_when_the_index_changes(cache, tmp_path):
+    from vtt_ros.train.cache import load_samples
+
+    out, index, _ = cache
+    copy = tmp_path / "cache"
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns("splits"))
+    split = index["logs"][0]["split"]
+    data = load_split(copy, split)
+    logs = [load_samples(copy / e["file"]) for e in index["logs"] if e["split"] == split]
+    assert isinstance(data["bev"], np.memmap) and not data["bev"].flags.writeable
+    for key in data:
+        np.testing.assert_array_equal(data[key], np.concatenate([log[key] for log in logs]))
+    store = copy / "splits" / split / "bev.npy"
+    written = store.stat().st_mtime_ns
+    load_split(copy, split)
+    assert store.stat().st_mtime_ns == written  # reused
+    # the index changes (a rebuild, an aggregation): the store is rewritten from the logs it names now
+    index_file = copy / "index.json"
+    changed = json.loads(index_file.read_text())
+    changed["logs"] = [e for e in changed["logs"] if e["split"] == split][:1]
+    index_file.write_text(json.dumps(changed))
+    assert len(load_split(copy, split)["bev"]) == len(logs[0]["bev"])
 
 
 def test_perturbed_samples_carry_feasible_recoveries(cache):

@@ -148,15 +148,16 @@ def test_training_with_the_speed_limit_inputs_records_them(data_root):
     assert cfg.state_dim == 8 and bev.speed_limit_channel
     # the cache holds both: its speed-limit state is the lane's (13.89 m/s in the sample bags, well within 40)
     data = SampleDataset(data_root / "cache_limits", "val", cfg)
-    assert data.bev.shape[1] == 13 and data.states.shape[1] == 8
+    assert data.bev(0).shape[0] == 13 and data.states.shape[1] == 8
     assert 0.0 < float(data.states[:, -1].max()) <= 40.0
     # a legacy model reads its own inputs from that cache, picked by name
     legacy = ModelConfig.from_bev_config(bev_preset("fast"), "tiny")
     old = SampleDataset(data_root / "cache_limits", "val", legacy)
-    assert old.bev.shape[1] == 12 and old.states.shape[1] == 7
+    assert old.bev(0).shape[0] == 12 and old.states.shape[1] == 7
     np.testing.assert_array_equal(old.states, data.states[:, :7])
     keep = [i for i, name in enumerate(limits.channel_names) if name != "speed_limits"]
-    np.testing.assert_array_equal(old.bev, data.bev[:, keep])
+    everything = np.arange(len(data))
+    np.testing.assert_array_equal(old.bev(everything), data.bev(everything)[:, keep])
     from vtt_ros.planning.evaluate import cached_eval_frames  # the runtime comparison reads the cache likewise
 
     frames = cached_eval_frames(data_root / "cache_limits", legacy, 3)

@@ -42,15 +42,15 @@ def evaluate_checkpoint(path: Path, cache: Path, split: str) -> tuple[dict[str, 
     with torch.inference_mode():
         for start in range(0, len(keep), BATCH):
             idx = keep[start:start + BATCH]
-            out = model(torch.from_numpy(data.bev[idx]), torch.from_numpy(data.states[idx]))
+            out = model(torch.from_numpy(data.bev(idx)), torch.from_numpy(data.states[idx]))
             preds.append(out.waypoints.numpy())
             if out.cost_maps is not None:
                 costs.append(out.cost_maps.numpy())
     expert = data.targets["expert_waypoints"][keep]
     occ = unpack_occupancy(data.future_occ[keep], bev_cfg.width_px)
-    metrics = open_loop_metrics(np.concatenate(preds), expert, data.bev[keep], occ, bev_cfg, model_cfg.dt_s,
+    metrics = open_loop_metrics(np.concatenate(preds), expert, data.bev(keep), occ, bev_cfg, model_cfg.dt_s,
                                 np.concatenate(costs) if costs else None,
-                                data.targets["cost_targets"][keep] if costs else None)
+                                data.cost_targets(keep) if costs else None)
     return metrics, meta
 
 

@@ -6,6 +6,7 @@ current sample (REP 103, rear axle; the current pose is (0, 0, 0) with speed ``s
 - ``grid_path``: the expert's cell sequence on the VI grid as (cell, action) pairs for the policy NLL.
 - ``footprint_targets``: the expert's future vehicle box per step on the cost-map grid (focal-loss target).
 - ``expert_controls``: (accel, curvature) that reproduce the expert's states under ``bicycle.rollout``.
+- ``path_targets`` / ``cost_targets``: the small entries / the cost maps.
 - ``build_targets``: all of the above as the batch entries ``compute_losses`` expects (one sample, no batch axis).
 """
 
@@ -75,7 +76,11 @@ def grid_path(expert_xy_m: np.ndarray, grid: GridGeometry, horizon: int,
 def footprint_targets(expert_waypoints: np.ndarray, grid: GridGeometry, length_m: float, width_m: float,
                       rear_overhang_m: float, supersample: int = 3) -> np.ndarray:
     """float32 ``[T, H, W]``: 1 where the expert's box at step t covers any of ``supersample^2`` sample points of
-    a cell (and always the cell holding the box centre), else 0."""
+    a cell (and always the cell holding the box centre), else 0.
+
+    Only the cells within the box's circumscribed circle (plus one cell) are tested: the same points and the same
+    arithmetic as testing every cell, at a fraction of the cost (the whole grid took 15 ms a sample, the cost of
+    building a large training set's targets)."""
     expert_waypoints = np.asarray(expert_waypoints, dtype=np.float64)
     assert expert_waypoints.ndim == 2 and expert_waypoints.shape[1] >= 3, expert_waypoints.shape
     n_steps = expert_waypoints.shape[0]
@@ -88,12 +93,23 @@ def footprint_targets(expert_waypoints: np.ndarray, grid: GridGeometry, length_m
     x, y, yaw = expert_waypoints[:, 0], expert_waypoints[:, 1], expert_waypoints[:, 2]
     centre = length_m / 2.0 - rear_overhang_m
     cx, cy = x + centre * np.cos(yaw), y + centre * np.sin(yaw)
-    cos, sin = np.cos(yaw)[:, None, None], np.sin(yaw)[:, None, None]
-    dx = x_m[None, :, None] - cx[:, None, None]
-    dy = y_m[None, None, :] - cy[:, None, None]
-    lon, lat = dx * cos + dy * sin, dy * cos - dx * sin
-    covered = (np.abs(lon) <= length_m / 2.0) & (np.abs(lat) <= width_m / 2.0)  # [T, H*s, W*s]
-    covered = covered.reshape(n_steps, grid.height, supersample, grid.width, supersample).any(axis=(2, 4))
+    covered = np.zeros((n_steps, grid.height, grid.width), dtype=bool)
+    cell_m = grid.stride_px * grid.resolution_m
+    reach_cells = np.hypot(length_m, width_m) / 2.0 / cell_m + 1.0
+    centre_rows = (grid.ego_row + 0.5 - cx / grid.resolution_m) / grid.stride_px  # fractional, [T]
+    centre_cols = (grid.ego_col + 0.5 - cy / grid.resolution_m) / grid.stride_px
+    for t in range(n_steps):
+        r0, r1 = (int(np.clip(np.floor(centre_rows[t] + d * reach_cells), 0, grid.height)) for d in (-1, 1))
+        c0, c1 = (int(np.clip(np.floor(centre_cols[t] + d * reach_cells), 0, grid.width)) for d in (-1, 1))
+        r1, c1 = min(r1 + 1, grid.height), min(c1 + 1, grid.width)
+        if r0 >= r1 or c0 >= c1:
+            continue  # the box is off the grid
+        cos, sin = np.cos(yaw[t]), np.sin(yaw[t])
+        dx = x_m[r0 * supersample:r1 * supersample, None] - cx[t]
+        dy = y_m[None, c0 * supersample:c1 * supersample] - cy[t]
+        lon, lat = dx * cos + dy * sin, dy * cos - dx * sin
+        inside = (np.abs(lon) <= length_m / 2.0) & (np.abs(lat) <= width_m / 2.0)
+        covered[t, r0:r1, c0:c1] = inside.reshape(r1 - r0, supersample, c1 - c0, supersample).any(axis=(1, 3))
     rows, cols = grid.ego_to_cell(cx, cy)
     for t in np.flatnonzero(grid.inside(rows, cols)):
         covered[t, rows[t], cols[t]] = True
@@ -117,11 +133,10 @@ def expert_controls(expert_waypoints: np.ndarray, speed0_mps: float, dt_s: float
                      np.clip(curvature, -max_curvature_1pm, max_curvature_1pm)], axis=-1).astype(np.float32)
 
 
-def build_targets(expert_waypoints: np.ndarray, speed0_mps: float, cfg: ModelConfig,
-                  stop_speed_mps: float = 0.5) -> dict[str, np.ndarray]:
-    """Per-sample target entries of a training batch (stack them along a new axis 0 to batch):
-    ``expert_waypoints [T, 4]``, ``expert_controls [T, 2]``, ``grid_cells [K, 2]``, ``grid_actions [K]``,
-    ``grid_valid [K]``, ``cost_targets [T, hc, wc]``. The grid path ends with STAY when the expert's last speed
+def path_targets(expert_waypoints: np.ndarray, speed0_mps: float, cfg: ModelConfig,
+                 stop_speed_mps: float = 0.5) -> dict[str, np.ndarray]:
+    """The small per-sample targets: ``expert_waypoints [T, 4]``, ``expert_controls [T, 2]``, ``grid_cells
+    [K, 2]``, ``grid_actions [K]``, ``grid_valid [K]``. The grid path ends with STAY when the expert's last speed
     is below ``stop_speed_mps``."""
     expert_waypoints = np.asarray(expert_waypoints, dtype=np.float32)
     assert expert_waypoints.shape == (cfg.num_waypoints, 4), expert_waypoints.shape
@@ -134,6 +149,19 @@ def build_targets(expert_waypoints: np.ndarray, speed0_mps: float, cfg: ModelCon
         "grid_cells": cells,
         "grid_actions": actions,
         "grid_valid": valid,
-        "cost_targets": footprint_targets(expert_waypoints, cfg.cost_grid, cfg.vehicle_length_m,
-                                          cfg.vehicle_width_m, cfg.rear_overhang_m),
     }
+
+
+def cost_targets(expert_waypoints: np.ndarray, cfg: ModelConfig) -> np.ndarray:
+    """float32 ``[T, hc, wc]``: the expert's future footprint on the cost-map grid (the focal-loss target)."""
+    return footprint_targets(expert_waypoints, cfg.cost_grid, cfg.vehicle_length_m, cfg.vehicle_width_m,
+                             cfg.rear_overhang_m)
+
+
+def build_targets(expert_waypoints: np.ndarray, speed0_mps: float, cfg: ModelConfig,
+                  stop_speed_mps: float = 0.5) -> dict[str, np.ndarray]:
+    """Per-sample target entries of a training batch (stack them along a new axis 0 to batch): those of
+    ``path_targets`` plus ``cost_targets [T, hc, wc]``."""
+    targets = path_targets(expert_waypoints, speed0_mps, cfg, stop_speed_mps)
+    targets["cost_targets"] = cost_targets(targets["expert_waypoints"], cfg)
+    return targets

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -76,13 +78,68 @@ def cache_input_names(index: dict[str, Any]) -> tuple[list[str], list[str]]:
     return channels, list(settings.get("state_names") or LEGACY_STATE_NAMES)
 
 
+SPLITS_DIR = "splits"  # uncompressed, memory-mappable copies of each split, rebuilt when the data hash changes
+
+
+def _index_fingerprint(cache_dir: Path) -> str:
+    """sha256 of ``index.json``: a store is stale once the index changed (a rebuild, a DAgger aggregation)."""
+    return hashlib.sha256((Path(cache_dir) / INDEX_FILE).read_bytes()).hexdigest()
+
+
+def _split_logs(cache_dir: Path, index: dict[str, Any], split: str) -> list[Path]:
+    return [Path(cache_dir) / e["file"] for e in index["logs"] if e["split"] == split and e["samples"] > 0]
+
+
+def _write_split_store(cache_dir: Path, index: dict[str, Any], split: str, store: Path) -> None:
+    """Stream every log of ``split`` into one ``.npy`` per key under ``store`` (one log in memory at a time).
+
+    Written into a private directory and renamed into place, so that concurrent runs never read a half-written
+    store (the loser of a race drops its copy)."""
+    files = _split_logs(cache_dir, index, split)
+    first = load_samples(files[0])
+    counts = [e["samples"] for e in index["logs"] if e["split"] == split and e["samples"] > 0]
+    tmp = store.parent / f".{store.name}.{os.getpid()}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    arrays = {key: np.lib.format.open_memmap(tmp / f"{key}.npy", mode="w+", dtype=value.dtype,
+                                             shape=(sum(counts), *value.shape[1:]))
+              for key, value in first.items()}
+    start = 0
+    for path in files:
+        part = first if path == files[0] else load_samples(path)
+        n = len(part["bev"])
+        for key, array in arrays.items():
+            array[start:start + n] = part[key]
+        start += n
+    if start != sum(counts):
+        shutil.rmtree(tmp)
+        raise ValueError(f"the cache in {cache_dir} holds {start} '{split}' samples, its index says {sum(counts)}: "
+                         "rebuild it (delete the directory)")
+    for array in arrays.values():
+        array.flush()
+    (tmp / "meta.json").write_text(json.dumps({"index_sha256": _index_fingerprint(cache_dir), "samples": start}))
+    try:
+        tmp.replace(store)
+    except OSError:  # another run put its store in place first: same data, keep that one
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def load_split(cache_dir: Path, split: str) -> dict[str, np.ndarray]:
-    """Concatenate every log of ``split`` (``train`` / ``val`` / ``test``) into one dict of arrays."""
+    """Every log of ``split`` (``train`` / ``val`` / ``test``) as one dict of read-only memory-mapped arrays.
+
+    The first call writes an uncompressed copy of the split (``splits/<split>/<key>.npy``); later calls, and
+    runs side by side, map it: the arrays live in the shared page cache, not in each process (the 10 h set's
+    train split is about 15 GB)."""
     index = read_index(cache_dir)
     if index is None:
         raise FileNotFoundError(f"no sample cache in {cache_dir} (build it with `vtt-dataset build`)")
-    parts = [load_samples(Path(cache_dir) / e["file"]) for e in index["logs"] if e["split"] == split
-             and e["samples"] > 0]
-    if not parts:
+    if not _split_logs(cache_dir, index, split):
         raise ValueError(f"the cache in {cache_dir} has no '{split}' samples")
-    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    store = Path(cache_dir) / SPLITS_DIR / split
+    meta = store / "meta.json"
+    if not meta.is_file() or json.loads(meta.read_text()).get("index_sha256") != _index_fingerprint(cache_dir):
+        shutil.rmtree(store, ignore_errors=True)
+        store.parent.mkdir(parents=True, exist_ok=True)
+        _write_split_store(Path(cache_dir), index, split, store)
+    return {key: np.load(store / f"{key}.npy", mmap_mode="r") for key in SAMPLE_KEYS
+            if (store / f"{key}.npy").is_file()}
