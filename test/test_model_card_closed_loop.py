@@ -59,3 +59,49 @@ def test_a_dense_traffic_run_adds_a_second_table_and_its_own_rows(tmp_path):
         < text.index("| hybrid | 61.5 |")
     payload = json.loads(card.with_suffix(".json").read_text())
     assert payload["closed_loop_dense"][0]["ds_pct"] == 61.5 and payload["closed_loop"][0]["ds_pct"] == 80.0
+
+
+def _model_run(ds_all: float, ds_turn: float, collided_turn: bool) -> dict:
+    """A vtt-replay metrics.json of one learned planner: routes a (cruise) and b (cruise + left turn)."""
+    a = {**_episode("a", 0), "scenario_types": ["cruise"]}
+    b = {**_episode("b", 1 if collided_turn else 0), "scenario_types": ["cruise", "left_turn"]}
+    return {"vtt": {"overall": {"driving_score_pct": ds_all, "route_completion_pct": 90.0,
+                                "free_road_speed_pct": 93.0},
+                    "per_scenario": {"cruise": {"driving_score_pct": ds_all, "route_completion_pct": 90.0},
+                                     "left_turn": {"driving_score_pct": ds_turn, "route_completion_pct": 70.0}},
+                    "episodes": [a, b]},
+            "failed_episodes": []}
+
+
+def test_per_model_rows_count_collisions_within_each_scenario_type(tmp_path):
+    from vtt_ros.model_card import CLOSED_LOOP_MODELS_HEADING, closed_loop_model_rows
+
+    rows = {(r["model"], r["scenario"]): r for r in closed_loop_model_rows(
+        {"vtt": _model_run(80.0, 60.0, True), "p2t": _model_run(70.0, 65.0, False)})}
+    assert rows[("vtt", "left_turn")]["collision_rate_pct"] == 100.0  # its one left-turn route collided
+    assert rows[("vtt", "cruise")]["collision_rate_pct"] == 50.0 and rows[("vtt", "all")]["episodes"] == 2
+    assert rows[("p2t", "left_turn")]["collision_rate_pct"] == 0.0 and rows[("p2t", "left_turn")]["ds_pct"] == 65.0
+    assert rows[("vtt", "left_turn")]["rc_pct"] == 70.0
+    card, vtt, p2t = tmp_path / "MODEL_CARD.md", tmp_path / "vtt.json", tmp_path / "p2t.json"
+    card.write_text("# card\n")
+    vtt.write_text(json.dumps(_model_run(80.0, 60.0, True)))
+    p2t.write_text(json.dumps(_model_run(70.0, 65.0, False)))
+    for _ in range(2):
+        assert main(["--out", str(card), "--closed-loop-models", f"vtt={vtt}", f"p2t={p2t}"]) == 0
+    text = card.read_text()
+    assert text.count(CLOSED_LOOP_MODELS_HEADING) == 1 and "| vtt | 80.0 | 80.0 | 60.0 |" in text
+    saved = json.loads(card.with_suffix(".json").read_text())["closed_loop_models"]
+    assert {(r["model"], r["scenario"]) for r in saved} == set(rows)
+
+
+def test_a_per_model_run_with_several_planners_or_a_missing_file_is_refused(tmp_path, capsys):
+    two = tmp_path / "two.json"
+    two.write_text(json.dumps(METRICS))
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# card\n")
+    with pytest.raises(SystemExit):
+        main(["--out", str(card), "--closed-loop-models", f"vtt={two}"])
+    assert "one learned planner per model" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--out", str(card), "--closed-loop-models", f"vtt={tmp_path / 'nope.json'}"])
+    assert "MODEL=METRICS_JSON" in capsys.readouterr().err

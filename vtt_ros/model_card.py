@@ -190,6 +190,78 @@ def with_section(card_text: str, heading: str, section: str) -> str:
     return card_text[:start] + section + ("" if end < 0 else "\n" + card_text[end + 1:])
 
 
+CLOSED_LOOP_MODELS_HEADING = "## Closed loop per model (the paper's Fig. 7)"
+
+
+def closed_loop_model_rows(runs: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """``runs``: model name -> the metrics.json of a ``vtt-replay --checkpoint`` run of that model (one learned
+    planner in it). Rows {model, planner, scenario, episodes, ds_pct, rc_pct, collision_rate_pct (routes with
+    any collision), free_road_speed_pct}, one per model and scenario type, plus scenario ``all``."""
+    rows = []
+    for model, metrics in runs.items():
+        planners = [p for p, r in metrics.items() if isinstance(r, dict) and "overall" in r]
+        if len(planners) != 1:
+            raise ValueError(f"the closed-loop run of {model} holds the planners {planners}: give one run of one "
+                             "learned planner per model (vtt-replay --checkpoint C --planners vtt)")
+        result = metrics[planners[0]]
+        groups = {"all": (result["overall"], result.get("episodes", []))}
+        for scenario, values in result.get("per_scenario", {}).items():
+            groups[scenario] = (values, [e for e in result.get("episodes", [])
+                                         if scenario in e.get("scenario_types", [])])
+        for scenario, (values, episodes) in groups.items():
+            collided = sum(1 for e in episodes if sum(e["collisions"].values()) > 0)
+            rows.append({"model": model, "planner": planners[0], "scenario": scenario,
+                         "episodes": len(episodes), "ds_pct": values["driving_score_pct"],
+                         "rc_pct": values["route_completion_pct"],
+                         "collision_rate_pct": 100.0 * collided / len(episodes) if episodes else None,
+                         "free_road_speed_pct": values.get("free_road_speed_pct")})
+    return rows
+
+
+def closed_loop_models_section(rows: list[dict[str, Any]], notes: str = "") -> str:
+    """DS / RC / collision routes per model (rows) and scenario type (column groups), like Fig. 7."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    cell = {(r["model"], r["scenario"]): r for r in rows}
+    tables = []
+    for key, title in (("ds_pct", "DS %"), ("rc_pct", "RC %"), ("collision_rate_pct", "collision routes %")):
+        header = [f"model: {title}", *(f"{s} ({cell.get((models[0], s), {}).get('episodes', '-')})"
+                                       for s in scenarios)]
+        table = [[m, *(cell.get((m, s), {}).get(key) for s in scenarios)] for m in models]
+        tables += [markdown_table(header, table, {h: "{:.1f}" for h in header}), ""]
+    speeds = ", ".join(f"{m} {cell[(m, 'all')]['free_road_speed_pct']:.0f} %" for m in models
+                       if cell.get((m, "all"), {}).get("free_road_speed_pct") is not None)
+    lines = [CLOSED_LOOP_MODELS_HEADING, "",
+             "Each model's checkpoint driven by the same stack (learned-trajectory backend, world-sim on the "
+             "held-out test maps); columns: scenario type (routes). A route counts in every type it has.", "",
+             *tables]
+    if speeds:
+        lines += [f"Free-road speed, % of the limit (target >= 90 %): {speeds}.", ""]
+    return "\n".join([*lines, notes.strip(), ""])
+
+
+def write_closed_loop_models(out: Path, runs: dict[str, dict[str, Any]], notes: str = "") -> None:
+    """Replace (or append) the per-model closed-loop section of the card ``out`` and its JSON's
+    ``closed_loop_models`` rows."""
+    rows = closed_loop_model_rows(runs)
+    out.write_text(with_section(out.read_text(), CLOSED_LOOP_MODELS_HEADING, closed_loop_models_section(rows, notes)))
+    card_json = out.with_suffix(".json")
+    payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
+    payload["closed_loop_models"] = rows
+    card_json.write_text(json.dumps(payload, indent=2))
+
+
+def parse_model_runs(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``MODEL=METRICS_JSON`` strings -> model -> the parsed metrics; ValueError naming a bad item."""
+    runs = {}
+    for item in items:
+        model, sep, path = item.partition("=")
+        if not sep or not model or not Path(path).is_file():
+            raise ValueError(f"--closed-loop-models expects MODEL=METRICS_JSON with an existing file, got '{item}'")
+        runs[model] = json.loads(Path(path).read_text())
+    return runs
+
+
 EQUAL_BUDGET_HEADING = "## Equal-budget Table I"
 # the open-loop columns of an equal-budget row (vtt_ros.train_equal_budget), in the issue's order
 EQUAL_BUDGET_METRICS = ("ade_3s_m", "fde_3s_m", "ade_6s_m", "fde_6s_m", "crash_rate_3s_pct", "crash_rate_6s_pct",
@@ -329,7 +401,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--equal-budget", type=Path, help="equal_budget.json of `python -m "
                         "vtt_ros.train_equal_budget`: (re)writes the card's equal_budget rows and section only")
     parser.add_argument("--equal-budget-notes", type=Path, help="Markdown under the equal-budget table")
+    parser.add_argument("--closed-loop-models", nargs="+", metavar="MODEL=METRICS_JSON",
+                        help="per model, the metrics.json of `vtt-replay --checkpoint C --planners vtt --mode "
+                             "world-sim`: (re)writes the card's closed_loop_models rows and section only")
+    parser.add_argument("--closed-loop-models-notes", type=Path, help="Markdown under the per-model tables")
     args = parser.parse_args(argv)
+    if args.closed_loop_models:
+        try:
+            runs = parse_model_runs(args.closed_loop_models)
+            write_closed_loop_models(args.out, runs, args.closed_loop_models_notes.read_text()
+                                     if args.closed_loop_models_notes else "")
+        except ValueError as err:
+            parser.error(str(err))
+        print(f"wrote the per-model closed-loop section of {args.out}")
+        return 0
     if args.equal_budget is not None:
         if args.checkpoints:
             parser.error("--equal-budget only (re)writes its section of an existing card: run it without "
