@@ -26,6 +26,7 @@ from vtt_ros.bev import BevConfig, bev_preset
 from vtt_ros.dagger.evaluate import markdown as dagger_markdown
 from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, markdown_table
+from vtt_ros.metrics.turns import turn_bulge_metrics
 from vtt_ros.train.cache import load_split, read_index
 from vtt_ros.train.checkpoint import load_model
 from vtt_ros.train.dataset import SampleDataset, unpack_occupancy
@@ -51,6 +52,8 @@ def evaluate_checkpoint(path: Path, cache: Path, split: str) -> tuple[dict[str, 
     metrics = open_loop_metrics(np.concatenate(preds), expert, data.bev(keep), occ, bev_cfg, model_cfg.dt_s,
                                 np.concatenate(costs) if costs else None,
                                 data.cost_targets(keep) if costs else None)
+    # issue 14: how far plans first swing away from a turn (and the expert targets on the same frames)
+    metrics.update(turn_bulge_metrics(np.concatenate(preds), expert, model_cfg.dt_s))
     return metrics, meta
 
 
