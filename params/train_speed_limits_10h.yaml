@@ -19,7 +19,7 @@ optim:
   lr: 0.001
   weight_decay: 0.0001
   epochs: 3
-  max_steps: 7000       # about 2 epochs of the 10 h set; the cosine schedule ends here
+  max_steps: 6500       # 1.8 epochs of the 10 h set (3605 steps each), 80 min here next to another run; the cosine schedule ends here
   time_budget_s: 7200   # a guard: stop (keeping the best checkpoint) after 2 h
   warmup_steps: 200
 out_dir: out/train/vtt_limits10h

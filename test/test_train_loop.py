@@ -113,6 +113,19 @@ def test_model_card_compares_against_constant_velocity(data_root, tmp_path):
     assert "| vtt |" in text and "| constant_velocity |" in text and "FDE@6s" in text
     rows = json.loads(out.with_suffix(".json").read_text())
     assert rows["constant_velocity"]["samples"] == rows["vtt"]["samples"] > 0
+    assert "right_turn_bulge_p95_m" in rows["vtt"] and "expert_left_turn_bulge_p95_m" in rows["vtt"]
+    # re-evaluating keeps the sections other options wrote, and their JSON rows; --notes goes under the table
+    out.write_text(text + "\n## Closed loop: the planner backends\n\nkept table\n")
+    rows["closed_loop"] = [{"planner": "hybrid"}]
+    out.with_suffix(".json").write_text(json.dumps(rows))
+    notes = tmp_path / "notes.md"
+    notes.write_text("**Where VTT does not lead:** a note.")
+    assert card_main(["--checkpoints", str(data_root / "runs" / "run" / "best.pt"), "--cache",
+                      str(data_root / "cache"), "--split", "val", "--out", str(out), "--notes", str(notes)]) == 0
+    again = out.read_text()
+    assert again.count("## Closed loop: the planner backends") == 1 and "kept table" in again
+    assert again.index("FDE@6s") < again.index("a note.") < again.index("kept table")
+    assert json.loads(out.with_suffix(".json").read_text())["closed_loop"] == [{"planner": "hybrid"}]
 
 
 def test_paper_size_config_runs_a_few_steps(data_root):

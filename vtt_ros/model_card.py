@@ -70,8 +70,28 @@ def constant_velocity_metrics(cache: Path, split: str, bev_cfg: BevConfig | None
                              unpack_occupancy(raw["future_occ"][keep], cfg.width_px), cfg)
 
 
+# the commands that generate the expert sets of the README, by manifest (a card names how its data was made)
+DATA_COMMANDS = {
+    "data/expert/manifest.json": "vtt-data generate --out data/expert --maps 20 --minutes 8 --seed 7 --workers 2",
+    "data/expert10h/manifest.json": "vtt-data generate --out data/expert10h --maps 75 --minutes 8 --seed 11 "
+                                    "--workers 2",
+}
+DEFAULT_TRAIN_COMMAND = "vtt-train --config params/train_default.yaml --ship-into-package"
+
+
+def _bev_line(bev: dict[str, Any], inputs: dict[str, Any] | None) -> str:
+    cfg = BevConfig.from_dict(bev)
+    channels = (inputs or {}).get("channels") or cfg.channel_names
+    limits = " with the speed-limit channel" if "speed_limits" in channels else ""
+    states = ", ".join((inputs or {}).get("states") or ["the 7 legacy states"])
+    return (f"{cfg.height_px} x {cfg.width_px} px at {cfg.resolution_m} m/px, {len(channels)} channels{limits}; "
+            f"dynamic states: {states}")
+
+
 def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], index: dict[str, Any],
-         shipped: str, split: str) -> str:
+         shipped: str, split: str, train_command: str = DEFAULT_TRAIN_COMMAND, notes: str = "") -> str:
+    """The card's own part (title to the open-loop table and ``notes``); the other sections are added by
+    their own options and kept by :func:`keep_sections`."""
     header = ["model"] + [c[1] for c in OPEN_LOOP_COLUMNS] + ["samples"]
     table = [[name] + [m.get(c[0]) for c in OPEN_LOOP_COLUMNS] + [int(m["samples"])] for name, m in rows.items()]
     counts: dict[str, dict[str, int]] = {}
@@ -83,45 +103,64 @@ def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], in
     data_lines = [f"- {s}: {c['logs']} logs on {len(c['maps'])} maps, {c['samples']} samples"
                   for s, c in sorted(counts.items())]
     ship = metas[shipped]
+    manifest = ship["train_config"]["data"]["manifest"]
+    command = DATA_COMMANDS.get(manifest)
+    source = f"`{command}`" if command else f"the logs of `{manifest}`"
     cv = rows["constant_velocity"]["fde_6s_m"]
     gain = 100 * (1 - rows[shipped]["fde_6s_m"] / cv)
+    bulge = {k: rows[shipped].get(f"{k}_turn_bulge_p95_m") for k in ("right", "left", "expert_right", "expert_left")}
     lines = [
         "# Model card: vtt_ros/resources/vtt_default.pt", "",
         f"VTT ({ship['model_config']['kind']}, preset `{ship['train_config']['model_preset']}`, "
-        f"{ship.get('parameters', 0):,} parameters) on the fast BEV (128 x 128 px at 0.8 m/px, 12 channels).", "",
+        f"{ship.get('parameters', 0):,} parameters). BEV: {_bev_line(ship['bev_config'], ship.get('inputs'))}.", "",
         "## Data", "",
-        f"SUMO expert logs from `vtt-data generate --out data/expert --maps 20 --minutes 8 --seed 7 --workers 2`, "
-        f"split by map (test maps are never trained on); samples every 0.5 s, 30 % perturbation-augmented copies "
-        f"in train (data hash `{index['data_hash']}`):", "", *data_lines, "",
+        f"SUMO expert logs from {source}, split by map (test maps are never trained on); samples every 0.5 s, "
+        f"30 % perturbation-augmented copies in train (data hash `{index['data_hash']}`):", "", *data_lines, "",
         "## Training", "",
-        "`vtt-train --config params/train_default.yaml --ship-into-package`: "
-        f"{ship['epoch']} epochs / {ship['step']} steps "
+        f"`{train_command}`: {ship['epoch']} epochs / {ship['step']} steps "
         f"(batch {ship['train_config']['optim']['batch_size']}), {ship.get('train_seconds', 0) / 60:.0f} min "
-        f"on this 2-core CPU machine, 1 torch thread (shared with other jobs); seed "
-        f"{ship['train_config']['seed']}.", "",
-        f"## Open-loop metrics on the held-out `{split}` maps (unperturbed samples)", "",
-        markdown_table(header, table, {c[1]: c[2] for c in OPEN_LOOP_COLUMNS}),
-        f"FDE@6s of the shipped VTT is {gain:.0f} % lower than the constant-velocity baseline "
-        f"(target: at least 30 %).", "",
-        "Baselines were trained on the same data and cache with the same pipeline, but each for one epoch only "
-        "(time budget); VTT's own validation history per epoch is in the checkpoint (`history`) for a like-for-like "
-        "comparison at equal epochs:", "",
+        f"on this 2-core CPU machine, {ship['train_config'].get('num_threads', 1)} torch thread(s) (shared with "
+        f"other jobs); seed {ship['train_config']['seed']}. Validation after each epoch and at the last step:", "",
         "```json", json.dumps([{k: round(v, 3) if isinstance(v, float) else v for k, v in h.items()
                                 if k in ("epoch", "step", "ade_6s_m", "fde_6s_m", "val_loss")}
                                for h in ship.get("history", [])], indent=1), "```", "",
-        "**Where VTT does not beat the baselines:** at equal training (one epoch) the validation FDE@6s was "
-        + ", ".join(f"{name} {_epoch_one(meta):.2f} m" for name, meta in metas.items()) + " - VTN and P2T learned "
-        "faster in their first epoch than VTT; VTT's lead in the table above comes from its longer training. VTN "
-        "also has the lower SVF diff. A fair comparison at equal budgets needs the baselines trained as long.", "",
-        "**Reproducing:** the run used `--set num_threads=1` (the machine was shared) and was stopped by hand after "
-        "epoch 4 of the configured 6 (the cosine schedule is set by `optim.epochs`, so use `optim.epochs=6` and "
-        "keep `best.pt` of epoch 4); the shipped file is that `best.pt` without optimiser state.", "",
+        f"## Open-loop metrics on the held-out `{split}` maps (unperturbed samples)", "",
+        markdown_table(header, table, {c[1]: c[2] for c in OPEN_LOOP_COLUMNS}),
+        f"FDE@6s of the shipped VTT is {gain:.0f} % lower than the constant-velocity baseline "
+        f"(target: at least 30 %).",
+        "Turn bulge (issue 14): the largest lateral excursion opposite to a left / right turn in the first 2 s of "
+        "a plan, on the frames whose expert future turns (p95, m): shipped model right "
+        f"{_fmt(bulge['right'])} / left {_fmt(bulge['left'])}, its expert targets right "
+        f"{_fmt(bulge['expert_right'])} / left {_fmt(bulge['expert_left'])} (target <= 0.3).", "",
         "Crash and off-road rates come from the footprint against the other objects' future occupancy and the "
-        "drivable raster; the expert itself scores about 0 % crash and ~6 % off-road at 3 s (feasible U-turns leave "
+        "drivable raster; the expert itself scores about 0 % crash and a few % off-road (feasible U-turns leave "
         "two-lane roads; see README), which bounds what these columns can show.", "",
+        notes.strip(), "",
         f"Machine: {platform.platform()}, torch {torch.__version__}.", "",
     ]
     return "\n".join(lines)
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None or not np.isfinite(value) else f"{value:.2f}"
+
+
+# sections written by their own options: regenerating the card's own part keeps them (and their JSON rows)
+KEPT_SECTION_HEADINGS = ("## Closed loop: DAgger", "## Closed loop: the planner backends",
+                         "## Equal-budget Table I", "## Closed loop per model")
+KEPT_JSON_KEYS = ("dagger_closed_loop", "closed_loop", "closed_loop_dense", "equal_budget", "equal_budget_run",
+                  "closed_loop_models")
+
+
+def keep_sections(new_text: str, old_text: str) -> str:
+    """``new_text`` followed by every section of ``old_text`` whose heading starts with one of
+    :data:`KEPT_SECTION_HEADINGS` (in their old order)."""
+    kept = []
+    for part in ("\n" + old_text).split("\n## ")[1:]:
+        section = "## " + part
+        if section.startswith(KEPT_SECTION_HEADINGS):
+            kept.append(section.rstrip("\n") + "\n")
+    return "\n".join([new_text.rstrip("\n") + "\n", *kept])
 
 
 DAGGER_HEADING = "## Closed loop: DAgger round vs perturbation-only (held-out maps, world-sim)"
@@ -372,11 +411,6 @@ def equal_budget_section(result: dict[str, Any], notes: str = "") -> str:
     return "\n".join(lines)
 
 
-def _epoch_one(meta: dict[str, Any]) -> float:
-    history = meta.get("history", [])
-    return float(history[0]["fde_6s_m"]) if history else float("nan")
-
-
 def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "") -> None:
     """Replace (or append) the equal-budget section of the card ``out`` and its JSON's ``equal_budget`` rows
     (``equal_budget_run``: the settings and failures of that run); no checkpoint is evaluated."""
@@ -408,6 +442,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="per model, the metrics.json of `vtt-replay --checkpoint C --planners vtt --mode "
                              "world-sim`: (re)writes the card's closed_loop_models rows and section only")
     parser.add_argument("--closed-loop-models-notes", type=Path, help="Markdown under the per-model tables")
+    parser.add_argument("--train-command", default=DEFAULT_TRAIN_COMMAND,
+                        help="how the shipped checkpoint was trained (the card's Training section)")
+    parser.add_argument("--notes", type=Path, help="Markdown under the open-loop table (what the numbers mean, "
+                        "where VTT does not lead, how the run was made)")
     args = parser.parse_args(argv)
     if args.closed_loop_models:
         try:
@@ -462,8 +500,13 @@ def main(argv: list[str] | None = None) -> int:
     # on the BEV of the first checkpoint's cache (the shipped one's), not a fixed preset
     rows["constant_velocity"] = constant_velocity_metrics(args.cache, args.split, load_model(args.checkpoints[0])[2])
     shipped = metas[next(iter(metas))]["model_config"]["kind"]
-    text = card(rows, metas, read_index(args.cache), shipped, args.split)
-    payload: dict[str, Any] = dict(rows)
+    text = card(rows, metas, read_index(args.cache), shipped, args.split, args.train_command,
+                args.notes.read_text() if args.notes else "")
+    card_json = args.out.with_suffix(".json")
+    old_payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
+    if args.out.is_file():
+        text = keep_sections(text, args.out.read_text())
+    payload: dict[str, Any] = {**dict(rows), **{k: old_payload[k] for k in KEPT_JSON_KEYS if k in old_payload}}
     if args.dagger_table is not None:
         table = json.loads(args.dagger_table.read_text())
         notes = args.dagger_notes.read_text() if args.dagger_notes else ""
