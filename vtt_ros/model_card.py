@@ -426,6 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoints", nargs="+", type=Path, help="the first is the shipped one")
     parser.add_argument("--cache", type=Path, default=Path("data/cache_fast"))
+    parser.add_argument("--labels", nargs="+", help="row names of --checkpoints, in order (default: the model kind)")
     parser.add_argument("--split", default="test")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--dagger-table", type=Path, help="table.json of `python -m vtt_ros.dagger.evaluate table`")
@@ -492,14 +493,16 @@ def main(argv: list[str] | None = None) -> int:
     if not args.checkpoints:
         parser.error("--checkpoints is required (or --dagger-table alone to update the DAgger section)")
     rows, metas = {}, {}
-    for path in args.checkpoints:
+    for path, label in zip(args.checkpoints, args.labels or [None] * len(args.checkpoints), strict=False):
         metrics, meta = evaluate_checkpoint(path, args.cache, args.split)
-        name = meta["model_config"]["kind"]
+        name = label or meta["model_config"]["kind"]
+        if name in rows:
+            parser.error(f"two checkpoints are both '{name}': name them with --labels")
         rows[name], metas[name] = metrics, meta
         print(name, {k: round(v, 3) for k, v in metrics.items()})
     # on the BEV of the first checkpoint's cache (the shipped one's), not a fixed preset
     rows["constant_velocity"] = constant_velocity_metrics(args.cache, args.split, load_model(args.checkpoints[0])[2])
-    shipped = metas[next(iter(metas))]["model_config"]["kind"]
+    shipped = next(iter(metas))  # the first checkpoint is the shipped one
     text = card(rows, metas, read_index(args.cache), shipped, args.split, args.train_command,
                 args.notes.read_text() if args.notes else "")
     card_json = args.out.with_suffix(".json")
