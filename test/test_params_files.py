@@ -37,23 +37,25 @@ def test_the_help_copy_of_the_tables_is_what_write_params_generates():
 def test_every_config_field_has_one_parameter_with_its_default(config, table):
     assert unbound_fields(config, table) == set()
     defaults = {name: p.default for name, p in table.items()}
-    # the BEV geometry defaults to the shipped checkpoint's raster, not to BevConfig()'s paper raster
-    expected = bev_preset("fast") if config is BevConfig else config()
+    # the BEV defaults to the shipped checkpoint's raster (fast, with the speed-limit channel), not to BevConfig()'s
+    expected = bev_preset("fast_limits") if config is BevConfig else config()
     assert read_config(config, table, defaults) == expected
 
 
 def test_node_defaults_are_the_shipped_checkpoints_geometry():
-    """Nodes started without parameters run the shipped VTT: its BEV geometry is their default."""
-    shipped = read_checkpoint(DEFAULT_CHECKPOINT)["bev_config"]
+    """Nodes started without parameters run the shipped VTT: its BEV geometry and channels are their default."""
+    shipped = BevConfig.from_dict(read_checkpoint(DEFAULT_CHECKPOINT)["bev_config"])
+    assert shipped.speed_limit_channel  # the shipped VTT reads the speed limits
     for table in (bev_node.PARAMETERS, planner_node.PARAMETERS):
         defaults = {name: p.default for name, p in table.items()}
-        assert bev_config_from_values(defaults).to_dict() == BevConfig.from_dict(shipped).to_dict()
+        assert bev_config_from_values(defaults).to_dict() == shipped.to_dict()
 
 
 def test_paper_overlay_is_the_paper_preset():
     _table, _header, overlay = FILES["bev_paper.yaml"]
     defaults = {name: p.default for name, p in bev_node.PARAMETERS.items()}
-    assert bev_config_from_values({**defaults, **overlay}) == bev_preset("paper")
+    # the geometry only: the channels stay the nodes' (with the speed-limit channel)
+    assert bev_config_from_values({**defaults, **overlay}) == bev_preset("paper_limits")
 
 
 def test_speed_limits_overlay_is_the_limits_preset():
@@ -62,6 +64,17 @@ def test_speed_limits_overlay_is_the_limits_preset():
     assert bev_config_from_values({**defaults, **overlay}) == bev_preset("fast_limits")
     paper = {**defaults, **FILES["bev_paper.yaml"][2], **overlay}
     assert bev_config_from_values(paper) == bev_preset("paper_limits")
+    off = {**defaults, **FILES["bev_no_speed_limits.yaml"][2]}
+    assert bev_config_from_values({**off, **overlay}) == bev_preset("fast_limits")  # on again after a file off
+
+
+def test_no_speed_limits_overlay_is_the_twelve_channel_preset():
+    _table, _header, overlay = FILES["bev_no_speed_limits.yaml"]
+    defaults = {name: p.default for name, p in bev_node.PARAMETERS.items()}
+    fast = bev_config_from_values({**defaults, **overlay})
+    assert fast == bev_preset("fast") and fast.num_channels == 12 and "speed_limits" not in fast.channel_names
+    paper = {**defaults, **FILES["bev_paper.yaml"][2], **overlay}
+    assert bev_config_from_values(paper) == bev_preset("paper")
 
 
 def test_descriptions_say_more_than_the_name():
@@ -75,7 +88,8 @@ def test_descriptions_say_more_than_the_name():
 def test_fast_overlay_is_the_fast_preset():
     _table, _header, overlay = FILES["bev_fast.yaml"]
     defaults = {name: p.default for name, p in bev_node.PARAMETERS.items()}
-    assert bev_config_from_values({**defaults, **overlay}) == bev_preset("fast")
+    assert bev_config_from_values({**defaults, **overlay}) == bev_preset("fast_limits")  # the geometry only
+    assert bev_config_from_values({**defaults, **overlay, "speed_limit_channel": False}) == bev_preset("fast")
 
 
 def test_values_are_read_into_the_configs_and_rejected_with_a_reason():

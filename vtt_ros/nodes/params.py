@@ -127,9 +127,12 @@ def unbound_fields(config: type, table: ParameterTable) -> set[str]:
     return leaves(config) - bound_fields
 
 
-# Defaults = the shipped checkpoint's raster (BEV preset 'fast'; test_params_files checks it against the checkpoint),
-# so every node started without parameters runs the shipped VTT. The paper's raster: params/bev_paper.yaml.
-_BEV = bev_preset("fast")
+# Defaults = the shipped checkpoint's raster (BEV preset 'fast_limits': the 'fast' geometry with the 'speed_limits'
+# channel; test_params_files checks it against the checkpoint), so every node started without parameters runs the
+# shipped VTT. A checkpoint without that channel (e.g. 'fast') still plans: planner_node picks its channels by name.
+# BevConfig() and the 'fast' preset keep the channel off (caches and older checkpoints are keyed on them).
+# The paper's raster: params/bev_paper.yaml.
+_BEV = bev_preset("fast_limits")
 _MATCH = "; planner_node: must match the checkpoint (a mismatch is rejected)"
 # BEV raster geometry: bev_node draws it, planner_node checks the checkpoint against it (same params file).
 BEV_GEOMETRY: ParameterTable = bound(BevConfig, {
@@ -148,7 +151,8 @@ BEV_GEOMETRY: ParameterTable = bound(BevConfig, {
     "light_lookahead_m": Param(_BEV.light_lookahead_m, "stop lines farther ahead than this, m, do not set the "
                                "traffic-light state", (0.0, 500.0)),
     "speed_limit_channel": Param(_BEV.speed_limit_channel, "draw the 'speed_limits' channel (each lane's limit, "
-                                 "255 = speed_limit_max_mps); planner_node: needed when the checkpoint reads it",),
+                                 "255 = speed_limit_max_mps); planner_node: needed when the checkpoint reads it (the "
+                                 "shipped one does)",),
     "speed_limit_max_mps": Param(_BEV.speed_limit_max_mps, "speed limit drawn as 255 in the 'speed_limits' channel "
                                  "and cap of the speed_limit_mps state, m/s", (1.0, 200.0)),
     "vehicle.length_m": Param(_BEV.vehicle.length_m, "ego box length (drawn in the ego channel), m", (0.5, 30.0)),
