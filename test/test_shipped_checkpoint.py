@@ -1,11 +1,12 @@
-"""The shipped default checkpoint: small, loads as planner_node's default, plans sensibly on a known scene."""
+"""The shipped default checkpoint: small, reads the speed limits (BEV preset 'fast_limits', every state), loads as
+planner_node's default, plans sensibly on a known scene."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from vtt_ros import examples
-from vtt_ros.bev import BevInputs, BevRasterizer, bev_preset, state_vector
+from vtt_ros.bev import STATE_NAMES, BevInputs, BevRasterizer, bev_preset, state_vector
 from vtt_ros.planning.vtt_backend import TorchBackend
 from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, read_checkpoint
 
@@ -16,13 +17,14 @@ def test_shipped_checkpoint_is_small_and_complete():
     assert DEFAULT_CHECKPOINT.stat().st_size < 20 * 1024 * 1024
     payload = read_checkpoint(DEFAULT_CHECKPOINT)
     assert "optimizer" not in payload and payload["model_config"]["kind"] == "vtt"
-    assert payload["bev_config"] == bev_preset("fast").to_dict() and len(payload["data_hash"]) == 16
+    assert payload["bev_config"] == bev_preset("fast_limits").to_dict() and len(payload["data_hash"]) == 16
+    assert payload["inputs"] == {"states": list(STATE_NAMES), "channels": bev_preset("fast_limits").channel_names}
 
 
 def test_default_backend_drives_forward_on_an_open_road():
     backend = TorchBackend(num_threads=1)  # no path: the shipped default
-    backend.check_bev(bev_preset("fast"))
-    cfg = bev_preset("fast")
+    cfg = bev_preset("fast_limits")  # the nodes' default raster
+    backend.check_bev(cfg)
     inputs = BevInputs(cfg)
     inputs.update_map(examples.intersection_map())
     route = examples.left_turn_route()
