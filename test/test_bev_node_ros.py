@@ -25,6 +25,7 @@ from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 from vtt_ros.scene import EgoState, LaneMap
 
 F = ma.RclpyFactory()
+DEFAULT_BEV = bev_preset("fast_limits")  # params/bev.yaml: the nodes' defaults (the shipped checkpoint's raster)
 
 
 class Harness(ClientNode):
@@ -108,14 +109,19 @@ def test_image_and_states_are_paired_and_shaped(running):
     sent = harness.drive(3)
     image = harness.images[-1]
     stamp, raster = ma.bev_from_image(image)
-    assert raster.shape == (12, 128, 128) and image.encoding == "8UC12" and image.header.frame_id == "base_link"
+    assert raster.shape == (13, 128, 128) and image.encoding == "8UC13" and image.header.frame_id == "base_link"
     assert stamp in sent  # stamp = the input odometry stamp
     by_stamp = {ma.states_from_msg(s)[0]: ma.states_from_msg(s)[1:] for s in harness.states}
     assert stamp in by_stamp
     values, pose = by_stamp[stamp]
     assert values[0] == pytest.approx(examples.ego_approaching().speed_mps)
     assert (pose.x_m, pose.y_m) == pytest.approx((examples.ego_approaching().x_m, examples.ego_approaching().y_m))
-    assert raster[10].max() == 255 and raster[0].max() == 255 and raster[11].max() == 255  # ego, drivable, goal
+    channel = {name: raster[i] for i, name in enumerate(DEFAULT_BEV.channel_names)}
+    assert channel["ego"].max() == 255 and channel["drivable_area"].max() == 255 and channel["goal"].max() == 255
+    # every lane's limit (the example's 13.9 m/s) on the scale speed_limit_max_mps = 255, and the state
+    (limit_mps,) = {lane.speed_limit_mps for lane in examples.intersection_map().lanes}
+    assert channel["speed_limits"].max() == round(limit_mps / DEFAULT_BEV.speed_limit_max_mps * 255)
+    assert len(values) == 8 and values[-1] == pytest.approx(limit_mps)
     # the states name the perception and light frames drawn (published with the same stamp as the odometry)
     states = next(s for s in harness.states if ma.stamp_to_ns(s.header.stamp) == stamp)
     assert ma.input_stamps_from_msg(states) == {"perception": stamp, "lights": stamp}
@@ -167,7 +173,7 @@ def test_a_viewer_gets_the_bev_rendered_as_rgb8_for_the_same_stamp(running):
     rasters = {ma.bev_from_image(i)[0]: ma.bev_from_image(i)[1] for i in harness.images}
     stamp = ma.stamp_to_ns(picture.header.stamp)
     assert stamp in rasters
-    expected = render_rgb(rasters[stamp], bev_preset("fast"))  # params/bev.yaml: the nodes' default geometry
+    expected = render_rgb(rasters[stamp], DEFAULT_BEV)
     assert np.array_equal(np.asarray(picture.data, dtype=np.uint8).reshape(128, 128, 3), expected)
 
 
@@ -210,7 +216,7 @@ def test_geometry_change_at_run_time_takes_effect(running):
     assert harness.call(harness.set_params_atomic, request).result.successful
     harness.images.clear()
     harness.drive(2)
-    assert harness.images and ma.bev_from_image(harness.images[-1])[1].shape == (12, 512, 512)
+    assert harness.images and ma.bev_from_image(harness.images[-1])[1].shape == (13, 512, 512)
 
 
 def test_trigger_switches_at_run_time_between_odometry_and_the_rate_timer(running):

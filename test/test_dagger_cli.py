@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 import torch
 
-from vtt_ros.bev import bev_preset
 from vtt_ros.dagger.aggregate import check_no_leak
 from vtt_ros.dagger.cli import main
 from vtt_ros.logs.reader import read_log
@@ -29,6 +28,8 @@ LOGS = {"car_following": ("sample_grid", "train"), "lane_change": ("sample_val",
 
 @pytest.fixture(scope="module")
 def expert(tmp_path_factory):
+    """An expert cache with the inputs of the policy fine-tuned (the shipped checkpoint's BEV and states)."""
+    _model, policy_cfg, policy_bev, _meta = load_model(DEFAULT_CHECKPOINT)
     root = tmp_path_factory.mktemp("expert")
     entries, cache_entries = [], []
     cache = root / "cache"
@@ -36,12 +37,13 @@ def expert(tmp_path_factory):
         log = read_log(BAGS / name)
         entries.append({"log": os.path.relpath(BAGS / name, root), "map_id": map_id, "split": split,
                         "duration_s": log.duration_s, "scenario_types": log.scenario_types, "target": "straight"})
-        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, bev_preset("fast"),
-                                SampleSpec())
+        samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, policy_bev,
+                                SampleSpec(), state_names=policy_cfg.state_names)
         save_samples(cache / f"{name}.npz", samples)
         cache_entries.append(CacheEntry(entries[-1]["log"], map_id, split, len(samples["stamp_ns"]), f"{name}.npz",
                                         log.scenario_types))
-    write_index(cache, "sampleexpert0001", {"bev": bev_preset("fast").to_dict()}, cache_entries)
+    write_index(cache, "sampleexpert0001", {"bev": policy_bev.to_dict(), "state_names": list(policy_cfg.state_names)},
+                cache_entries)
     manifest = {"seed": 7, "maps": {m: {"split": s} for m, s in LOGS.values()}, "logs": entries}
     (root / "manifest.json").write_text(json.dumps(manifest))
     return root

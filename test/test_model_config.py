@@ -100,15 +100,29 @@ def test_flat_geometry_of_older_dicts_is_folded_into_the_bev():
         ModelConfig.from_dict({**FLAT_FAST, "obstacle_channel": 4})
 
 
-def test_shipped_checkpoint_with_flat_fields_loads_with_its_bev_config():
-    from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model, read_checkpoint
+def test_a_checkpoint_with_flat_fields_loads_with_its_bev_config(tmp_path):
+    """The format of the formerly shipped checkpoint (test/legacy_checkpoint.py)."""
+    from legacy_checkpoint import save_legacy_checkpoint
 
-    payload = read_checkpoint(DEFAULT_CHECKPOINT)
+    from vtt_ros.train.checkpoint import load_model, read_checkpoint
+
+    path = save_legacy_checkpoint(tmp_path / "legacy.pt")
+    payload = read_checkpoint(path)
     assert "resolution_m" in payload["model_config"] and "bev" not in payload["model_config"]  # written flat
-    _, model_cfg, bev_cfg, _ = load_model(DEFAULT_CHECKPOINT)
+    _, model_cfg, bev_cfg, _ = load_model(path)
     assert bev_cfg is model_cfg.bev and bev_cfg.to_dict() == payload["bev_config"]
     assert (model_cfg.bev_height_px, model_cfg.resolution_m, model_cfg.goal_channel) == (128, 0.8, 11)
     assert model_cfg.to_dict()["bev"] == payload["bev_config"]
+
+
+def test_the_shipped_checkpoint_is_written_nested_with_the_speed_limit_channel():
+    from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, load_model, read_checkpoint
+
+    payload = read_checkpoint(DEFAULT_CHECKPOINT)
+    assert payload["model_config"]["bev"] == payload["bev_config"] and "resolution_m" not in payload["model_config"]
+    _, model_cfg, bev_cfg, _ = load_model(DEFAULT_CHECKPOINT)
+    assert bev_cfg == bev_preset("fast_limits") and model_cfg.in_channels == 13
+    assert (model_cfg.goal_channel, model_cfg.obstacle_channel) == (12, 6)  # 'speed_limits' before the obstacles
 
 
 def test_flat_geometry_in_train_model_overrides_sets_the_model_bev():
