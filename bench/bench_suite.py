@@ -33,7 +33,7 @@ from bench.bench_bev import busy_inputs
 from bench.bench_mpc import CONFIGS as MPC_CONFIGS
 from bench.bench_mpc import bench as bench_mpc
 from vtt_ros import topics
-from vtt_ros.bev import BevRasterizer, state_vector
+from vtt_ros.bev import STATE_NAMES, BevRasterizer, state_vector
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.control import MpcController
 from vtt_ros.deploy.artifacts import DEFAULT_INT8_MODE, onnx_for_checkpoint
@@ -48,14 +48,16 @@ from vtt_ros.planning.evaluate import compare_runtimes
 from vtt_ros.planning.onnx_backend import OnnxBackend
 from vtt_ros.planning.pipeline import PlanningPipeline
 from vtt_ros.planning.vtt_backend import TorchBackend
-from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, save_checkpoint
+from vtt_ros.train.checkpoint import DEFAULT_CHECKPOINT, read_checkpoint, save_checkpoint
 
 S = 1_000_000_000
 ROOT = Path(__file__).resolve().parents[1]
 THREADS = 1  # intra-op threads of torch and onnxruntime (--threads)
 REPLAY_BAG = ROOT / "bags" / "car_following" / "car_following.mcap"
 RUNTIMES = ("torch", "onnx", "int8")
-CONFIGS = {"default": "fast", "paper": "paper"}  # model preset -> BEV preset
+# model preset -> BEV preset: the nodes' default channels (with 'speed_limits', as the shipped checkpoint reads)
+CONFIGS = {"default": "fast_limits", "paper": "paper_limits"}
+GEOMETRY_PARAMS = {"default": "bev_fast.yaml", "paper": "bev_paper.yaml"}  # the params overlay of its geometry
 STAGES = ("encoder", "reward_head", "soft_vi_svf", "decoder", "low_level")
 TARGETS = {  # (row, config) -> (runtime, bound, unit, "max" | "min")
     ("full stack (in-process)", "default", "torch"): (20.0, "Hz", "min"),
@@ -300,7 +302,7 @@ def bench_replay(cfg_name: str, checkpoint: Path, runtime: str, bag: Path, folde
     """
     from vtt_ros.harness.runner import Harness, StackOptions, StackProcess, run_open_loop  # rclpy: replay rows only
 
-    params = [str(ROOT / "params" / "bev.yaml"), str(ROOT / "params" / f"bev_{CONFIGS[cfg_name]}.yaml")]
+    params = [str(ROOT / "params" / "bev.yaml"), str(ROOT / "params" / GEOMETRY_PARAMS[cfg_name])]
     options = StackOptions(backend=backend, checkpoint=str(checkpoint), params_files=params, num_threads=THREADS,
                            extra_params={"runtime": runtime}, isolated=True)
     name = f"{cfg_name}_{backend}_{runtime}"
@@ -577,6 +579,13 @@ def add_accuracy_rows(rows: list[dict], checkpoint: Path, cache: Path, frames: i
     return result
 
 
+def training_cache(checkpoint: Path) -> Path:
+    """The sample cache ``checkpoint`` was trained on (its train config's ``data.cache_dir``, relative to the
+    checkout), else data/cache_fast (the 12-channel cache of the checkpoints before the speed-limit inputs)."""
+    cache_dir = (read_checkpoint(checkpoint).get("train_config") or {}).get("data", {}).get("cache_dir")
+    return ROOT / (cache_dir or "data/cache_fast")
+
+
 def machine_info() -> dict[str, object]:
     import onnxruntime
 
@@ -588,9 +597,10 @@ def machine_info() -> dict[str, object]:
 
 
 def random_checkpoint(folder: Path, cfg_name: str) -> Path:
-    """A seeded random-init checkpoint of a preset (timings do not depend on the weights)."""
+    """A seeded random-init checkpoint of a preset (timings do not depend on the weights), reading the shipped
+    checkpoint's inputs (the speed-limit channel, every state)."""
     bev_cfg = bev_presets.bev_preset(CONFIGS[cfg_name])
-    cfg = ModelConfig.from_bev_config(bev_cfg, cfg_name)
+    cfg = ModelConfig.from_bev_config(bev_cfg, cfg_name, state_names=STATE_NAMES)
     torch.manual_seed(0)
     path = folder / f"bench_{cfg_name}.pt"
     save_checkpoint(path, build_model(cfg), cfg, bev_cfg, {"note": "bench_suite random init"})
@@ -674,7 +684,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="intra-op threads (1: this machine is shared)")
     parser.add_argument("--no-replay", action="store_true", help="skip the DDS stack replay rows")
     parser.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), help="trained checkpoint for accuracy rows")
-    parser.add_argument("--cache", default=str(ROOT / "data" / "cache_fast"), help="sample cache for accuracy rows")
+    parser.add_argument("--cache", default=None, help="sample cache for accuracy rows (default: the one the checkpoint "
+                        "was trained on, from its train config: it holds the inputs the checkpoint reads)")
     parser.add_argument("--accuracy-frames", type=int, default=300)
     parser.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
     parser.add_argument("--replay-rows", action="store_true",
@@ -698,6 +709,8 @@ def main() -> None:
         add(rows, "training samples/s", cfg_name, "1/s", {"torch": bench_training(cfg_name, batch, 2 if args.quick
                                                                                      else 3)},
             f"batch {batch}, forward+losses+backward")
+    if args.cache is None and args.checkpoint and Path(args.checkpoint).is_file():
+        args.cache = str(training_cache(Path(args.checkpoint)))
     if args.checkpoint and Path(args.checkpoint).is_file() and args.cache and Path(args.cache).is_dir():
         extra["accuracy"] = add_accuracy_rows(rows, Path(args.checkpoint), Path(args.cache), args.accuracy_frames)
     else:
