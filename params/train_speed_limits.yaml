@@ -1,7 +1,7 @@
 # vtt-train --config params/train_speed_limits.yaml
 # VTT at the 'default' size with the speed-limit inputs: the 'speed_limits' BEV channel (BEV preset 'fast_limits')
-# and every dynamic state (speed_limit_mps included). Run its checkpoint with bev_node and planner_node on
-# --params-file params/bev_fast.yaml --params-file params/bev_speed_limits.yaml.
+# and every dynamic state (speed_limit_mps included). bev_node and planner_node draw these inputs by default
+# (params/bev.yaml): its checkpoint runs on their defaults.
 model_preset: default
 model_kind: vtt
 model_overrides:

@@ -2,8 +2,7 @@
 # VTT at the 'default' (small, CPU) size with the speed-limit inputs (BEV preset 'fast_limits': the
 # 'speed_limits' channel; every dynamic state, speed_limit_mps included) on the 10 h expert set (issue 14):
 #   vtt-data generate --out data/expert10h --maps 75 --minutes 8 --seed 11 --workers 2
-# Run its checkpoint with bev_node and planner_node on
-# --params-file params/bev_fast.yaml --params-file params/bev_speed_limits.yaml.
+# bev_node and planner_node draw these inputs by default (params/bev.yaml): its checkpoint runs on their defaults.
 model_preset: default
 model_kind: vtt
 model_overrides:

@@ -21,7 +21,8 @@ class BevConfig:
     Defaults are the paper's: 512 x 512 at 0.2 m/px, 72.4 m ahead, 30 m behind, 51.2 m to each side.
 
     ``speed_limit_channel`` adds the channel ``speed_limits`` (each lane's limit, scaled by
-    ``speed_limit_max_mps``; see :mod:`vtt_ros.bev.rasterizer`). Off by default: the shipped checkpoint's layout.
+    ``speed_limit_max_mps``; see :mod:`vtt_ros.bev.rasterizer`). Off by default (the layout that caches and older
+    checkpoints are keyed on); the nodes turn it on (preset ``fast_limits``: the shipped checkpoint reads it).
     """
 
     height_px: int = 512
@@ -109,7 +110,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Same 102.4 m field of view at 0.8 m/px: 16x fewer pixels, for fast CPU training and inference.
     "fast": {"height_px": 128, "width_px": 128, "resolution_m": 0.8, "ego_row": 90, "ego_col": 64,
              "goal_block_px": 2},
-    # The same two with the 'speed_limits' channel (for a checkpoint trained with it).
+    # The same two with the 'speed_limits' channel (for a checkpoint trained with it; fast_limits: the shipped one's).
     "paper_limits": {"speed_limit_channel": True},
     "fast_limits": {"height_px": 128, "width_px": 128, "resolution_m": 0.8, "ego_row": 90, "ego_col": 64,
                     "goal_block_px": 2, "speed_limit_channel": True},

@@ -2,7 +2,7 @@
 
 Every state has a name (:data:`STATE_NAMES`); bev_node publishes all of them on ``/planning/bev_states`` and a
 model reads the ones its checkpoint names (``ModelConfig.state_names``), picked by name.
-:data:`LEGACY_STATE_NAMES` is the input set of checkpoints that record none (the shipped one).
+:data:`LEGACY_STATE_NAMES` is the input set of checkpoints that record none (the one shipped before the speed limits).
 
 ``speed_limit_mps``: the limit of the lane the ego drives on (the nearest lane centreline, within half its width
 + :data:`EGO_LANE_TOLERANCE_M`, that points the ego's way within 90 deg), in m/s, capped at

@@ -18,7 +18,8 @@ Derived grids (all share the BEV's field of view, see :class:`vtt_ros.model.grid
 
 Inputs: a model records the names of what it reads, ``state_names`` (of :data:`vtt_ros.bev.states.STATE_NAMES`,
 in that order) and the BEV's ``channel_names`` (from ``bev``); ``input_names`` lists both. A dict without
-``state_names`` (every checkpoint written before they existed, the shipped one) reads the legacy 7 states.
+``state_names`` (every checkpoint written before they existed, e.g. the one shipped before the speed limits) reads
+the legacy 7 states.
 
 Older dicts (checkpoints, ONNX metadata, ``model_overrides`` written before ``bev`` existed) carry the geometry as
 flat fields (``bev_height_px``, ``resolution_m``, ``goal_channel``, ...): ``ModelConfig.from_dict`` converts them

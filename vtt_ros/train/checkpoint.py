@@ -2,8 +2,8 @@
 
 Input set: ``inputs`` = ``{"states": [...], "channels": [...]}``, the names of the dynamic states and BEV channels
 the model reads (``ModelConfig.input_names``; the same names are in its ``model_config``). A checkpoint without it
-(written before inputs were named, e.g. the shipped one) reads the legacy inputs: the 7 states of
-``LEGACY_STATE_NAMES`` and the channels of its BEV config.
+(written before inputs were named, e.g. the one shipped before the speed limits) reads the legacy inputs: the 7
+states of ``LEGACY_STATE_NAMES`` and the channels of its BEV config.
 """
 
 from __future__ import annotations
@@ -62,8 +62,8 @@ def read_checkpoint(path: Path | str) -> dict[str, Any]:
 
 def load_model(path: Path | str) -> tuple[PlannerModel, ModelConfig, BevConfig, dict[str, Any]]:
     """(model in eval mode, model config, the BEV config it was trained on (``model_cfg.bev``), the rest of the
-    checkpoint). Checkpoints written before ModelConfig held its BevConfig (flat geometry fields, e.g. the
-    shipped one) load too: their ``bev_config`` is the BEV the flat fields are folded into."""
+    checkpoint). Checkpoints written before ModelConfig held its BevConfig (flat geometry fields, e.g. the one
+    shipped before the speed limits) load too: their ``bev_config`` is the BEV the flat fields are folded into."""
     payload = read_checkpoint(path)
     model_cfg = ModelConfig.from_dict(payload["model_config"], BevConfig.from_dict(payload["bev_config"]))
     bev_cfg = model_cfg.bev
