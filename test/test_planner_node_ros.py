@@ -31,17 +31,20 @@ from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, ObjectState
 from vtt_ros.train.checkpoint import save_checkpoint
 
 ROOT = FsPath(__file__).resolve().parents[1]
-FAST = bev_preset("fast")
+FAST = bev_preset("fast")  # the tiny checkpoint's raster: 12 channels, as checkpoints before the speed limits
+NODE_BEV = bev_preset("fast_limits")  # what bev_node draws at its defaults (13 channels, every state)
 F = ma.RclpyFactory()
 EGO = EgoState(0, 50.0, 20.0, math.pi / 2, 8.0)
 ROAD = LaneMap(lanes=[Lane(1, [[50.0, -100.0], [50.0, 300.0]], width_m=3.5)])
 
 
 def frame(stamp_ns: int, road: LaneMap = ROAD, input_stamps_ns: dict[str, int] | None = None):
-    """BEV image + states of the ego on ``road``; ``input_stamps_ns``: the input frames it says it was drawn from."""
+    """BEV image + states of the ego on ``road`` as bev_node publishes them at its defaults (planner_node picks the
+    tiny checkpoint's 12 channels and 7 states by name); ``input_stamps_ns``: the input frames it says it was
+    drawn from."""
     ego = EgoState(stamp_ns, EGO.x_m, EGO.y_m, EGO.yaw_rad, EGO.speed_mps)
-    raster = BevRasterizer(FAST).rasterize(BevScene(ego=ego, lane_map=PreparedMap(road)))
-    states = state_vector(ego, road, None, FAST)
+    raster = BevRasterizer(NODE_BEV).rasterize(BevScene(ego=ego, lane_map=PreparedMap(road)))
+    states = state_vector(ego, road, None, NODE_BEV)
     return (ma.bev_to_image(raster, stamp_ns, F),
             ma.states_to_msg(states, EgoPose(ego.x_m, ego.y_m, ego.yaw_rad), stamp_ns, F,
                              input_stamps_ns=input_stamps_ns))
