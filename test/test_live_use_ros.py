@@ -114,8 +114,8 @@ def test_a_geometry_that_does_not_match_the_checkpoint_is_refused_with_what_to_s
 
 
 def test_a_checkpoint_needing_an_input_the_bev_lacks_is_refused_with_what_to_set(listener, tmp_path):
-    """A model trained with the speed-limit channel, the nodes at their defaults (no such channel): refused, the
-    reason in the log and /diagnostics."""
+    """A model trained with the speed-limit channel (as the shipped one), the nodes with the channel turned off
+    (params/bev_no_speed_limits.yaml): refused, the reason in the log and /diagnostics."""
     from vtt_ros.bev import STATE_NAMES, bev_preset
     from vtt_ros.model.config import ModelConfig
     from vtt_ros.model.factory import build_model
@@ -125,7 +125,7 @@ def test_a_checkpoint_needing_an_input_the_bev_lacks_is_refused_with_what_to_set
     cfg = ModelConfig.from_bev_config(limits, "tiny", state_names=STATE_NAMES)
     save_checkpoint(tmp_path / "limits.pt", build_model(cfg), cfg, limits, {})
     planner = start_node("vtt_ros.nodes.planner_node", {"checkpoint": str(tmp_path / "limits.pt")},
-                         tmp_path / "planner.log")
+                         tmp_path / "planner.log", ROOT / "params" / "bev_no_speed_limits.yaml")
     try:
         report = last_planner_report(listener, tmp_path / "planner.log")
         assert report.level == ERROR and report.values["backend"] == "none"
