@@ -76,7 +76,8 @@ DATA_COMMANDS = {
     "data/expert10h/manifest.json": "vtt-data generate --out data/expert10h --maps 75 --minutes 8 --seed 11 "
                                     "--workers 2",
 }
-DEFAULT_TRAIN_COMMAND = "vtt-train --config params/train_default.yaml --ship-into-package"
+# the shipped checkpoint's (the speed-limit inputs on the 10 h set; before them: params/train_default.yaml)
+DEFAULT_TRAIN_COMMAND = "vtt-train --config params/train_speed_limits_10h.yaml --ship-into-package"
 
 
 def _bev_line(bev: dict[str, Any], inputs: dict[str, Any] | None) -> str:
@@ -425,7 +426,9 @@ def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "") -> No
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoints", nargs="+", type=Path, help="the first is the shipped one")
-    parser.add_argument("--cache", type=Path, default=Path("data/cache_fast"))
+    parser.add_argument("--cache", type=Path, default=Path("data/cache10h_fast_limits"),
+                        help="sample cache scored (the shipped checkpoint's: it holds the speed-limit inputs; each "
+                             "checkpoint picks its own channels and states from it by name)")
     parser.add_argument("--split", default="test")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--dagger-table", type=Path, help="table.json of `python -m vtt_ros.dagger.evaluate table`")
