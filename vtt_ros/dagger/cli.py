@@ -45,9 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--rounds", type=int, default=1,
                         help="DAgger rounds (each: roll out, relabel, aggregate, fine-tune)")
     parser.add_argument("--out", required=True, type=Path, help="output folder (logs, caches, checkpoints)")
-    parser.add_argument("--manifest", type=Path, default=Path("data/expert/manifest.json"),
+    # the defaults: the shipped checkpoint's data (its cache holds the speed-limit inputs it reads)
+    parser.add_argument("--manifest", type=Path, default=Path("data/expert10h/manifest.json"),
                         help="manifest of the expert logs (vtt-data generate)")
-    parser.add_argument("--cache", type=Path, default=Path("data/cache_fast"), help="the expert sample cache")
+    parser.add_argument("--cache", type=Path, default=Path("data/cache10h_fast_limits"),
+                        help="the expert sample cache (with the inputs the policy reads)")
     parser.add_argument("--logs", type=int, default=24, help="training logs driven per round (seeded choice)")
     parser.add_argument("--max-seconds", type=float, default=40.0, help="drive at most this much of each log, s")
     parser.add_argument("--sensor-range-m", type=float, default=60.0, help="world-sim perception range, m")

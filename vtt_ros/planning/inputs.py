@@ -13,8 +13,8 @@ import numpy as np
 from vtt_ros.bev.config import CHANNEL_OPTIONS, SPEED_LIMIT_CHANNEL, BevConfig
 from vtt_ros.bev.states import LEGACY_STATE_NAMES, STATE_NAMES
 
-_HINTS = {SPEED_LIMIT_CHANNEL: "set speed_limit_channel: true on bev_node and planner_node "
-                               "(--params-file params/bev_speed_limits.yaml)"}
+_HINTS = {SPEED_LIMIT_CHANNEL: "set speed_limit_channel: true on bev_node and planner_node (their default; "
+                               "--params-file params/bev_speed_limits.yaml after a file that turns it off)"}
 
 
 def missing_channels(model_bev: BevConfig, node_bev: BevConfig) -> list[str]:
