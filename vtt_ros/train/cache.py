@@ -86,8 +86,9 @@ def _index_fingerprint(cache_dir: Path) -> str:
     return hashlib.sha256((Path(cache_dir) / INDEX_FILE).read_bytes()).hexdigest()
 
 
-def _split_logs(cache_dir: Path, index: dict[str, Any], split: str) -> list[Path]:
-    return [Path(cache_dir) / e["file"] for e in index["logs"] if e["split"] == split and e["samples"] > 0]
+def _split_entries(index: dict[str, Any], split: str) -> list[dict[str, Any]]:
+    """The index entries of ``split`` that hold samples."""
+    return [e for e in index["logs"] if e["split"] == split and e["samples"] > 0]
 
 
 def _write_split_store(cache_dir: Path, index: dict[str, Any], split: str, store: Path) -> None:
@@ -95,14 +96,15 @@ def _write_split_store(cache_dir: Path, index: dict[str, Any], split: str, store
 
     Written into a private directory and renamed into place, so that concurrent runs never read a half-written
     store (the loser of a race drops its copy)."""
-    files = _split_logs(cache_dir, index, split)
+    entries = _split_entries(index, split)
+    files = [Path(cache_dir) / e["file"] for e in entries]
+    total = sum(e["samples"] for e in entries)
     first = load_samples(files[0])
-    counts = [e["samples"] for e in index["logs"] if e["split"] == split and e["samples"] > 0]
     tmp = store.parent / f".{store.name}.{os.getpid()}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     arrays = {key: np.lib.format.open_memmap(tmp / f"{key}.npy", mode="w+", dtype=value.dtype,
-                                             shape=(sum(counts), *value.shape[1:]))
+                                             shape=(total, *value.shape[1:]))
               for key, value in first.items()}
     start = 0
     for path in files:
@@ -111,9 +113,9 @@ def _write_split_store(cache_dir: Path, index: dict[str, Any], split: str, store
         for key, array in arrays.items():
             array[start:start + n] = part[key]
         start += n
-    if start != sum(counts):
+    if start != total:
         shutil.rmtree(tmp)
-        raise ValueError(f"the cache in {cache_dir} holds {start} '{split}' samples, its index says {sum(counts)}: "
+        raise ValueError(f"the cache in {cache_dir} holds {start} '{split}' samples, its index says {total}: "
                          "rebuild it (delete the directory)")
     for array in arrays.values():
         array.flush()
@@ -133,7 +135,7 @@ def load_split(cache_dir: Path, split: str) -> dict[str, np.ndarray]:
     index = read_index(cache_dir)
     if index is None:
         raise FileNotFoundError(f"no sample cache in {cache_dir} (build it with `vtt-dataset build`)")
-    if not _split_logs(cache_dir, index, split):
+    if not _split_entries(index, split):
         raise ValueError(f"the cache in {cache_dir} has no '{split}' samples")
     store = Path(cache_dir) / SPLITS_DIR / split
     meta = store / "meta.json"
