@@ -126,9 +126,10 @@ def test_caches_built_before_the_input_options_keep_their_hash():
     from vtt_ros.train.cache import CACHE_VERSION, data_hash
 
     settings = dataclasses.asdict(default_settings("fast", 0.3))
-    old = {k: v for k, v in settings.items() if k != "state_names"}
+    old = {k: v for k, v in settings.items() if k not in ("state_names", "slow_probability")}
     old["bev"] = {k: v for k, v in old["bev"].items() if k not in ("speed_limit_channel", "speed_limit_max_mps")}
     blob = json.dumps({"manifest": "m", "settings": old, "version": CACHE_VERSION}, sort_keys=True)
     assert data_hash("m", settings) == hashlib.sha256(blob.encode()).hexdigest()[:16]
-    for other in (default_settings("fast_limits", 0.3), default_settings("fast", 0.3, STATE_NAMES)):
+    for other in (default_settings("fast_limits", 0.3), default_settings("fast", 0.3, STATE_NAMES),
+                  default_settings("fast", 0.3, slow_probability=0.3)):
         assert data_hash("m", dataclasses.asdict(other)) != data_hash("m", settings)

@@ -175,3 +175,26 @@ def test_training_with_the_speed_limit_inputs_records_them(data_root):
 
     frames = cached_eval_frames(data_root / "cache_limits", legacy, 3)
     assert frames["bev"].shape[1:] == (12, 128, 128) and frames["states"].shape[1] == 7
+
+
+def test_init_checkpoint_starts_a_fresh_run_from_its_weights(data_root, capsys):
+    """Fine-tuning: ``init_checkpoint`` loads the weights, the run counts its own steps from 0; a checkpoint of
+    another model is refused with the reason."""
+    config = write_config(data_root, "init_src", max_steps=3)
+    assert main(["--config", str(config)]) == 0
+    source = data_root / "runs" / "init_src" / "last.pt"
+    fine = write_config(data_root, "init_dst", max_steps=1, lr=1e-12)
+    assert main(["--config", str(fine), "--set", f"init_checkpoint={source}"]) == 0
+    start, tuned = read_checkpoint(source), read_checkpoint(data_root / "runs" / "init_dst" / "last.pt")
+    assert tuned["step"] == 1 and tuned["train_config"]["init_checkpoint"] == str(source)
+    for key, value in start["state_dict"].items():  # one step at lr 1e-12: the source's weights
+        assert torch.allclose(value, tuned["state_dict"][key], atol=1e-6), key
+    scratch = write_config(data_root, "init_none", max_steps=1, lr=1e-12)
+    assert main(["--config", str(scratch)]) == 0
+    other = read_checkpoint(data_root / "runs" / "init_none" / "last.pt")["state_dict"]
+    assert any(not torch.allclose(v, other[k], atol=1e-3) for k, v in start["state_dict"].items())
+    wrong = write_config(data_root, "init_wrong", max_steps=1)
+    assert main(["--config", str(wrong), "--set", "model_kind=bc", "--set", f"init_checkpoint={source}"]) == 1
+    assert "does not fit this run's model" in capsys.readouterr().err
+    assert main(["--config", str(wrong), "--set", f"init_checkpoint={data_root / 'nope.pt'}"]) == 1
+    assert "does not exist" in capsys.readouterr().err

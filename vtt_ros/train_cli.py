@@ -36,7 +36,8 @@ def _settings(cfg: TrainConfig) -> CacheSettings:
 
     model_cfg = ModelConfig.from_bev_config(bev_preset(cfg.data.bev_preset), cfg.model_preset, kind=cfg.model_kind,
                                             **cfg.model_overrides)
-    return default_settings(cfg.data.bev_preset, cfg.data.augment_probability, model_cfg.state_names)
+    return default_settings(cfg.data.bev_preset, cfg.data.augment_probability, model_cfg.state_names,
+                            cfg.data.slow_probability)
 
 
 def ensure_cache(cfg: TrainConfig, rank: int) -> str:

@@ -44,13 +44,12 @@ def finetune_config(checkpoint: Path, cache_dir: Path, out_dir: Path, settings: 
     return dataclasses.replace(cfg, data=DataConfig(**dataclasses.asdict(data)),
                                optim=OptimConfig(**dataclasses.asdict(optim)), out_dir=str(out_dir),
                                seed=settings.seed, num_threads=settings.num_threads, device="cpu",
-                               val_batches=settings.val_batches, checkpoint_every=settings.checkpoint_every)
+                               val_batches=settings.val_batches, checkpoint_every=settings.checkpoint_every,
+                               init_checkpoint=str(checkpoint))
 
 
 def finetune(checkpoint: Path, cfg: TrainConfig, data_hash: str) -> dict[str, Any]:
     """Train ``cfg`` starting from ``checkpoint``'s weights (or resume ``cfg.out_dir/last.pt``); the summary."""
-    trainer = Trainer(cfg, data_hash, resume=True)
-    if trainer.step == 0:  # a fresh run: start from the policy's weights, not from a random initialisation
-        state = read_checkpoint(checkpoint)["state_dict"]
-        trainer.model.load_state_dict(state)
-    return trainer.train()
+    # a fresh run starts from the policy's weights, not from a random initialisation
+    cfg = dataclasses.replace(cfg, init_checkpoint=str(checkpoint))
+    return Trainer(cfg, data_hash, resume=True).train()

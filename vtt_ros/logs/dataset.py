@@ -33,6 +33,7 @@ class CacheSettings:
     augment_seed: int = 0
     augment_splits: tuple[str, ...] = ("train",)  # validation and test stay unperturbed
     state_names: tuple[str, ...] | None = None  # dynamic states stored (a model's); None: LEGACY_STATE_NAMES
+    slow_probability: float = 0.0  # a slowed copy per training sample (speed perturbation, vtt_ros.train.augment)
 
 
 def _job(args: tuple[Path, dict, CacheSettings, Path]) -> CacheEntry:
@@ -49,9 +50,11 @@ def _job(args: tuple[Path, dict, CacheSettings, Path]) -> CacheEntry:
     cfg = BevConfig.from_dict(settings.bev)
     spec = SampleSpec(**settings.spec)
     aug = None
-    if entry["split"] in settings.augment_splits and settings.augment_probability > 0:
+    if entry["split"] in settings.augment_splits and (settings.augment_probability > 0 or
+                                                      settings.slow_probability > 0):
         seed = (settings.augment_seed, zlib.crc32(entry["log"].encode()))  # str hash() is salted per process
-        aug = Augmentation(probability=settings.augment_probability, rng=np.random.default_rng(seed))
+        aug = Augmentation(probability=settings.augment_probability, slow_probability=settings.slow_probability,
+                           rng=np.random.default_rng(seed))
     names = tuple(settings.state_names or LEGACY_STATE_NAMES)
     samples = build_samples(log.lane_map, log.route, log.ego, log.objects, log.lights, cfg, spec, aug, names)
     name = entry["log"].replace("/", "__") + ".npz"
@@ -88,14 +91,16 @@ def build_cache(manifest_path: Path, out_dir: Path, settings: CacheSettings, wor
 
 
 def default_settings(preset_name: str = "fast", augment_probability: float = 0.3,
-                     state_names: tuple[str, ...] | None = None) -> CacheSettings:
-    """Settings of a cache for the BEV preset ``preset_name`` and the states ``state_names`` (None: legacy)."""
+                     state_names: tuple[str, ...] | None = None, slow_probability: float = 0.0) -> CacheSettings:
+    """Settings of a cache for the BEV preset ``preset_name`` and the states ``state_names`` (None: legacy);
+    ``slow_probability``: slowed copies (speed perturbation) per training sample."""
     from vtt_ros.bev import LEGACY_STATE_NAMES, bev_preset
     from vtt_ros.train.samples import SampleSpec
 
     names = None if state_names is None or tuple(state_names) == LEGACY_STATE_NAMES else list(state_names)
     return CacheSettings(bev=bev_preset(preset_name).to_dict(), spec=dataclasses.asdict(SampleSpec()),
-                         augment_probability=augment_probability, state_names=names)
+                         augment_probability=augment_probability, state_names=names,
+                         slow_probability=slow_probability)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -113,6 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="dynamic states stored: 'legacy' (the shipped model's 7) or 'all' (+ speed_limit_mps)")
     build.add_argument("--augment", type=float, default=0.3,
                        help="probability of a perturbed copy per training sample")
+    build.add_argument("--slow", type=float, default=0.0,
+                       help="probability of a slowed copy per training sample (the ego slower than the expert, "
+                            "the target speeding up again along the expert's path)")
     build.add_argument("--workers", type=int, default=2, help="worker processes")
     return parser
 
@@ -128,8 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         from vtt_ros.bev import STATE_NAMES
 
         states = STATE_NAMES if args.states == "all" else None
-        index = build_cache(Path(args.manifest), Path(args.out), default_settings(args.bev, args.augment, states),
-                            args.workers)
+        settings = default_settings(args.bev, args.augment, states, args.slow)
+        index = build_cache(Path(args.manifest), Path(args.out), settings, args.workers)
     except (LogError, ValueError, KeyError) as err:
         print(f"vtt-dataset: error: {err}", file=sys.stderr)
         return 1

@@ -22,11 +22,15 @@ CACHE_VERSION = 1
 INDEX_FILE = "index.json"
 
 
+# settings added after caches were built, at the value every earlier cache had: left out of the hash there
+_LATER_SETTINGS = {"state_names": None, "slow_probability": 0.0}
+
+
 def _hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
-    """``settings`` without ``state_names`` when None (the legacy 7 states): added after caches were built, it is
-    left out of the hash at the value every earlier cache had, so that those stay valid (the BEV dict does the
-    same for its channel options: ``BevConfig.to_dict``)."""
-    return {k: v for k, v in settings.items() if not (k == "state_names" and v is None)}
+    """``settings`` without the later keys at their old value (``state_names`` None: the legacy 7 states;
+    ``slow_probability`` 0: no slowed copies), so that the caches built before them stay valid (the BEV dict does
+    the same for its channel options: ``BevConfig.to_dict``)."""
+    return {k: v for k, v in settings.items() if not (k in _LATER_SETTINGS and v == _LATER_SETTINGS[k])}
 
 
 def data_hash(manifest_text: str, settings: dict[str, Any]) -> str:

@@ -15,6 +15,7 @@ class DataConfig:
     cache_dir: str = "data/cache_fast"  # built by `vtt-dataset build` (or by vtt-train when missing)
     bev_preset: str = "fast"
     augment_probability: float = 0.3
+    slow_probability: float = 0.0  # slowed copies (speed perturbation, vtt_ros.train.augment) per training sample
     train_limit: int | None = None  # cap the number of samples (tests, smoke runs)
     val_limit: int | None = None
 
@@ -47,6 +48,7 @@ class TrainConfig:
     log_every: int = 20
     checkpoint_every: int = 500  # steps; a checkpoint is also written after every epoch
     val_batches: int | None = None  # cap validation batches (tests)
+    init_checkpoint: str | None = None  # a fresh run starts from these weights (same model config): fine-tuning
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -110,6 +110,8 @@ class Trainer:
         self.train_seconds = 0.0
         if resume and (self.out_dir / "last.pt").is_file():
             self._restore(self.out_dir / "last.pt")
+        elif cfg.init_checkpoint:
+            self._start_from(Path(cfg.init_checkpoint))
         if self.ddp.world_size > 1:
             ids = [self.device.index] if self.device.type == "cuda" else None
             self.net = DistributedDataParallel(self.model, device_ids=ids)
@@ -118,6 +120,18 @@ class Trainer:
         self.writer = SummaryWriter(str(self.out_dir / "tb")) if self.ddp.is_main else None
 
     # -- checkpoints --------------------------------------------------------------------------------------
+    def _start_from(self, path: Path) -> None:
+        """A fresh run from ``path``'s weights (fine-tuning): the optimiser, schedule and step start anew."""
+        if not path.is_file():
+            raise FileNotFoundError(f"init_checkpoint {path} does not exist")
+        state = read_checkpoint(path)["state_dict"]
+        try:
+            self.model.load_state_dict({k: v.to(self.device) for k, v in state.items()})
+        except RuntimeError as err:  # another model size / kind / input set: say which, not a torch dump
+            raise ValueError(f"init_checkpoint {path} does not fit this run's model "
+                             f"({self.cfg.model_kind} '{self.cfg.model_preset}', {self.model_cfg.bev.num_channels} "
+                             f"BEV channels, {len(self.model_cfg.state_names)} states): {str(err)[:300]}") from err
+
     def _restore(self, path: Path) -> None:
         payload = read_checkpoint(path)
         payload["state_dict"] = {k: v.to(self.device) for k, v in payload["state_dict"].items()}

@@ -13,7 +13,8 @@ Arrays per sample (N samples per log):
 ``future_occ``     uint8 [N, T, H, W/8]    other objects' boxes at dt*(k+1), ego frame at the stamp, bit-packed
 ``stamp_ns``       int64 [N]
 ``pose``           float64 [N, 3]          ego (x, y, yaw) in map
-``perturbed``      bool [N]                a perturbation-augmented copy (recovery trajectory as target)
+``perturbed``      bool [N]                a perturbation-augmented copy (recovery trajectory as target): a
+                                          moved pose or a slowed ego (vtt_ros.train.augment)
 =================  ======================  =============================================================
 """
 
@@ -28,7 +29,7 @@ from vtt_ros.bev import BevConfig, BevInputLimits, BevInputs, BevRasterizer, Bev
 from vtt_ros.bev.states import LEGACY_STATE_NAMES
 from vtt_ros.geometry import world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame
-from vtt_ros.train.augment import Augmentation, perturb_sample
+from vtt_ros.train.augment import Augmentation, perturb_sample, slow_sample
 from vtt_ros.units import NS_PER_S
 
 
@@ -143,7 +144,8 @@ def build_samples(lane_map: LaneMap, route: Route | None, ego: list[EgoState], o
         future = expert_future(ego, now.stamp_ns, spec)
         if future is None:
             break
-        _append(rows, raster, states, future, future_occupancy(objects, now, spec, rasterizer), now, False)
+        occ = future_occupancy(objects, now, spec, rasterizer)
+        _append(rows, raster, states, future, occ, now, False)
         if augment is not None and augment.rng.random() < augment.probability:
             perturbed = perturb_sample(scene, ego, spec, augment, rasterizer)
             if perturbed is not None:
@@ -151,6 +153,13 @@ def build_samples(lane_map: LaneMap, route: Route | None, ego: list[EgoState], o
                 p_states = state_vector(p_ego, scene.lane_map, scene.lights, cfg, state_names)
                 _append(rows, p_raster, p_states, p_future, future_occupancy(objects, p_ego, spec, rasterizer),
                         p_ego, True)
+        # drawn only when asked for: the random stream (hence every cache built before) stays as it was
+        if augment is not None and augment.slow_probability > 0 and augment.rng.random() < augment.slow_probability:
+            slowed = slow_sample(now, ego, spec, augment)
+            if slowed is not None:  # the same pose: the sample's own raster and occupancy
+                s_ego, s_future = slowed
+                s_states = state_vector(s_ego, scene.lane_map, scene.lights, cfg, state_names)
+                _append(rows, raster, s_states, s_future, occ, s_ego, True)
     if not rows["bev"]:
         return _empty(cfg, spec, len(state_names))
     return {key: np.asarray(value) for key, value in rows.items()}
