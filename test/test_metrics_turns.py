@@ -39,6 +39,23 @@ def test_directions_from_the_expert_future():
     assert got.tolist() == [RIGHT, LEFT, NO_TURN, NO_TURN, NO_TURN]
 
 
+def _swing_then_left(swing_rad: float) -> np.ndarray:
+    """Ego-frame waypoints [60, 2] every 0.1 s at 6 m/s: the heading goes ``swing_rad`` to the right over the
+    first 2 s, then 1.5 rad to the left by 6 s (a U-turn's outward swing, cut by the horizon)."""
+    t = DT * np.arange(1, 61)
+    heading = np.where(t < 2.0, -swing_rad * t / 2.0, -swing_rad + (swing_rad + 1.5) * (t - 2.0) / 4.0)
+    xy = np.cumsum(6.0 * DT * np.stack([np.cos(heading), np.sin(heading)], 1), axis=0)
+    return xy
+
+
+def test_a_u_turns_outward_swing_is_no_left_turn():
+    """The start of a U-turn the horizon cuts (0.66 rad out, as the SUMO experts swing) ends at 1.5 rad like a
+    left turn; the swing out is not a bulge of a left turn. A small wobble (0.2 rad) still is a left turn."""
+    got = turn_directions(np.stack([_swing_then_left(0.66), _swing_then_left(0.2)]))
+    assert got.tolist() == [NO_TURN, LEFT]
+    assert turn_directions(_swing_then_left(0.66)[None], max_opposite_rad=1.0).tolist() == [LEFT]
+
+
 def test_excursion_opposite_to_the_turn_within_two_seconds():
     plans = np.stack([_right_turn(0.0), _right_turn(0.8), _right_turn(0.8) * [1.0, -1.0], _right_turn(-0.5)])
     directions = np.array([RIGHT, RIGHT, LEFT, RIGHT])

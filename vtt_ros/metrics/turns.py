@@ -8,7 +8,12 @@ drifts 1 m to the left before a right turn has 1 m.
 
 Frames are classified by the expert's future (not the plan's), so expert and model plans are scored on the same
 frames: the heading change of the expert's path from now to the end of its horizon must lie in
-``[min_turn_rad, max_turn_rad]`` (U-turns, which may need to swing out, are excluded by default).
+``[min_turn_rad, max_turn_rad]`` (U-turns, which may need to swing out, are excluded by default), and the path
+may not first turn the other way by more than ``max_opposite_rad``. Why the last: a U-turn that does not finish
+within the horizon starts with a deliberate swing to the outside (about 0.5-0.7 rad in the SUMO experts) and
+ends below ``max_turn_rad``; counted as a left turn, it was the whole of the expert's left-turn "bulge" (p95
+1.87 m on the 10 h test maps, every such frame from a log whose target was a U-turn). An outward *bulge* is a
+sideways drift that keeps the heading; a path that turns 20 degrees away first is another manoeuvre.
 
 Shapes: ``N`` frames, ``T`` waypoints each, every ``dt_s`` seconds from the frame time (the first waypoint is at
 ``dt_s``, not at 0, as in the planners' output and the training targets).
@@ -22,13 +27,14 @@ LEFT, RIGHT, NO_TURN = 1, -1, 0
 
 
 def turn_directions(expert_xy_ego: np.ndarray, min_turn_rad: float = 0.6, max_turn_rad: float = 2.4,
-                    min_path_m: float = 3.0) -> np.ndarray:
+                    min_path_m: float = 3.0, max_opposite_rad: float = 0.35) -> np.ndarray:
     """Int ``[N]``: LEFT (+1), RIGHT (-1) or NO_TURN (0) from the expert future ``[N, T, 2]`` in the ego frame.
 
     The heading along the path is that of its chords of at least 0.5 m, unwrapped from the ego frame's heading 0;
-    the final heading must lie in ``[min_turn_rad, max_turn_rad]`` and no heading on the way may exceed
-    ``max_turn_rad`` (a U-turn that has not finished is no left turn). Frames whose expert moves less than
-    ``min_path_m`` are NO_TURN.
+    the final heading must lie in ``[min_turn_rad, max_turn_rad]``, no heading on the way may exceed
+    ``max_turn_rad`` (a U-turn that has finished is no left turn) and none may lie more than ``max_opposite_rad``
+    on the other side (a U-turn's swing to the outside before it turns is no bulge). Frames whose expert moves
+    less than ``min_path_m`` are NO_TURN.
     """
     xy = np.asarray(expert_xy_ego, dtype=float)[..., :2]
     full = np.concatenate([np.zeros((len(xy), 1, 2)), xy], axis=1)  # [N, T+1, 2] from the origin
@@ -38,7 +44,8 @@ def turn_directions(expert_xy_ego: np.ndarray, min_turn_rad: float = 0.6, max_tu
         if len(headings) == 0 or _path_length(points) < min_path_m:
             continue
         final, extreme = headings[-1], np.max(np.abs(headings))
-        if min_turn_rad <= abs(final) <= max_turn_rad and extreme <= max_turn_rad:
+        opposite = np.max(-np.sign(final) * headings)
+        if min_turn_rad <= abs(final) <= max_turn_rad and extreme <= max_turn_rad and opposite <= max_opposite_rad:
             out[i] = int(np.sign(final))
     return out
 
