@@ -114,6 +114,11 @@ def test_model_card_compares_against_constant_velocity(data_root, tmp_path):
     rows = json.loads(out.with_suffix(".json").read_text())
     assert rows["constant_velocity"]["samples"] == rows["vtt"]["samples"] > 0
     assert "right_turn_bulge_p95_m" in rows["vtt"] and "expert_left_turn_bulge_p95_m" in rows["vtt"]
+    # the run stopped at 4 steps of batch 4 on the train split: its epochs as a fraction, not the whole ones
+    index = json.loads((data_root / "cache" / "index.json").read_text())
+    train_samples = sum(e["samples"] for e in index["logs"] if e["split"] == "train")
+    assert f"4 steps of batch 4 ({16 / train_samples:.1f} epochs of the train split)" in text
+    assert "0 % pose-perturbed copies in train" in text and "slowed" not in text
     # re-evaluating keeps the sections other options wrote, and their JSON rows; --notes goes under the table
     out.write_text(text + "\n## Closed loop: the planner backends\n\nkept table\n")
     rows["closed_loop"] = [{"planner": "hybrid"}]

@@ -89,6 +89,13 @@ def _bev_line(bev: dict[str, Any], inputs: dict[str, Any] | None) -> str:
             f"dynamic states: {states}")
 
 
+def _augmentation_line(settings: dict[str, Any]) -> str:
+    """What the train split adds to the expert's samples, from the cache's settings."""
+    pose = f"{100 * settings.get('augment_probability', 0.3):.0f} % pose-perturbed copies"
+    slow = settings.get("slow_probability", 0.0)
+    return pose + (f" and {100 * slow:.0f} % slowed copies (the ego slower than the expert)" if slow else "")
+
+
 def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], index: dict[str, Any],
          shipped: str, split: str, train_command: str = DEFAULT_TRAIN_COMMAND, notes: str = "") -> str:
     """The card's own part (title to the open-loop table and ``notes``); the other sections are added by
@@ -110,16 +117,23 @@ def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], in
     cv = rows["constant_velocity"]["fde_6s_m"]
     gain = 100 * (1 - rows[shipped]["fde_6s_m"] / cv)
     bulge = {k: rows[shipped].get(f"{k}_turn_bulge_p95_m") for k in ("right", "left", "expert_right", "expert_left")}
+    batch = ship["train_config"]["optim"]["batch_size"]
+    train_samples = sum(e["samples"] for e in index["logs"] if e["split"] == "train")
+    # epochs as trained (a run stopped by max_steps ends inside an epoch: the checkpoint's epoch counts whole ones)
+    epochs = f"{ship['step'] * batch / train_samples:.1f} epochs" if train_samples else f"{ship['epoch']} epochs"
+    init = ship["train_config"].get("init_checkpoint")
+    start = f", fine-tuned from `{init}`" if init else ""
     lines = [
         "# Model card: vtt_ros/resources/vtt_default.pt", "",
         f"VTT ({ship['model_config']['kind']}, preset `{ship['train_config']['model_preset']}`, "
         f"{ship.get('parameters', 0):,} parameters). BEV: {_bev_line(ship['bev_config'], ship.get('inputs'))}.", "",
         "## Data", "",
         f"SUMO expert logs from {source}, split by map (test maps are never trained on); samples every 0.5 s, "
-        f"30 % perturbation-augmented copies in train (data hash `{index['data_hash']}`):", "", *data_lines, "",
+        f"{_augmentation_line(index.get('settings', {}))} in train (data hash `{index['data_hash']}`):", "",
+        *data_lines, "",
         "## Training", "",
-        f"`{train_command}`: {ship['epoch']} epochs / {ship['step']} steps "
-        f"(batch {ship['train_config']['optim']['batch_size']}), {ship.get('train_seconds', 0) / 60:.0f} min "
+        f"`{train_command}`{start}: {ship['step']} steps of batch {batch} ({epochs} of the train split), "
+        f"{ship.get('train_seconds', 0) / 60:.0f} min "
         f"on this 2-core CPU machine, {ship['train_config'].get('num_threads', 1)} torch thread(s) (shared with "
         f"other jobs); seed {ship['train_config']['seed']}. Validation after each epoch and at the last step:", "",
         "```json", json.dumps([{k: round(v, 3) if isinstance(v, float) else v for k, v in h.items()
