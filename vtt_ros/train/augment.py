@@ -26,7 +26,7 @@ import numpy as np
 from vtt_ros.bev.rasterizer import BevRasterizer, BevScene
 from vtt_ros.geometry import ego_to_world, world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState
-from vtt_ros.traj.feasible import FeasibilityLimits, feasible_trajectory, measure_motion
+from vtt_ros.traj.feasible import FeasibilityLimits, KinematicTrajectory, feasible_trajectory, measure_motion
 from vtt_ros.units import NS_PER_S
 
 
@@ -77,9 +77,16 @@ def recovery_trajectory(start: EgoState, expert_xy_m: np.ndarray, expert_speed_m
         traj = feasible_trajectory(ref, dt_s, speed, aug.limits, pin_start=True)
     except ValueError:
         return None
-    # measured from the perturbed pose itself: the smoother pins the start position, not the start heading
+    return _checked_target(traj, start, dt_s, aug)
+
+
+def _checked_target(traj: KinematicTrajectory, start: EgoState, dt_s: float, aug: Augmentation,
+                    min_step_m: float = 0.05) -> np.ndarray | None:
+    """The smoothed trajectory as a target ``[T, 4]`` in ``start``'s frame (without its first, pinned sample),
+    or None when it breaks the acceleration or curvature bound (curvature over steps of >= ``min_step_m``)."""
+    # measured from the start pose itself: the smoother pins the start position, not the start heading
     yaw = np.concatenate([[start.yaw_rad], traj.yaw_rad[1:]])
-    peaks = measure_motion(traj.x_m, traj.y_m, yaw, dt_s).max_abs()
+    peaks = measure_motion(traj.x_m, traj.y_m, yaw, dt_s, min_step_m=min_step_m).max_abs()
     if peaks["accel_mps2"] > aug.limits.max_accel_mps2 * 1.05 or \
             peaks["curvature_1pm"] > aug.limits.max_curvature_1pm * 1.05:
         return None
@@ -147,16 +154,9 @@ def slowed_recovery(now: EgoState, path_xy_m: np.ndarray, expert_speed_mps: np.n
                                    ref_yaw_rad=np.full(steps + 1, now.yaw_rad))
     except ValueError:
         return None
-    yaw = np.concatenate([[now.yaw_rad], traj.yaw_rad[1:]])
     # curvature over steps of >= 1 m only: from standing, the first step is 0.25 m and the smoother's few
     # hundredths of a radian at its pinned start would read as a sharp turn
-    peaks = measure_motion(traj.x_m, traj.y_m, yaw, dt_s, min_step_m=1.0).max_abs()
-    if peaks["accel_mps2"] > aug.limits.max_accel_mps2 * 1.05 or \
-            peaks["curvature_1pm"] > aug.limits.max_curvature_1pm * 1.05:
-        return None
-    local = world_to_ego(traj.xy[1:], now)
-    rel_yaw = wrap_angle(traj.yaw_rad[1:] - now.yaw_rad)
-    return np.column_stack([local, rel_yaw, traj.speed_mps[1:]]).astype(np.float32)
+    return _checked_target(traj, now, dt_s, aug, min_step_m=1.0)
 
 
 def slow_sample(now: EgoState, ego_log: list[EgoState], spec: object,
