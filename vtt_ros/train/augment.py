@@ -95,9 +95,12 @@ def _checked_target(traj: KinematicTrajectory, start: EgoState, dt_s: float, aug
     return np.column_stack([local, rel_yaw, traj.speed_mps[1:]]).astype(np.float32)
 
 
-def _expert_future(now: EgoState, ego_log: list[EgoState], spec: object) -> tuple[np.ndarray, np.ndarray] | None:
-    """The expert's positions ``[T, 2]`` (map) and speeds ``[T]`` at dt*(k+1) after ``now``; None when the log
-    ends within the horizon."""
+def _expert_future(now: EgoState, ego_log: list[EgoState], spec: object,
+                   min_speed_mps: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The expert's positions ``[T, 2]`` (map) and speeds ``[T]`` at dt*(k+1) after ``now``; None when the ego is
+    slower than ``min_speed_mps`` now or the log ends within the horizon."""
+    if now.speed_mps < min_speed_mps:
+        return None
     stamps = np.array([e.stamp_ns for e in ego_log], dtype=np.int64)
     times = now.stamp_ns + (np.arange(1, spec.horizon_steps + 1) * spec.dt_s * NS_PER_S).astype(np.int64)
     if times[-1] > stamps[-1]:
@@ -111,9 +114,7 @@ def perturb_sample(scene: BevScene, ego_log: list[EgoState], spec: object, aug: 
                    rasterizer: BevRasterizer) -> tuple[EgoState, np.ndarray, np.ndarray] | None:
     """A perturbed copy of one sample: (perturbed ego, its raster, its recovery target) or None."""
     now = scene.ego
-    if now.speed_mps < aug.min_speed_mps:
-        return None
-    future = _expert_future(now, ego_log, spec)
+    future = _expert_future(now, ego_log, spec, aug.min_speed_mps)
     if future is None:
         return None
     xy, speed = future
@@ -163,9 +164,7 @@ def slow_sample(now: EgoState, ego_log: list[EgoState], spec: object,
                 aug: Augmentation) -> tuple[EgoState, np.ndarray] | None:
     """A slowed copy of one sample: (the ego at a lower speed, its target) or None (the expert stops or
     stands, or the log ends within the horizon). The pose, hence the BEV, is the sample's own."""
-    if now.speed_mps < aug.slow_min_expert_mps:
-        return None
-    future = _expert_future(now, ego_log, spec)
+    future = _expert_future(now, ego_log, spec, aug.slow_min_expert_mps)
     if future is None:
         return None
     xy, speed = future
