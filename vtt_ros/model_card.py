@@ -118,7 +118,7 @@ def card(rows: dict[str, dict[str, float]], metas: dict[str, dict[str, Any]], in
     gain = 100 * (1 - rows[shipped]["fde_6s_m"] / cv)
     bulge = {k: rows[shipped].get(f"{k}_turn_bulge_p95_m") for k in ("right", "left", "expert_right", "expert_left")}
     batch = ship["train_config"]["optim"]["batch_size"]
-    train_samples = sum(e["samples"] for e in index["logs"] if e["split"] == "train")
+    train_samples = counts.get("train", {}).get("samples", 0)
     # epochs as trained (a run stopped by max_steps ends inside an epoch: the checkpoint's epoch counts whole ones)
     epochs = f"{ship['step'] * batch / train_samples:.1f} epochs" if train_samples else f"{ship['epoch']} epochs"
     init = ship["train_config"].get("init_checkpoint")

@@ -44,8 +44,7 @@ def finetune_config(checkpoint: Path, cache_dir: Path, out_dir: Path, settings: 
     return dataclasses.replace(cfg, data=DataConfig(**dataclasses.asdict(data)),
                                optim=OptimConfig(**dataclasses.asdict(optim)), out_dir=str(out_dir),
                                seed=settings.seed, num_threads=settings.num_threads, device="cpu",
-                               val_batches=settings.val_batches, checkpoint_every=settings.checkpoint_every,
-                               init_checkpoint=str(checkpoint))
+                               val_batches=settings.val_batches, checkpoint_every=settings.checkpoint_every)
 
 
 def finetune(checkpoint: Path, cfg: TrainConfig, data_hash: str) -> dict[str, Any]:
