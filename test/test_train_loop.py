@@ -203,3 +203,48 @@ def test_init_checkpoint_starts_a_fresh_run_from_its_weights(data_root, capsys):
     assert "does not fit this run's model" in capsys.readouterr().err
     assert main(["--config", str(wrong), "--set", f"init_checkpoint={data_root / 'nope.pt'}"]) == 1
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_patience_stops_when_validation_stops_improving_and_survives_a_resume(data_root, capsys):
+    """``optim.patience``: validation every ``val_every`` steps; at lr 0 the weights (and so validation) never
+    change, so every validation after the first is stale and the run stops after ``patience`` of them — also
+    when the count is split over a resume. best.pt stays at the first validation."""
+    config = write_config(data_root, "patience", max_steps=2, lr=0.0, epochs=50, val_every=1, patience=3,
+                          weight_decay=0.0)
+    assert main(["--config", str(config)]) == 0
+    first = read_checkpoint(data_root / "runs" / "patience" / "last.pt")
+    assert first["step"] == 2 and first["stale_validations"] == 1  # step 1 set the best, step 2 did not beat it
+    capsys.readouterr()
+    assert main(["--config", str(config), "--set", "optim.max_steps=40"]) == 0
+    assert "did not improve" in capsys.readouterr().out
+    out = data_root / "runs" / "patience"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["step"] == 4 and "patience 3" in summary["stop_reason"]  # steps 2, 3, 4 stale: stop at 4
+    assert [h["step"] for h in summary["history"]] == [1, 2, 3, 4]
+    assert read_checkpoint(out / "best.pt")["step"] == 1
+
+
+def test_min_delta_counts_small_gains_as_stale_but_keeps_the_best(data_root):
+    """A gain below ``min_delta_m`` still updates best.pt (the best seen) but counts towards patience."""
+    config = write_config(data_root, "min_delta", max_steps=40, epochs=50, val_every=1, patience=2,
+                          min_delta_m=1e6)
+    assert main(["--config", str(config)]) == 0
+    out = data_root / "runs" / "min_delta"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["step"] == 3 and "patience 2" in summary["stop_reason"]
+    fdes = [h["fde_6s_m"] for h in summary["history"]]
+    assert read_checkpoint(out / "best.pt")["metrics"]["fde_6s_m"] == pytest.approx(min(fdes))
+
+
+def test_patience_from_an_init_checkpoint_measures_against_the_start(data_root):
+    """A continued run validates its starting weights first: at lr 0 it never beats them, best.pt is step 0."""
+    source = data_root / "runs" / "init_src" / "last.pt"
+    if not source.is_file():
+        assert main(["--config", str(write_config(data_root, "init_src", max_steps=3))]) == 0
+    config = write_config(data_root, "patience_init", max_steps=40, lr=0.0, weight_decay=0.0, epochs=50,
+                          val_every=1, patience=2)
+    assert main(["--config", str(config), "--set", f"init_checkpoint={source}"]) == 0
+    out = data_root / "runs" / "patience_init"
+    summary = json.loads((out / "summary.json").read_text())
+    assert [h["step"] for h in summary["history"]] == [0, 1, 2] and summary["step"] == 2
+    assert read_checkpoint(out / "best.pt")["step"] == 0

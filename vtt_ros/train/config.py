@@ -30,6 +30,12 @@ class OptimConfig:
     time_budget_s: float | None = None  # stop (with a checkpoint) when the wall time is spent
     grad_clip: float = 5.0
     warmup_steps: int = 200
+    # Validation every this many steps (besides at each epoch's end and at the stop); None: at epoch ends only.
+    val_every: int | None = None
+    # Stop when this many validations in a row have not lowered the best FDE@6s by min_delta_m (None: never):
+    # "trained until validation stops improving", with best.pt kept from the best validation.
+    patience: int | None = None
+    min_delta_m: float = 0.0
 
 
 @dataclass

@@ -106,6 +106,8 @@ class Trainer:
             self.optimizer, lambda s: lr_factor(s, self.total_steps, cfg.optim.warmup_steps))
         self.epoch, self.step, self.batch_in_epoch = 0, 0, 0
         self.best = math.inf
+        self.stale_validations = 0  # validations in a row without a better best (patience)
+        self.stop_reason = ""
         self.history: list[dict[str, Any]] = []
         self.train_seconds = 0.0
         if resume and (self.out_dir / "last.pt").is_file():
@@ -144,6 +146,7 @@ class Trainer:
         self.epoch, self.step = payload["epoch"], payload["step"]
         self.batch_in_epoch = payload["batch_in_epoch"]
         self.best = payload.get("best", math.inf)
+        self.stale_validations = payload.get("stale_validations", 0)
         self.history = payload.get("history", [])
         self.train_seconds = payload.get("train_seconds", 0.0)
 
@@ -154,7 +157,7 @@ class Trainer:
             return
         extra = {"train_config": self.cfg.to_dict(), "data_hash": self.data_hash, "epoch": self.epoch,
                  "step": self.step, "batch_in_epoch": self.batch_in_epoch, "best": self.best,
-                 "history": self.history, "metrics": metrics or {}, "train_seconds": self.train_seconds,
+                 "stale_validations": self.stale_validations, "history": self.history, "metrics": metrics or {}, "train_seconds": self.train_seconds,
                  "parameters": count_parameters(self.model), "optimizer": self.optimizer.state_dict(),
                  "scheduler": self.scheduler.state_dict()}
         save_checkpoint(self.out_dir / name, self.model, self.model_cfg, self.bev_cfg, extra)
@@ -182,10 +185,13 @@ class Trainer:
         return budget is not None and self.train_seconds >= budget
 
     def train(self) -> dict[str, Any]:
-        """Run until the epochs, max_steps or time budget are spent; returns the final summary."""
+        """Run until the epochs, max_steps, time budget or patience are spent; returns the final summary."""
         cfg = self.cfg
         self._segment_start = time.monotonic()
-        stop = False
+        if cfg.optim.patience is not None and cfg.init_checkpoint and self.step == 0 and not self.history:
+            # A continued run must beat where it started, not its own first (warm-restart) validation.
+            self._validate_and_keep()
+        stop = self._patience_spent()
         while self.epoch < cfg.optim.epochs and not stop:
             loader = self._loader(self.epoch)
             bar = tqdm(total=len(loader), initial=self.batch_in_epoch, desc=f"epoch {self.epoch + 1}/"
@@ -199,25 +205,59 @@ class Trainer:
                 if self.step % cfg.log_every == 0:
                     bar.set_postfix(loss=f"{losses['total']:.3f}")
                     self._log_scalars("train", losses)
-                if self.step % cfg.checkpoint_every == 0:
+                if cfg.optim.val_every and self.step % cfg.optim.val_every == 0 and i + 1 < len(loader):
+                    self._validate_and_keep()
+                    if self._patience_spent():
+                        stop = True
+                        break
+                elif self.step % cfg.checkpoint_every == 0:
                     self.save("last.pt")
-                if (cfg.optim.max_steps and self.step >= cfg.optim.max_steps) or self._out_of_time():
+                if cfg.optim.max_steps and self.step >= cfg.optim.max_steps:
+                    self.stop_reason = f"max_steps {cfg.optim.max_steps}"
+                    stop = True
+                    break
+                if self._out_of_time():
+                    self.stop_reason = f"time budget {cfg.optim.time_budget_s:.0f} s"
                     stop = True
                     break
             bar.close()
             if not stop:
                 self.epoch += 1
                 self.batch_in_epoch = 0
-            metrics = self.validate()
-            self.history.append({"epoch": self.epoch, "step": self.step, **metrics})
-            if metrics.get(BEST_METRIC, math.inf) < self.best:
-                self.best = metrics[BEST_METRIC]
-                self.save("best.pt", metrics)
-            self.save("last.pt", metrics)
+            if not self.history or self.history[-1]["step"] != self.step:
+                self._validate_and_keep()
+            stop = stop or self._patience_spent()
+        if not self.stop_reason:
+            self.stop_reason = f"{cfg.optim.epochs} epochs"
+        if self.ddp.is_main:
+            print(f"training stopped at step {self.step}: {self.stop_reason}; best {BEST_METRIC} {self.best:.3f}",
+                  flush=True)
         if self.writer:
             self.writer.close()
         return {"epoch": self.epoch, "step": self.step, "best_" + BEST_METRIC: self.best,
-                "history": self.history, "train_seconds": self.train_seconds}
+                "history": self.history, "train_seconds": self.train_seconds, "stop_reason": self.stop_reason}
+
+    def _validate_and_keep(self) -> None:
+        """Validate, keep best.pt when the best improved, count stale validations, write last.pt."""
+        metrics = self.validate()
+        self.history.append({"epoch": self.epoch, "step": self.step, **metrics})
+        value = metrics.get(BEST_METRIC, math.inf)
+        if value < self.best - self.cfg.optim.min_delta_m:
+            self.stale_validations = 0
+        elif metrics:
+            self.stale_validations += 1
+        if value < self.best:  # best.pt is the best seen, even when the gain is below min_delta_m
+            self.best = value
+            self.save("best.pt", metrics)
+        self.save("last.pt", metrics)
+
+    def _patience_spent(self) -> bool:
+        patience = self.cfg.optim.patience
+        if patience is None or self.stale_validations < patience:
+            return False
+        self.stop_reason = (f"validation {BEST_METRIC} did not improve by {self.cfg.optim.min_delta_m} m in "
+                            f"{self.stale_validations} validations (patience {patience})")
+        return True
 
     def _train_step(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         self.net.train()
