@@ -157,7 +157,8 @@ class Trainer:
             return
         extra = {"train_config": self.cfg.to_dict(), "data_hash": self.data_hash, "epoch": self.epoch,
                  "step": self.step, "batch_in_epoch": self.batch_in_epoch, "best": self.best,
-                 "stale_validations": self.stale_validations, "history": self.history, "metrics": metrics or {}, "train_seconds": self.train_seconds,
+                 "stale_validations": self.stale_validations, "history": self.history, "metrics": metrics or {},
+                 "train_seconds": self.train_seconds,
                  "parameters": count_parameters(self.model), "optimizer": self.optimizer.state_dict(),
                  "scheduler": self.scheduler.state_dict()}
         save_checkpoint(self.out_dir / name, self.model, self.model_cfg, self.bev_cfg, extra)

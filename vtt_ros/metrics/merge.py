@@ -1,0 +1,133 @@
+"""Merge the ``metrics.json`` of several closed-loop runs into one, re-scored from their episodes (ROS-free).
+
+Why: an evaluation set made of several folders (e.g. the dense-traffic maps, one ``vtt-replay`` run each) needs one
+table. Averaging the runs' summaries would weigh the runs, not the routes; this rebuilds every episode's measures
+(:class:`~vtt_ros.metrics.episode.EpisodeMetrics`) and scores them together with :func:`~vtt_ros.metrics.score.score`,
+exactly as one run over all the routes would. Episode names get their run's label as a prefix (``map_003/...``),
+since runs in different folders may reuse names.
+
+``python -m vtt_ros.metrics.merge --out OUT.json LABEL=RUN/metrics.json ...``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from vtt_ros.metrics.episode import CollisionEvent, EpisodeMetrics, RedLightEvent
+from vtt_ros.metrics.score import ScoreConfig, score
+
+_EPISODE_FIELDS = {f.name for f in fields(EpisodeMetrics)}
+_RUN_KEYS = {"failed_episodes"}  # top-level keys that are not planners
+
+
+def episode_from_dict(row: dict[str, Any]) -> EpisodeMetrics:
+    """An episode row of ``metrics.json`` (``EpisodeMetrics.to_dict`` + its score) back to its measures."""
+    missing = _EPISODE_FIELDS - set(row) - {"progress_at_expert_time", "free_road_speed_ratio"}
+    if missing:
+        raise ValueError(f"episode {row.get('name', '?')} lacks {sorted(missing)}: not a vtt-replay metrics.json row")
+    values = {k: v for k, v in row.items() if k in _EPISODE_FIELDS}
+    values["scenario_types"] = tuple(values["scenario_types"])
+    values["collision_events"] = [CollisionEvent(**e) for e in values["collision_events"]]
+    values["red_light_events"] = [RedLightEvent(**e) for e in values["red_light_events"]]
+    return EpisodeMetrics(**values)
+
+
+def merge_runs(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
+    """``[(label, metrics.json content)]`` -> one ``metrics.json`` content over all their episodes.
+
+    Every run must hold the same planners and score configuration (else ``ValueError``: a merged table would mix
+    what it compares). Safe-stop counts add up; replay timings add up; ``open_loop`` (per-run plan statistics,
+    empty in closed loop) is dropped.
+    """
+    if not runs:
+        raise ValueError("nothing to merge")
+    planner_sets = {label: sorted(set(m) - _RUN_KEYS) for label, m in runs}
+    first_label, first = next(iter(planner_sets.items()))
+    for label, planners in planner_sets.items():
+        if planners != first:
+            raise ValueError(f"runs hold different planners: {first_label} {first}, {label} {planners}")
+    merged: dict[str, Any] = {}
+    for planner in first:
+        merged[planner] = _merge_planner(planner, runs)
+    merged["failed_episodes"] = [{**f, "label": label} for label, m in runs for f in m.get("failed_episodes", [])]
+    return merged
+
+
+def _merge_planner(planner: str, runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
+    configs = {json.dumps(m[planner].get("config", {}), sort_keys=True) for _label, m in runs}
+    if len(configs) > 1:
+        raise ValueError(f"{planner}: the runs were scored with different configurations: {sorted(configs)}")
+    episodes = []
+    for label, m in runs:
+        for row in m[planner].get("episodes", []):
+            episodes.append(episode_from_dict({**row, "name": f"{label}/{row['name']}"}))
+    if not episodes:
+        raise ValueError(f"{planner}: no episodes in any run")
+    out = score(episodes, ScoreConfig(**json.loads(configs.pop())))
+    overalls = [m[planner].get("overall", {}) for _label, m in runs]
+    if any("reported_frames" in o for o in overalls):
+        out["overall"].update(_merged_safe_stops(overalls))
+    timings = [m[planner]["replay"] for _label, m in runs if "replay" in m[planner]]
+    if timings:
+        wall_s, sim_s = sum(t["wall_s"] for t in timings), sum(t["sim_s"] for t in timings)
+        out["replay"] = {"wall_s": wall_s, "sim_s": sim_s, "x_real_time": sim_s / max(wall_s, 1e-9)}
+    return out
+
+
+def _merged_safe_stops(overalls: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The safe-stop summary (``evaluation.safe_stop_summary``'s keys) of runs taken together."""
+    frames = sum(o.get("reported_frames", 0) for o in overalls)
+    stopped = sum(o.get("safe_stop_frames", 0) for o in overalls)
+    reasons: Counter[str] = Counter()
+    for o in overalls:
+        reasons.update(o.get("safe_stop_reasons", {}))
+    return {"safe_stop_frames_pct": 100.0 * stopped / frames if frames else None, "safe_stop_frames": stopped,
+            "reported_frames": frames, "safe_stop_reasons": dict(reasons.most_common())}
+
+
+def parse_runs(specs: Sequence[str]) -> list[tuple[str, dict[str, Any]]]:
+    """``LABEL=PATH`` (or a bare PATH: its folder's name is the label) -> ``[(label, content)]``."""
+    runs = []
+    for spec in specs:
+        label, _, path_text = spec.rpartition("=") if "=" in spec else ("", "", spec)
+        path = Path(path_text)
+        if path.is_dir():
+            path = path / "metrics.json"
+        if not path.is_file():
+            raise ValueError(f"{spec}: no such metrics.json")
+        try:
+            content = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{path}: not JSON ({err})") from err
+        runs.append((label or path.parent.name, content))
+    labels = [label for label, _m in runs]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"two runs share a label: {labels}; name them LABEL=PATH")
+    return runs
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m vtt_ros.metrics.merge", description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", metavar="[LABEL=]METRICS_JSON",
+                        help="a vtt-replay metrics.json (or its folder); LABEL prefixes its episode names")
+    parser.add_argument("--out", type=Path, required=True, help="where to write the merged metrics.json")
+    args = parser.parse_args(argv)
+    try:
+        merged = merge_runs(parse_runs(args.runs))
+    except ValueError as err:
+        parser.error(str(err))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(merged, indent=2))
+    routes = {p: r["overall"]["episodes"] for p, r in merged.items() if p not in _RUN_KEYS}
+    print(f"wrote {args.out}: {len(args.runs)} runs, routes per planner {routes}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
