@@ -248,3 +248,17 @@ def test_patience_from_an_init_checkpoint_measures_against_the_start(data_root):
     summary = json.loads((out / "summary.json").read_text())
     assert [h["step"] for h in summary["history"]] == [0, 1, 2] and summary["step"] == 2
     assert read_checkpoint(out / "best.pt")["step"] == 0
+
+
+def test_patience_stops_every_ddp_process(data_root):
+    """Only rank 0 validates; its stop decision must reach the other rank, or that one trains on alone and the
+    next gradient all-reduce waits forever."""
+    config = write_config(data_root, "ddp_patience", max_steps=40, lr=0.0, weight_decay=0.0, epochs=50,
+                          val_every=1, patience=2)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
+                          "--master-port", "29534", "-m", "vtt_ros.train_cli", "--config", str(config)],
+                         capture_output=True, text=True, timeout=240, env=env)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    summary = json.loads((data_root / "runs" / "ddp_patience" / "summary.json").read_text())
+    assert summary["step"] == 3 and "patience 2" in summary["stop_reason"]

@@ -254,7 +254,14 @@ class Trainer:
 
     def _patience_spent(self) -> bool:
         patience = self.cfg.optim.patience
-        if patience is None or self.stale_validations < patience:
+        if patience is None:
+            return False
+        spent = self.stale_validations >= patience
+        if self.ddp.world_size > 1:  # only rank 0 validates: every rank must stop at the same step with it
+            flag = torch.tensor([int(spent)], device=self.device)
+            dist.broadcast(flag, src=0)
+            spent = bool(flag.item())
+        if not spent:
             return False
         self.stop_reason = (f"validation {BEST_METRIC} did not improve by {self.cfg.optim.min_delta_m} m in "
                             f"{self.stale_validations} validations (patience {patience})")
