@@ -71,6 +71,9 @@ def test_merged_runs_score_like_one_run_over_all_routes():
     assert vtt["safe_stop_frames"] == 15 and vtt["reported_frames"] == 150
     assert vtt["safe_stop_frames_pct"] == pytest.approx(10.0)
     assert vtt["safe_stop_reasons"] == {"collision": 13, "off-road": 2}
+    assert [k for k in merged if k != "failed_episodes"] == ["hybrid", "vtt"]  # the runs' order, not sorted
+    reordered = merge_runs([("map_b", dict(reversed(list(_run(B).items())))), ("map_a", _run(A))])
+    assert [k for k in reordered if k != "failed_episodes"] == ["vtt", "hybrid"]
     assert merged["vtt"]["overall"]["collisions_vehicle"] == 2
 
 

@@ -47,11 +47,11 @@ def merge_runs(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     """
     if not runs:
         raise ValueError("nothing to merge")
-    planner_sets = {label: sorted(set(m) - _RUN_KEYS) for label, m in runs}
-    first_label, first = next(iter(planner_sets.items()))
-    for label, planners in planner_sets.items():
-        if planners != first:
-            raise ValueError(f"runs hold different planners: {first_label} {first}, {label} {planners}")
+    planner_lists = {label: [k for k in m if k not in _RUN_KEYS] for label, m in runs}
+    first_label, first = next(iter(planner_lists.items()))  # the merged file keeps the first run's order
+    for label, planners in planner_lists.items():
+        if set(planners) != set(first):
+            raise ValueError(f"runs hold different planners: {first_label} {sorted(first)}, {label} {sorted(planners)}")
     merged: dict[str, Any] = {}
     for planner in first:
         merged[planner] = _merge_planner(planner, runs)
