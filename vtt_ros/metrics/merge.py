@@ -95,7 +95,8 @@ def parse_runs(specs: Sequence[str]) -> list[tuple[str, dict[str, Any]]]:
     """``LABEL=PATH`` (or a bare PATH: its folder's name is the label) -> ``[(label, content)]``."""
     runs = []
     for spec in specs:
-        label, _, path_text = spec.rpartition("=") if "=" in spec else ("", "", spec)
+        # a path may hold '=' itself: an existing path is a bare path, else the label ends at the first '='
+        label, _, path_text = ("", "", spec) if Path(spec).exists() or "=" not in spec else spec.partition("=")
         path = Path(path_text)
         if path.is_dir():
             path = path / "metrics.json"
