@@ -262,3 +262,15 @@ def test_patience_stops_every_ddp_process(data_root):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     summary = json.loads((data_root / "runs" / "ddp_patience" / "summary.json").read_text())
     assert summary["step"] == 3 and "patience 2" in summary["stop_reason"]
+
+
+def test_time_budget_stops_every_ddp_process_at_the_same_step(data_root):
+    """Each rank measures its own time: rank 0's decision is broadcast, so both stop at one step and exit."""
+    config = write_config(data_root, "ddp_budget", max_steps=400, epochs=50, time_budget_s=1.0)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
+                          "--master-port", "29535", "-m", "vtt_ros.train_cli", "--config", str(config)],
+                         capture_output=True, text=True, timeout=240, env=env)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    summary = json.loads((data_root / "runs" / "ddp_budget" / "summary.json").read_text())
+    assert "time budget" in summary["stop_reason"] and 0 < summary["step"] < 400

@@ -183,7 +183,14 @@ class Trainer:
     def _out_of_time(self) -> bool:
         self._tick()
         budget = self.cfg.optim.time_budget_s
-        return budget is not None and self.train_seconds >= budget
+        if budget is None:
+            return False
+        spent = self.train_seconds >= budget
+        if self.ddp.world_size > 1:  # each rank has its own clock: all stop at rank 0's step, or one waits forever
+            flag = torch.tensor([int(spent)], device=self.device)
+            dist.broadcast(flag, src=0)
+            spent = bool(flag.item())
+        return spent
 
     def train(self) -> dict[str, Any]:
         """Run until the epochs, max_steps, time budget or patience are spent; returns the final summary."""
