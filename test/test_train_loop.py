@@ -40,6 +40,15 @@ def write_config(root: Path, name: str, **optim) -> Path:
     return path
 
 
+def torchrun_two_processes(config: Path, port: int) -> None:
+    """vtt-train under torchrun with two CPU processes (gloo); fails with their output."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
+                          "--master-port", str(port), "-m", "vtt_ros.train_cli", "--config", str(config)],
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+
+
 def test_train_writes_checkpoints_with_config_and_hash(data_root):
     config = write_config(data_root, "run", max_steps=4)
     assert main(["--config", str(config)]) == 0
@@ -94,11 +103,7 @@ def test_bad_config_is_a_clear_error(data_root, capsys):
 
 def test_torchrun_ddp_two_processes(data_root):
     config = write_config(data_root, "ddp", max_steps=2)
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
-                          "--master-port", "29533", "-m", "vtt_ros.train_cli", "--config", str(config)],
-                         capture_output=True, text=True, timeout=300, env=env)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    torchrun_two_processes(config, 29533)
     payload = read_checkpoint(data_root / "runs" / "ddp" / "last.pt")
     assert payload["step"] == 2
 
@@ -255,11 +260,7 @@ def test_patience_stops_every_ddp_process(data_root):
     next gradient all-reduce waits forever."""
     config = write_config(data_root, "ddp_patience", max_steps=40, lr=0.0, weight_decay=0.0, epochs=50,
                           val_every=1, patience=2)
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
-                          "--master-port", "29534", "-m", "vtt_ros.train_cli", "--config", str(config)],
-                         capture_output=True, text=True, timeout=240, env=env)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    torchrun_two_processes(config, 29534)
     summary = json.loads((data_root / "runs" / "ddp_patience" / "summary.json").read_text())
     assert summary["step"] == 3 and "patience 2" in summary["stop_reason"]
 
@@ -267,10 +268,6 @@ def test_patience_stops_every_ddp_process(data_root):
 def test_time_budget_stops_every_ddp_process_at_the_same_step(data_root):
     """Each rank measures its own time: rank 0's decision is broadcast, so both stop at one step and exit."""
     config = write_config(data_root, "ddp_budget", max_steps=400, epochs=50, time_budget_s=1.0)
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
-                          "--master-port", "29535", "-m", "vtt_ros.train_cli", "--config", str(config)],
-                         capture_output=True, text=True, timeout=240, env=env)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    torchrun_two_processes(config, 29535)
     summary = json.loads((data_root / "runs" / "ddp_budget" / "summary.json").read_text())
     assert "time budget" in summary["stop_reason"] and 0 < summary["step"] < 400
