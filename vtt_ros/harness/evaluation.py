@@ -34,7 +34,7 @@ from vtt_ros.metrics.closed_loop import ClosedLoopEpisode, evaluate_episode
 from vtt_ros.metrics.figures import Candidates, episode_figure, frame_figure, scenario_bars
 from vtt_ros.metrics.open_loop import open_loop_metrics
 from vtt_ros.metrics.report import OPEN_LOOP_COLUMNS, csv_table, markdown_table, summary_markdown, write_report
-from vtt_ros.metrics.score import score
+from vtt_ros.metrics.score import safe_stop_totals, score
 from vtt_ros.metrics.turns import turn_bulge_metrics
 from vtt_ros.model.grid import GridGeometry
 from vtt_ros.model.targets import footprint_targets
@@ -311,10 +311,7 @@ def safe_stop_summary(frames: dict[tuple[str, int], str | None]) -> dict[str, An
     """``safe_stop_frames_pct`` (frames where a stop replaced the plan) and ``safe_stop_reasons`` (reason with its
     numbers masked -> frames), from the planner's per-frame reports."""
     reasons = Counter(re.sub(r"-?\d+(\.\d+)?", "#", r) for r in frames.values() if r is not None)
-    stopped = sum(reasons.values())
-    return {"safe_stop_frames_pct": 100.0 * stopped / len(frames) if frames else None,
-            "safe_stop_frames": stopped, "reported_frames": len(frames),
-            "safe_stop_reasons": dict(reasons.most_common())}
+    return safe_stop_totals(reasons, len(frames))
 
 
 def write_figures(evaluation: Evaluation, scored: dict[str, Any], logs: list[Path]) -> list[Path]:

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from vtt_ros.metrics.episode import CollisionEvent, EpisodeMetrics, RedLightEvent
-from vtt_ros.metrics.score import ScoreConfig, score
+from vtt_ros.metrics.score import ScoreConfig, safe_stop_totals, score
 
 _EPISODE_FIELDS = {f.name for f in fields(EpisodeMetrics)}
 _RUN_KEYS = {"failed_episodes"}  # top-level keys that are not planners
@@ -81,14 +81,11 @@ def _merge_planner(planner: str, runs: Sequence[tuple[str, dict[str, Any]]]) -> 
 
 
 def _merged_safe_stops(overalls: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The safe-stop summary (``evaluation.safe_stop_summary``'s keys) of runs taken together."""
-    frames = sum(o.get("reported_frames", 0) for o in overalls)
-    stopped = sum(o.get("safe_stop_frames", 0) for o in overalls)
+    """The safe-stop summary of runs taken together: their frames and reasons add up."""
     reasons: Counter[str] = Counter()
     for o in overalls:
         reasons.update(o.get("safe_stop_reasons", {}))
-    return {"safe_stop_frames_pct": 100.0 * stopped / frames if frames else None, "safe_stop_frames": stopped,
-            "reported_frames": frames, "safe_stop_reasons": dict(reasons.most_common())}
+    return safe_stop_totals(reasons, sum(o.get("reported_frames", 0) for o in overalls))
 
 
 def parse_runs(specs: Sequence[str]) -> list[tuple[str, dict[str, Any]]]:

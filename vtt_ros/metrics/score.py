@@ -8,7 +8,8 @@ several types counts in each).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -139,3 +140,14 @@ def _pct(flags: Iterable[bool]) -> float:
 
 def _per(count: float, km: float) -> float | None:
     return float(count / km) if km > 0 else None
+
+
+def safe_stop_totals(reasons: Mapping[str, int], reported_frames: int) -> dict[str, Any]:
+    """The safe-stop part of an ``overall`` summary: ``safe_stop_frames_pct`` (frames where a stop replaced the
+    plan, None without reported frames), ``safe_stop_frames``, ``reported_frames`` and ``safe_stop_reasons``
+    (reason -> frames, most frequent first)."""
+    counts = Counter(reasons)
+    stopped = sum(counts.values())
+    return {"safe_stop_frames_pct": 100.0 * stopped / reported_frames if reported_frames else None,
+            "safe_stop_frames": stopped, "reported_frames": reported_frames,
+            "safe_stop_reasons": dict(counts.most_common())}

@@ -185,12 +185,15 @@ class Trainer:
         budget = self.cfg.optim.time_budget_s
         if budget is None:
             return False
-        spent = self.train_seconds >= budget
-        if self.ddp.world_size > 1:  # each rank has its own clock: all stop at rank 0's step, or one waits forever
-            flag = torch.tensor([int(spent)], device=self.device)
-            dist.broadcast(flag, src=0)
-            spent = bool(flag.item())
-        return spent
+        return self._rank0_decides(self.train_seconds >= budget)  # each rank has its own clock
+
+    def _rank0_decides(self, stop: bool) -> bool:
+        """Rank 0's ``stop`` on every rank (DDP): ranks that stop a step apart leave one waiting forever."""
+        if self.ddp.world_size == 1:
+            return stop
+        flag = torch.tensor([int(stop)], device=self.device)
+        dist.broadcast(flag, src=0)
+        return bool(flag.item())
 
     def train(self) -> dict[str, Any]:
         """Run until the epochs, max_steps, time budget or patience are spent; returns the final summary."""
@@ -263,12 +266,7 @@ class Trainer:
         patience = self.cfg.optim.patience
         if patience is None:
             return False
-        spent = self.stale_validations >= patience
-        if self.ddp.world_size > 1:  # only rank 0 validates: every rank must stop at the same step with it
-            flag = torch.tensor([int(spent)], device=self.device)
-            dist.broadcast(flag, src=0)
-            spent = bool(flag.item())
-        if not spent:
+        if not self._rank0_decides(self.stale_validations >= patience):  # only rank 0 validates
             return False
         self.stop_reason = (f"validation {BEST_METRIC} did not improve by {self.cfg.optim.min_delta_m} m in "
                             f"{self.stale_validations} validations (patience {patience})")
