@@ -168,11 +168,32 @@ def controller(tmp_path_factory):
             planner.kill()
 
 
-def brake_latency_s(harness: Harness, fault_s: float) -> tuple[float, Command]:
-    """(first brake after the last plan before the fault) - (when the next plan was due), on the stamps; and
-    that brake."""
-    last_plan_ns = max(stamp for t, stamp in harness.plans if t <= fault_s + 0.02)
-    brake = next(c for c in harness.commands if c.stamp_ns > last_plan_ns and c.braking)
+@dataclass
+class Fault:
+    """When a fault was injected: test-side monotonic s, and on the nodes' clock (the message stamps)."""
+
+    at_s: float
+    stamp_ns: int
+
+
+def inject(harness: Harness, act) -> Fault:
+    fault = Fault(time.monotonic(), harness.now_ns())
+    act()
+    return fault
+
+
+def tracking_steadily(harness: Harness, n: int = 5) -> bool:
+    """The last ``n`` commands all track: a fault injected now is the only reason for the next brake (a
+    freshly started planner's first plans can come late enough on a loaded machine to brake briefly)."""
+    return len(harness.commands) >= n and not any(c.braking for c in harness.commands[-n:])
+
+
+def brake_latency_s(harness: Harness, fault: Fault) -> tuple[float, Command]:
+    """(first brake after the fault) - (when the plan after the last one before the fault was due), on the
+    stamps; and that brake. Both are picked by stamp, not by arrival here: the harness's own subscription can
+    lag behind the controller's on a loaded machine, and a brake stamped before the fault is not the fault's."""
+    last_plan_ns = max(stamp for _, stamp in harness.plans if stamp <= fault.stamp_ns)
+    brake = next(c for c in harness.commands if c.stamp_ns > max(last_plan_ns, fault.stamp_ns) and c.braking)
     return (brake.stamp_ns - last_plan_ns) / S - PLAN_PERIOD_S, brake
 
 
@@ -189,26 +210,29 @@ def recovery_s(harness: Harness, after_s: float) -> float:
     return (tracking().stamp_ns - first_plan_ns) / S
 
 
-def assert_brake_ramps_down(harness: Harness, since_s: float) -> None:
-    """cmd_twist and actuation tell one story: while braking, the target speed falls at ~brake_decel_mps2."""
-    brakes = [c for c in harness.commands if c.received_s >= since_s and c.braking]
-    assert len(brakes) >= 5
-    speeds = [c.speed_mps for c in brakes]
-    assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:], strict=False))
-    elapsed_s = (brakes[-1].stamp_ns - brakes[0].stamp_ns) / S
+def assert_brake_ramps_down(harness: Harness, first: Command) -> None:
+    """From the ``first`` brake on, every command brakes (no input came back meanwhile), and cmd_twist and
+    actuation tell one story: the target speed falls at ~brake_decel_mps2."""
+    since = sorted((c for c in harness.commands if c.stamp_ns >= first.stamp_ns), key=lambda c: c.stamp_ns)
+    story = [(round((c.stamp_ns - first.stamp_ns) / S, 3), c.accel_mps2, round(c.speed_mps, 3)) for c in since]
+    assert all(c.braking for c in since), f"tracked again while braking: (s, accel, speed) {story}"
+    assert len(since) >= 5
+    speeds = [c.speed_mps for c in since]
+    assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:], strict=False)), f"(s, accel, speed) {story}"
+    elapsed_s = (since[-1].stamp_ns - since[0].stamp_ns) / S
     assert speeds[0] - speeds[-1] == pytest.approx(min(speeds[0], BRAKE_MPS2 * elapsed_s), abs=0.5)
 
 
 def test_killed_planner_brakes_at_once_and_a_new_planner_is_tracked_again(controller):
     proc, harness, planner, log = controller
     harness.spin(0.5)
-    fault_s = time.monotonic()
-    planner.send_signal(signal.SIGKILL)
+    assert harness.wait_for(lambda: tracking_steadily(harness), 10.0), "no steady tracking before the fault"
+    fault = inject(harness, lambda: planner.send_signal(signal.SIGKILL))
     planner.wait()
     harness.spin(1.2)
-    latency_s, brake = brake_latency_s(harness, fault_s)
+    latency_s, brake = brake_latency_s(harness, fault)
     assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
-    assert_brake_ramps_down(harness, brake.received_s)
+    assert_brake_ramps_down(harness, brake)
     assert harness.tracking_since(brake.received_s + 0.05) is None  # stays stopped without plans
     said = [h for h in harness.health if h.level == ERROR and "plan deadline missed" in h.message]
     assert said and said[-1].values["mode"] == "brake" and float(said[-1].values["since_last_plan_s"]) > 0.25
@@ -231,12 +255,12 @@ def test_frozen_planner_brakes_at_once_and_tracking_resumes_after_it_continues(c
         start_s = time.monotonic()
         assert harness.wait_for(lambda: harness.tracking_since(start_s) is not None, 30.0)
         harness.spin(0.5)
-        fault_s = time.monotonic()
-        planner.send_signal(signal.SIGSTOP)
+        assert harness.wait_for(lambda: tracking_steadily(harness), 10.0), "no steady tracking before the fault"
+        fault = inject(harness, lambda: planner.send_signal(signal.SIGSTOP))
         harness.spin(1.5)
-        latency_s, brake = brake_latency_s(harness, fault_s)
+        latency_s, brake = brake_latency_s(harness, fault)
         assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
-        assert_brake_ramps_down(harness, brake.received_s)
+        assert_brake_ramps_down(harness, brake)
         resumed_s = time.monotonic()
         planner.send_signal(signal.SIGCONT)
         assert recovery_s(harness, resumed_s) <= RECOVERY_S
@@ -253,12 +277,12 @@ def test_bad_odometry_brakes_with_the_target_speed_ramping_to_zero(controller):
     try:
         start_s = time.monotonic()
         assert harness.wait_for(lambda: harness.tracking_since(start_s) is not None, 30.0)
-        harness.odometry_bad = True
-        bad_s = time.monotonic()
+        assert harness.wait_for(lambda: tracking_steadily(harness), 10.0), "no steady tracking before the fault"
+        bad = inject(harness, lambda: setattr(harness, "odometry_bad", True))
         harness.spin(2.0)
-        brakes = [c for c in harness.commands if c.received_s >= bad_s and c.braking]
+        brakes = [c for c in harness.commands if c.stamp_ns > bad.stamp_ns and c.braking]
         assert brakes, "no brake on refused odometry"
-        assert_brake_ramps_down(harness, brakes[0].received_s)
+        assert_brake_ramps_down(harness, brakes[0])
         assert brakes[-1].speed_mps < SPEED_MPS - 3.0  # not the frozen 10 m/s of the last valid odometry
         harness.odometry_bad = False
         resumed_s = time.monotonic()
@@ -383,13 +407,13 @@ def test_isolated_stack_respawns_a_killed_planner_and_brakes_meanwhile(isolated_
     # the fixture saw the controller track; the harness's own plan subscription may match a little later
     assert harness.wait_for(lambda: len(harness.plans) >= 5, 20.0), "the harness received no plans"
     harness.spin(0.5)
-    fault_s = time.monotonic()
-    os.kill(old_pid, signal.SIGKILL)
+    fault = inject(harness, lambda: os.kill(old_pid, signal.SIGKILL))
+    fault_s = fault.at_s
     assert harness.wait_for(lambda: _node_pid(proc.pid, "planner_node") not in (None, old_pid), 3.0), \
         "planner_node not restarted within 3 s"
     respawned_s = time.monotonic() - fault_s
     harness.spin(max(0.0, 1.0 - respawned_s))
-    latency_s, _brake = brake_latency_s(harness, fault_s)
+    latency_s, _brake = brake_latency_s(harness, fault)
     assert latency_s <= BRAKE_LATENCY_S, f"first brake {latency_s * 1e3:.0f} ms after the plan was due"
     # the new process is up in < 0.5 s; its first plan comes once Python and rclpy have loaded (~2.5 s on 2
     # loaded cores with this backend, 10 s and more when CI shares the machine), so the bound here is looser
