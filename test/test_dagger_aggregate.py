@@ -116,3 +116,36 @@ def test_check_no_leak_catches_a_training_cache_entry_on_a_held_out_map():
     with pytest.raises(LeakError):  # a manifest entry that contradicts its map's split
         check_no_leak({**m, "logs": [{"log": "x", "map_id": "map_v", "split": "train"}]})
     json.dumps(m)  # plain JSON
+
+
+def test_the_aggregate_maps_the_expert_store_and_stores_only_its_relabelled_samples(tmp_path, expert_cache):
+    m = manifest()
+    npz = tmp_path / "dagger" / "map_b.npz"
+    save_samples(npz, samples(4, 9))
+    entry = {"log": "round_1/logs/map_b_log_0001", "map_id": "map_b", "split": "train", "source": "dagger",
+             "round": 1, "scenario_types": ["cruise"]}
+    build_aggregate_cache(expert_cache, [(entry, npz, 4)], tmp_path / "agg", m)
+    train = load_split(tmp_path / "agg", "train")
+    # the same rows in index order as one copy of everything would give
+    assert np.asarray(train["bev"])[:, 0, 0, 0].tolist() == [1] * 10 + [9] * 4
+    assert train["stamp_ns"][[13, 0, 10]].tolist() == [3, 0, 0]
+    meta = json.loads((tmp_path / "agg" / "splits" / "train" / "meta.json").read_text())
+    assert meta["samples"] == 4 and meta["after_base_entries"] == 2  # no second copy of the expert split
+    assert json.loads((expert_cache / "splits" / "train" / "meta.json").read_text())["samples"] == 10
+    load_split(tmp_path / "agg", "val")
+    assert not (tmp_path / "agg" / "splits" / "val").exists()  # held-out splits: the expert store itself
+
+
+def test_an_aggregate_of_a_rebuilt_expert_cache_gets_its_own_full_copy(tmp_path, expert_cache):
+    m = manifest()
+    npz = tmp_path / "dagger" / "map_b.npz"
+    save_samples(npz, samples(4, 9))
+    entry = {"log": "round_1/logs/map_b_log_0001", "map_id": "map_b", "split": "train", "source": "dagger",
+             "round": 1, "scenario_types": ["cruise"]}
+    build_aggregate_cache(expert_cache, [(entry, npz, 4)], tmp_path / "agg", m)
+    index = read_index(expert_cache)
+    write_index(expert_cache, "rebuilt000000002", index["settings"],
+                [CacheEntry(**e) for e in index["logs"]])  # the expert cache changed after the aggregation
+    train = load_split(tmp_path / "agg", "train")
+    assert isinstance(train["bev"], np.ndarray) and len(train["bev"]) == 14
+    assert json.loads((tmp_path / "agg" / "splits" / "train" / "meta.json").read_text())["samples"] == 14

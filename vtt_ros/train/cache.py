@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from vtt_ros.train.chained import ChainedArray
 from vtt_ros.train.samples import SAMPLE_KEYS
 
 CACHE_VERSION = 1
@@ -95,12 +96,12 @@ def _split_entries(index: dict[str, Any], split: str) -> list[dict[str, Any]]:
     return [e for e in index["logs"] if e["split"] == split and e["samples"] > 0]
 
 
-def _write_split_store(cache_dir: Path, index: dict[str, Any], split: str, store: Path) -> None:
-    """Stream every log of ``split`` into one ``.npy`` per key under ``store`` (one log in memory at a time).
+def _write_split_store(cache_dir: Path, entries: list[dict[str, Any]], store: Path, meta: dict[str, Any]) -> None:
+    """Stream the logs of ``entries`` into one ``.npy`` per key under ``store`` (one log in memory at a time),
+    with ``meta`` (what the store is valid for) in ``meta.json``.
 
     Written into a private directory and renamed into place, so that concurrent runs never read a half-written
     store (the loser of a race drops its copy)."""
-    entries = _split_entries(index, split)
     files = [Path(cache_dir) / e["file"] for e in entries]
     total = sum(e["samples"] for e in entries)
     first = load_samples(files[0])
@@ -119,33 +120,77 @@ def _write_split_store(cache_dir: Path, index: dict[str, Any], split: str, store
         start += n
     if start != total:
         shutil.rmtree(tmp)
-        raise ValueError(f"the cache in {cache_dir} holds {start} '{split}' samples, its index says {total}: "
+        raise ValueError(f"the cache in {cache_dir} holds {start} samples in {store.name}, its index says {total}: "
                          "rebuild it (delete the directory)")
     for array in arrays.values():
         array.flush()
-    (tmp / "meta.json").write_text(json.dumps({"index_sha256": _index_fingerprint(cache_dir), "samples": start}))
+    (tmp / "meta.json").write_text(json.dumps({**meta, "samples": start}))
     try:
         tmp.replace(store)
     except OSError:  # another run put its store in place first: same data, keep that one
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def load_split(cache_dir: Path, split: str) -> dict[str, np.ndarray]:
+def _mapped_store(cache_dir: Path, split: str, entries: list[dict[str, Any]],
+                  meta: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The store ``splits/<split>`` of ``entries``, (re)written when its ``meta.json`` does not match ``meta``."""
+    store = Path(cache_dir) / SPLITS_DIR / split
+    written = store / "meta.json"
+    have = json.loads(written.read_text()) if written.is_file() else {}
+    if {k: v for k, v in have.items() if k != "samples"} != meta:
+        shutil.rmtree(store, ignore_errors=True)
+        store.parent.mkdir(parents=True, exist_ok=True)
+        _write_split_store(Path(cache_dir), entries, store, meta)
+    return {key: np.load(store / f"{key}.npy", mmap_mode="r") for key in SAMPLE_KEYS
+            if (store / f"{key}.npy").is_file()}
+
+
+def _shared_base(index: dict[str, Any], split: str) -> tuple[Path, int] | None:
+    """(expert cache, n) when the first ``n`` entries of a DAgger aggregate's ``split`` are exactly the expert
+    cache's ``split`` (same logs, sample counts and files, the expert cache not rebuilt since): that part is
+    served from the expert cache's own store instead of a second copy. None otherwise."""
+    dagger = index.get("settings", {}).get("dagger") or {}
+    base_dir = dagger.get("expert_cache")
+    base = read_index(Path(base_dir)) if base_dir else None
+    if base is None or base.get("data_hash") != dagger.get("expert_hash"):
+        return None
+    theirs = _split_entries(base, split)
+    mine = _split_entries(index, split)[:len(theirs)]
+    same = [(e["log"], e["samples"], str(Path(base_dir) / e["file"])) for e in theirs] == \
+        [(e["log"], e["samples"], str(Path(e["file"]))) for e in mine]
+    return (Path(base_dir), len(theirs)) if theirs and same else None
+
+
+def load_split(cache_dir: Path, split: str) -> dict[str, Any]:
     """Every log of ``split`` (``train`` / ``val`` / ``test``) as one dict of read-only memory-mapped arrays.
 
     The first call writes an uncompressed copy of the split (``splits/<split>/<key>.npy``); later calls, and
     runs side by side, map it: the arrays live in the shared page cache, not in each process (the 10 h set's
-    train split is about 15 GB)."""
+    train split is about 15 GB). A DAgger aggregate maps the expert cache's store for the expert part and
+    stores only its relabelled samples; each key is then a :class:`ChainedArray` of the two."""
     index = read_index(cache_dir)
     if index is None:
         raise FileNotFoundError(f"no sample cache in {cache_dir} (build it with `vtt-dataset build`)")
-    if not _split_entries(index, split):
+    entries = _split_entries(index, split)
+    if not entries:
         raise ValueError(f"the cache in {cache_dir} has no '{split}' samples")
-    store = Path(cache_dir) / SPLITS_DIR / split
-    meta = store / "meta.json"
-    if not meta.is_file() or json.loads(meta.read_text()).get("index_sha256") != _index_fingerprint(cache_dir):
-        shutil.rmtree(store, ignore_errors=True)
-        store.parent.mkdir(parents=True, exist_ok=True)
-        _write_split_store(Path(cache_dir), index, split, store)
-    return {key: np.load(store / f"{key}.npy", mmap_mode="r") for key in SAMPLE_KEYS
-            if (store / f"{key}.npy").is_file()}
+    fingerprint = _index_fingerprint(cache_dir)
+    shared = _shared_base(index, split)
+    if shared is None:
+        return _mapped_store(Path(cache_dir), split, entries, {"index_sha256": fingerprint})
+    base_dir, n_base = shared
+    base = load_split(base_dir, split)
+    if n_base == len(entries):
+        return base
+    if any(_sample_keys(Path(cache_dir) / e["file"]) != set(base) for e in entries[n_base:]):
+        # e.g. relabelled logs without ``perturbed``: one copy of everything, as before
+        return _mapped_store(Path(cache_dir), split, entries, {"index_sha256": fingerprint})
+    own = _mapped_store(Path(cache_dir), split, entries[n_base:],
+                        {"index_sha256": fingerprint, "after_base_entries": n_base})
+    return {key: ChainedArray([base[key], own[key]]) for key in base}
+
+
+def _sample_keys(path: Path) -> set[str]:
+    """The sample keys a log's ``.npz`` holds (its member list; nothing decompressed)."""
+    with np.load(path) as data:
+        return set(data.files) & set(SAMPLE_KEYS)
