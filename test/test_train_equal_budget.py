@@ -127,6 +127,31 @@ def test_the_card_gets_the_section_and_the_rows(table, tmp_path):
     assert payload["equal_budget_run"]["failed"][0]["model"] == "bc"
 
 
+def test_a_longer_budget_of_some_models_is_a_subsection_and_its_rows_say_their_steps(table, tmp_path):
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# card\n\n## Other\n\ntext\n")
+    first, longer = tmp_path / "first.json", tmp_path / "longer.json"
+    first.write_text(json.dumps(table["result"]))
+    longer_rows = [_row("vtt", 0, 4.0), _row("vtt", 1, 4.2), _row("vtn", 0, 4.5), _row("vtn", 1, 4.6)]
+    longer_rows = [{**r, "steps": 200} for r in longer_rows]
+    longer.write_text(json.dumps({"rows": longer_rows, "batch_size": 16, "command": "python -m x --steps 200"}))
+    notes = tmp_path / "notes.md"
+    notes.write_text("Why: the notes.")
+    for _ in range(2):
+        assert card_main(["--equal-budget", str(first), str(longer), "--equal-budget-notes", str(notes),
+                          "--out", str(card)]) == 0
+    text = card.read_text()
+    assert text.count(EQUAL_BUDGET_HEADING) == 1 and text.count("### 200 steps: vtt, vtn") == 1
+    first_table, sub = text.split("### 200 steps: vtt, vtn")
+    assert "| vtt | 0, 1 | 3 | 4 |" in first_table and "| vtt | 0, 1 | 200 | 16 |" in sub
+    assert "Best on FDE@6s: **vtt** (4.10 ± 0.10 m)" in sub and "`python -m x --steps 200`" in sub
+    assert sub.index("Why: the notes.") > sub.index("Best on FDE@6s") and "## Other" in text
+    payload = json.loads(card.with_suffix(".json").read_text())
+    assert payload["equal_budget"] == table["result"]["rows"] + longer_rows
+    assert payload["equal_budget_run"]["failed"][0]["model"] == "bc"
+    assert payload["equal_budget_longer_runs"] == [{"batch_size": 16, "command": "python -m x --steps 200"}]
+
+
 def _row(model: str, seed: int, fde_6s: float, svf: float | None = 1.0) -> dict:
     return {"model": model, "seed": seed, "steps": 100, "epochs": 2.5, "minutes": 10.0 + seed, "ade_3s_m": 1.0,
             "fde_3s_m": 2.0, "ade_6s_m": 3.0, "fde_6s_m": fde_6s, "crash_rate_3s_pct": 1.0,

@@ -4,8 +4,9 @@ Run: ``python -m vtt_ros.model_card --checkpoints out/train/vtt_default/best.pt 
 ... --cache data/cache_fast --out vtt_ros/resources/MODEL_CARD.md`` (ROS-free; the cache holds the samples).
 ``--dagger-table out/dagger/eval/table.json [--dagger-notes NOTES.md]`` adds the closed-loop DAgger section
 (alone, without ``--checkpoints``, it only rewrites that section of an existing card). ``--equal-budget
-out/equal_budget/equal_budget.json`` (re)writes the equal-budget Table I section and the JSON's ``equal_budget``
-rows of an existing card (``python -m vtt_ros.train_equal_budget``; nothing is re-evaluated).
+out/equal_budget/equal_budget.json [LONGER.json ...]`` (re)writes the equal-budget Table I section and the JSON's
+``equal_budget`` rows of an existing card (``python -m vtt_ros.train_equal_budget``; nothing is re-evaluated;
+further files, e.g. the leading models at a longer budget, become subsections).
 
 An entry point above both ``vtt_ros.train`` and ``vtt_ros.dagger`` (the card has a section of each), so neither
 package imports the other's reporting code.
@@ -164,7 +165,7 @@ def _fmt(value: float | None) -> str:
 KEPT_SECTION_HEADINGS = ("## Closed loop: DAgger", "## Closed loop: the planner backends",
                          "## Equal-budget Table I", "## Closed loop per model")
 KEPT_JSON_KEYS = ("dagger_closed_loop", "closed_loop", "closed_loop_dense", "equal_budget", "equal_budget_run",
-                  "closed_loop_models")
+                  "equal_budget_longer_runs", "closed_loop_models")
 
 
 def keep_sections(new_text: str, old_text: str) -> str:
@@ -396,16 +397,29 @@ def _against_spread(gap: float, spread: float, summary: dict[str, dict[str, Any]
     return f"{larger if gap > spread else within} the seed spread ({spread:.2f} m)"
 
 
-def equal_budget_section(result: dict[str, Any], notes: str = "") -> str:
-    """The card section of an ``equal_budget.json`` (vtt_ros.train_equal_budget): per model mean ± spread."""
+def equal_budget_section(result: dict[str, Any], notes: str = "", longer: list[dict[str, Any]] = ()) -> str:
+    """The card section of an ``equal_budget.json`` (vtt_ros.train_equal_budget): per model mean ± spread;
+    ``longer``: further tables of the same kind at other budgets (e.g. the leading models only, longer), each a
+    subsection after the first table and before ``notes``."""
+    lines = [EQUAL_BUDGET_HEADING, "", *_equal_budget_table(result)]
+    for other in longer:
+        steps = sorted({int(r["steps"]) for r in other["rows"]})
+        models = list(equal_budget_summary(other["rows"]))
+        lines += ["", f"### {' / '.join(map(str, steps))} steps: {', '.join(models)}", "",
+                  *_equal_budget_table(other)]
+    lines += ["", notes.strip(), ""]
+    return "\n".join(lines)
+
+
+def _equal_budget_table(result: dict[str, Any]) -> list[str]:
+    """One equal-budget run's description, table, verdict, validation curves, failures and command."""
     summary = equal_budget_summary(result["rows"])
     header = ["model", "seeds", "steps", "batch", "epochs", "minutes / run", *(c[1] for c in _EB_COLUMNS)]
     table = [[model, ", ".join(str(s) for s in info["seeds"]), ", ".join(str(s) for s in info["steps"]),
               str(result.get("batch_size", "-")), _pm(info["epochs"]), _pm(info["minutes"], "{:.1f}"),
               *(_pm(info[c[0]]) for c in _EB_COLUMNS)] for model, info in summary.items()]
     steps = sorted({s for info in summary.values() for s in info["steps"]})
-    lines = [EQUAL_BUDGET_HEADING, "",
-             f"Every model trained on the same cache (data hash `{result.get('data_hash', '?')}`) for the same "
+    lines = [f"Every model trained on the same cache (data hash `{result.get('data_hash', '?')}`) for the same "
              f"number of optimiser steps with batch {result.get('batch_size', '?')}, seeds "
              f"{', '.join(str(s) for s in result.get('seeds', []))}; `{result.get('checkpoint', 'last.pt')}` "
              f"(after exactly those steps) evaluated on the held-out `{result.get('split', 'test')}` maps "
@@ -422,19 +436,26 @@ def equal_budget_section(result: dict[str, Any], notes: str = "") -> str:
     if result.get("failed"):
         lines.append("Failed runs (not in the table): " + ", ".join(
             f"{f['model']} seed {f['seed']} ({f.get('stage', '?')})" for f in result["failed"]) + ".")
-    lines += ["", f"Command: `{result.get('command', '?')}`.", "", notes.strip(), ""]
-    return "\n".join(lines)
+    lines += ["", f"Command: `{result.get('command', '?')}`."]
+    return lines
 
 
-def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "") -> None:
+def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "",
+                       longer: list[dict[str, Any]] = ()) -> None:
     """Replace (or append) the equal-budget section of the card ``out`` and its JSON's ``equal_budget`` rows
-    (``equal_budget_run``: the settings and failures of that run); no checkpoint is evaluated."""
-    out.write_text(with_section(out.read_text(), EQUAL_BUDGET_HEADING, equal_budget_section(result, notes)))
+    (each row says its ``steps``; ``equal_budget_run``: the settings and failures of the first run,
+    ``equal_budget_longer_runs``: those of the ``longer`` ones); no checkpoint is evaluated."""
+    out.write_text(with_section(out.read_text(), EQUAL_BUDGET_HEADING, equal_budget_section(result, notes, longer)))
     card_json = out.with_suffix(".json")
     payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
-    payload["equal_budget"] = result["rows"]
-    payload["equal_budget_run"] = {k: v for k, v in result.items() if k != "rows"}
+    payload["equal_budget"] = [row for run in (result, *longer) for row in run["rows"]]
+    payload["equal_budget_run"] = _run_settings(result)
+    payload["equal_budget_longer_runs"] = [_run_settings(run) for run in longer]
     card_json.write_text(json.dumps(payload, indent=2))
+
+
+def _run_settings(result: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in result.items() if k != "rows"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -453,8 +474,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--closed-loop-notes", type=Path, help="Markdown under the closed-loop table")
     parser.add_argument("--closed-loop-dense", type=Path, help="metrics.json of the same planners on the "
                         "dense-traffic set: a second table and the card's closed_loop_dense rows")
-    parser.add_argument("--equal-budget", type=Path, help="equal_budget.json of `python -m "
-                        "vtt_ros.train_equal_budget`: (re)writes the card's equal_budget rows and section only")
+    parser.add_argument("--equal-budget", type=Path, nargs="+", metavar="EQUAL_BUDGET_JSON",
+                        help="equal_budget.json of `python -m vtt_ros.train_equal_budget`: (re)writes the card's "
+                             "equal_budget rows and section only; further files (other budgets, e.g. the leading "
+                             "models trained longer) become subsections after the first table")
     parser.add_argument("--equal-budget-notes", type=Path, help="Markdown under the equal-budget table")
     parser.add_argument("--closed-loop-models", nargs="+", metavar="MODEL=METRICS_JSON",
                         help="per model, the metrics.json of `vtt-replay --checkpoint C --planners vtt --mode "
@@ -478,8 +501,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.checkpoints:
             parser.error("--equal-budget only (re)writes its section of an existing card: run it without "
                          "--checkpoints, after the card is written")
-        write_equal_budget(args.out, json.loads(args.equal_budget.read_text()),
-                           args.equal_budget_notes.read_text() if args.equal_budget_notes else "")
+        first, *longer = (json.loads(path.read_text()) for path in args.equal_budget)
+        write_equal_budget(args.out, first, args.equal_budget_notes.read_text() if args.equal_budget_notes else "",
+                           longer)
         print(f"wrote the equal-budget section of {args.out}")
         if args.closed_loop is None and args.dagger_table is None:
             return 0
