@@ -49,6 +49,15 @@ def expert_cache(tmp_path: Path) -> Path:
     return cache
 
 
+def relabelled_log(tmp_path: Path) -> tuple[dict, dict, Path]:
+    """(manifest, the manifest entry of one relabelled log on a training map, its 4 samples of value 9)."""
+    npz = tmp_path / "dagger" / "map_b.npz"
+    save_samples(npz, samples(4, 9))
+    entry = {"log": "round_1/logs/map_b_log_0001", "map_id": "map_b", "split": "train", "source": "dagger",
+             "round": 1, "scenario_types": ["cruise"]}
+    return manifest(), entry, npz
+
+
 def test_rounds_drive_only_logs_of_training_maps():
     chosen = rollout_candidates(manifest(mislabelled=True), None, seed=0)
     assert chosen and {e["map_id"] for e in chosen} == {"map_a", "map_b"}
@@ -89,11 +98,7 @@ def test_the_aggregated_manifest_keeps_every_split_and_rejects_a_leaked_entry(tm
 
 
 def test_the_aggregated_cache_adds_relabelled_samples_to_train_only(tmp_path, expert_cache):
-    m = manifest()
-    npz = tmp_path / "dagger" / "map_b.npz"
-    save_samples(npz, samples(4, 9))
-    entry = {"log": "round_1/logs/map_b_log_0001", "map_id": "map_b", "split": "train", "source": "dagger",
-             "round": 1, "scenario_types": ["cruise"]}
+    m, entry, npz = relabelled_log(tmp_path)
     index, hash_ = build_aggregate_cache(expert_cache, [(entry, npz, 4)], tmp_path / "agg", m)
     assert hash_ != read_index(expert_cache)["data_hash"]
     train = load_split(tmp_path / "agg", "train")
@@ -119,11 +124,7 @@ def test_check_no_leak_catches_a_training_cache_entry_on_a_held_out_map():
 
 
 def test_the_aggregate_maps_the_expert_store_and_stores_only_its_relabelled_samples(tmp_path, expert_cache):
-    m = manifest()
-    npz = tmp_path / "dagger" / "map_b.npz"
-    save_samples(npz, samples(4, 9))
-    entry = {"log": "round_1/logs/map_b_log_0001", "map_id": "map_b", "split": "train", "source": "dagger",
-             "round": 1, "scenario_types": ["cruise"]}
+    m, entry, npz = relabelled_log(tmp_path)
     build_aggregate_cache(expert_cache, [(entry, npz, 4)], tmp_path / "agg", m)
     train = load_split(tmp_path / "agg", "train")
     # the same rows in index order as one copy of everything would give
@@ -137,11 +138,7 @@ def test_the_aggregate_maps_the_expert_store_and_stores_only_its_relabelled_samp
 
 
 def test_an_aggregate_of_a_rebuilt_expert_cache_gets_its_own_full_copy(tmp_path, expert_cache):
-    m = manifest()
-    npz = tmp_path / "dagger" / "map_b.npz"
-    save_samples(npz, samples(4, 9))
-    entry = {"log": "round_1/logs/map_b_log_0001", "map_id": "map_b", "split": "train", "source": "dagger",
-             "round": 1, "scenario_types": ["cruise"]}
+    m, entry, npz = relabelled_log(tmp_path)
     build_aggregate_cache(expert_cache, [(entry, npz, 4)], tmp_path / "agg", m)
     index = read_index(expert_cache)
     write_index(expert_cache, "rebuilt000000002", index["settings"],
