@@ -75,6 +75,35 @@ def test_a_split_is_memory_mapped_equal_to_its_logs_and_rebuilt_when_the_index_c
     assert len(load_split(copy, split)["bev"]) == len(logs[0]["bev"])
 
 
+def _load_after(barrier, cache_dir: Path, split: str, results) -> None:
+    barrier.wait()
+    data = load_split(cache_dir, split)
+    results.put((sorted(data), len(data["bev"])))
+
+
+def test_runs_started_together_each_get_the_whole_split(cache, tmp_path):
+    """Runs started side by side on a fresh cache (equal-budget runs, DDP ranks) each map the whole split,
+    whoever writes it. (Without the store lock, one CI run lost the store that the other process deleted right
+    after it was written -- a KeyError 'bev'; that timing is too rare to reproduce here, this is the load.)"""
+    import multiprocessing
+
+    out, index, _ = cache
+    split = index["logs"][0]["split"]
+    expected = (sorted(load_split(out, split)), sum(e["samples"] for e in index["logs"] if e["split"] == split))
+    ctx = multiprocessing.get_context("fork")
+    for round_ in range(3):
+        copy = tmp_path / f"cache{round_}"
+        shutil.copytree(out, copy, ignore=shutil.ignore_patterns("splits"))
+        barrier, results = ctx.Barrier(4), ctx.Queue()
+        procs = [ctx.Process(target=_load_after, args=(barrier, copy, split, results)) for _ in range(4)]
+        for proc in procs:
+            proc.start()
+        got = [results.get(timeout=120) for _ in procs]
+        for proc in procs:
+            proc.join(30)
+        assert got == [expected] * 4 and all(proc.exitcode == 0 for proc in procs)
+
+
 def test_perturbed_samples_carry_feasible_recoveries(cache):
     out, index, _ = cache
     data = load_split(out, index["logs"][0]["split"])

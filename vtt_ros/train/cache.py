@@ -6,10 +6,13 @@ Built once by ``vtt-dataset build`` (or automatically by ``vtt-train``), reused 
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
 import shutil
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -100,8 +103,8 @@ def _write_split_store(cache_dir: Path, entries: list[dict[str, Any]], store: Pa
     """Stream the logs of ``entries`` into one ``.npy`` per key under ``store`` (one log in memory at a time),
     with ``meta`` (what the store is valid for) in ``meta.json``.
 
-    Written into a private directory and renamed into place, so that concurrent runs never read a half-written
-    store (the loser of a race drops its copy)."""
+    Written into a private directory and renamed into place (:func:`_mapped_store` holds a lock around it; the
+    rename also keeps a reader without the lock, e.g. an older version of this code, off a half-written store)."""
     files = [Path(cache_dir) / e["file"] for e in entries]
     total = sum(e["samples"] for e in entries)
     first = load_samples(files[0])
@@ -133,16 +136,36 @@ def _write_split_store(cache_dir: Path, entries: list[dict[str, Any]], store: Pa
 
 def _mapped_store(cache_dir: Path, split: str, entries: list[dict[str, Any]],
                   meta: dict[str, Any]) -> dict[str, np.ndarray]:
-    """The store ``splits/<split>`` of ``entries``, (re)written when its ``meta.json`` does not match ``meta``."""
+    """The store ``splits/<split>`` of ``entries``, (re)written when its ``meta.json`` does not match ``meta``.
+
+    Checked, written and mapped under an exclusive lock on ``splits/.<split>.lock``: runs side by side otherwise
+    race, and one that found the store stale could delete the store another had just written and was about to
+    map (seen as a ``KeyError: 'bev'`` of two equal-budget runs started together). A store already mapped by a
+    running process survives its replacement (its files stay open)."""
     store = Path(cache_dir) / SPLITS_DIR / split
-    written = store / "meta.json"
-    have = json.loads(written.read_text()) if written.is_file() else {}
-    if {k: v for k, v in have.items() if k != "samples"} != meta:
-        shutil.rmtree(store, ignore_errors=True)
-        store.parent.mkdir(parents=True, exist_ok=True)
-        _write_split_store(Path(cache_dir), entries, store, meta)
-    return {key: np.load(store / f"{key}.npy", mmap_mode="r") for key in SAMPLE_KEYS
-            if (store / f"{key}.npy").is_file()}
+    with _exclusive(store.parent / f".{split}.lock"):
+        written = store / "meta.json"
+        have = json.loads(written.read_text()) if written.is_file() else {}
+        if {k: v for k, v in have.items() if k != "samples"} != meta:
+            shutil.rmtree(store, ignore_errors=True)
+            _write_split_store(Path(cache_dir), entries, store, meta)
+        return {key: np.load(store / f"{key}.npy", mmap_mode="r") for key in SAMPLE_KEYS
+                if (store / f"{key}.npy").is_file()}
+
+
+@contextlib.contextmanager
+def _exclusive(lock_path: Path) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``lock_path`` (created); without one where it cannot be created (a
+    read-only cache whose store is already written still loads)."""
+    try:
+        lock_path.parent.mkdir(parents=True, exist_ok=True)
+        lock = open(lock_path, "a")  # noqa: SIM115 (held open for the lock's lifetime below)
+    except OSError:
+        yield
+        return
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        yield
 
 
 def _shared_base(index: dict[str, Any], split: str) -> tuple[Path, int] | None:

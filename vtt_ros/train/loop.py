@@ -336,7 +336,12 @@ def train(cfg: TrainConfig, data_hash: str, resume: bool = True) -> dict[str, An
     """Train (or resume) one run; returns the summary."""
     trainer = Trainer(cfg, data_hash, resume)
     try:
-        return trainer.train()
+        summary = trainer.train()
+        if dist.is_initialized():
+            # every rank done before any tears its connections down: one loaded CI run saw rank 1 abort at the
+            # end ("terminate called without an active exception", gloo) after rank 0 had finished
+            dist.barrier()
+        return summary
     finally:
         if dist.is_initialized():
             dist.destroy_process_group()
