@@ -140,8 +140,8 @@ def _mapped_store(cache_dir: Path, split: str, entries: list[dict[str, Any]],
 
     Checked, written and mapped under an exclusive lock on ``splits/.<split>.lock``: runs side by side otherwise
     race, and one that found the store stale could delete the store another had just written and was about to
-    map (seen as a ``KeyError: 'bev'`` of two equal-budget runs started together). A store already mapped by a
-    running process survives its replacement (its files stay open)."""
+    map (the likely cause of a ``KeyError: 'bev'`` of two equal-budget runs started together in CI). A store
+    already mapped by a running process survives its replacement (its files stay open)."""
     store = Path(cache_dir) / SPLITS_DIR / split
     with _exclusive(store.parent / f".{split}.lock"):
         written = store / "meta.json"
