@@ -404,7 +404,7 @@ def equal_budget_section(result: dict[str, Any], notes: str = "", longer: list[d
     lines = [EQUAL_BUDGET_HEADING, "", *_equal_budget_table(result)]
     for other in longer:
         steps = sorted({int(r["steps"]) for r in other["rows"]})
-        models = list(equal_budget_summary(other["rows"]))
+        models = list(dict.fromkeys(r["model"] for r in other["rows"]))  # the table's row order
         lines += ["", f"### {' / '.join(map(str, steps))} steps: {', '.join(models)}", "",
                   *_equal_budget_table(other)]
     lines += ["", notes.strip(), ""]
