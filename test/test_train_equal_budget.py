@@ -141,8 +141,8 @@ def test_a_longer_budget_of_some_models_is_a_subsection_and_its_rows_say_their_s
         assert card_main(["--equal-budget", str(first), str(longer), "--equal-budget-notes", str(notes),
                           "--out", str(card)]) == 0
     text = card.read_text()
-    assert text.count(EQUAL_BUDGET_HEADING) == 1 and text.count("### 200 steps: vtt, vtn") == 1
-    first_table, sub = text.split("### 200 steps: vtt, vtn")
+    assert text.count(EQUAL_BUDGET_HEADING) == 1 and text.count("### 200 steps, seeds 0, 1: vtt, vtn") == 1
+    first_table, sub = text.split("### 200 steps, seeds 0, 1: vtt, vtn")
     assert "| vtt | 0, 1 | 3 | 4 |" in first_table and "| vtt | 0, 1 | 200 | 16 |" in sub
     assert "Best on FDE@6s: **vtt** (4.10 ± 0.10 m)" in sub and "`python -m x --steps 200`" in sub
     assert sub.index("Why: the notes.") > sub.index("Best on FDE@6s") and "## Other" in text

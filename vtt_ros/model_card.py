@@ -405,7 +405,9 @@ def equal_budget_section(result: dict[str, Any], notes: str = "", longer: list[d
     for other in longer:
         steps = sorted({int(r["steps"]) for r in other["rows"]})
         models = list(dict.fromkeys(r["model"] for r in other["rows"]))  # the table's row order
-        lines += ["", f"### {' / '.join(map(str, steps))} steps: {', '.join(models)}", "",
+        seeds = sorted({int(r["seed"]) for r in other["rows"]})  # two subsections may share a budget
+        lines += ["", f"### {' / '.join(map(str, steps))} steps, seeds {', '.join(map(str, seeds))}: "
+                  f"{', '.join(models)}", "",
                   *_equal_budget_table(other)]
     lines += ["", notes.strip(), ""]
     return "\n".join(lines)
