@@ -96,11 +96,13 @@ def test_a_second_invocation_trains_nothing_again(table):
     assert len(stamps) == len(evals) == 2
     seed0 = [*table["argv"][:table["argv"].index("--seeds")], "--seeds", "0",
              *table["argv"][table["argv"].index("--batch-size"):]]
-    assert eb_main(seed0) == 0  # the finished runs of seed 0: nothing to train, nothing failed
+    first_table = (out / RESULT_FILE).read_text()
+    assert eb_main([*seed0, "--result", "seed0.json"]) == 0  # the finished runs of seed 0: nothing to train
     assert {p: p.stat().st_mtime_ns for p in out.glob("*_s0/last.pt")} == stamps
     assert {p: p.stat().st_mtime_ns for p in out.glob("*_s0/eval_test_last.json")} == evals  # not re-evaluated
-    rows = json.loads((out / RESULT_FILE).read_text())["rows"]
+    rows = json.loads((out / "seed0.json").read_text())["rows"]
     assert rows == [r for r in table["result"]["rows"] if r["seed"] == 0]
+    assert (out / RESULT_FILE).read_text() == first_table  # --result: the first invocation's table is kept
 
 
 def test_run_state_resumes_a_shorter_run_and_refuses_a_longer_or_other_batch(table, tmp_path):
@@ -116,7 +118,7 @@ def test_the_card_gets_the_section_and_the_rows(table, tmp_path):
     card = tmp_path / "MODEL_CARD.md"
     card.write_text("# card\n\n## Other\n\ntext\n")
     card.with_suffix(".json").write_text(json.dumps({"vtt": {"fde_6s_m": 1.0}}))
-    result = tmp_path / RESULT_FILE  # the first invocation's (a later test rewrites the one in out/)
+    result = tmp_path / RESULT_FILE  # a copy of the first invocation's table
     result.write_text(json.dumps(table["result"]))
     for _ in range(2):  # replaced, not appended twice
         assert card_main(["--equal-budget", str(result), "--out", str(card)]) == 0

@@ -83,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--batch-size", type=int, default=16, help="batch of every run")
     parser.add_argument("--parallel", type=int, default=2, help="runs side by side (one torch thread each)")
     parser.add_argument("--out", type=Path, required=True, help="OUT/<model>_s<seed> per run, OUT/equal_budget.json")
+    parser.add_argument("--result", default=RESULT_FILE, metavar="NAME",
+                        help="file name of the table in OUT (another name keeps an earlier table, e.g. when a "
+                             "second invocation adds seeds of some models)")
     parser.add_argument("--config-dir", type=Path, default=Path("params"),
                         help="where train_<kind>.yaml (train_default.yaml for vtt) are")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -339,9 +342,9 @@ def main(argv: list[str] | None = None) -> int:
               "overrides": args.set, **shared, "rows": rows, "failed": failed, "val_curves": curves,
               "wall_minutes_this_invocation": round((time.time() - started) / 60, 2)}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / RESULT_FILE).write_text(json.dumps(result, indent=2))
+    (args.out / args.result).write_text(json.dumps(result, indent=2))
     print_table(rows, failed)
-    print(f"wrote {args.out / RESULT_FILE} ({len(rows)} runs, {len(failed)} failed)")
+    print(f"wrote {args.out / args.result} ({len(rows)} runs, {len(failed)} failed)")
     return 1 if failed else 0
 
 
