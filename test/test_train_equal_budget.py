@@ -154,6 +154,21 @@ def test_a_longer_budget_of_some_models_is_a_subsection_and_its_rows_say_their_s
     assert payload["equal_budget_longer_runs"] == [{"batch_size": 16, "command": "python -m x --steps 200"}]
 
 
+def test_a_table_that_adds_seeds_is_a_subsection_and_its_shared_runs_are_one_row_each(table, tmp_path):
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# card\n")
+    two = [{**_row(m, s, 4.0 + s), "steps": 200} for m in ("vtt", "vtn") for s in (0, 1)]
+    three = two + [{**_row(m, 2, 4.5), "steps": 200} for m in ("vtt", "vtn")]
+    files = [tmp_path / name for name in ("first.json", "two.json", "three.json")]
+    for path, result in zip(files, (table["result"], {"rows": two}, {"rows": three}), strict=True):
+        path.write_text(json.dumps(result))
+    assert card_main(["--equal-budget", *map(str, files), "--out", str(card)]) == 0
+    text = card.read_text()
+    assert text.count("### 200 steps, seeds 0, 1: vtt, vtn") == 1 and "### 200 steps, seeds 0, 1, 2: vtt, vtn" in text
+    rows = json.loads(card.with_suffix(".json").read_text())["equal_budget"]
+    assert rows == table["result"]["rows"] + three  # the runs both later tables hold: once
+
+
 def _row(model: str, seed: int, fde_6s: float, svf: float | None = 1.0) -> dict:
     return {"model": model, "seed": seed, "steps": 100, "epochs": 2.5, "minutes": 10.0 + seed, "ade_3s_m": 1.0,
             "fde_3s_m": 2.0, "ade_6s_m": 3.0, "fde_6s_m": fde_6s, "crash_rate_3s_pct": 1.0,

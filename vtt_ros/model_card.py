@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -450,10 +451,19 @@ def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "",
     out.write_text(with_section(out.read_text(), EQUAL_BUDGET_HEADING, equal_budget_section(result, notes, longer)))
     card_json = out.with_suffix(".json")
     payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
-    payload["equal_budget"] = [row for run in (result, *longer) for row in run["rows"]]
+    payload["equal_budget"] = unique_runs(row for run in (result, *longer) for row in run["rows"])
     payload["equal_budget_run"] = _run_settings(result)
     payload["equal_budget_longer_runs"] = [_run_settings(run) for run in longer]
     card_json.write_text(json.dumps(payload, indent=2))
+
+
+def unique_runs(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows with one per (model, seed, steps), the first kept: a later table that adds seeds repeats the runs
+    it shares with an earlier one (the same checkpoints, evaluated once)."""
+    kept: dict[tuple[str, int, int], dict[str, Any]] = {}
+    for row in rows:
+        kept.setdefault((row["model"], int(row["seed"]), int(row["steps"])), row)
+    return list(kept.values())
 
 
 def _run_settings(result: dict[str, Any]) -> dict[str, Any]:
