@@ -46,6 +46,7 @@ S = 1_000_000_000
 SPEED_MPS = 10.0  # test/fault_planner.py
 PLAN_PERIOD_S = 0.1  # test/fault_planner.py
 BRAKE_MPS2 = 3.0  # params/controller.yaml brake_decel_mps2
+MAX_ODOMETRY_AGE_S = 0.5  # params/controller.yaml max_odometry_age_s
 BRAKE_LATENCY_S = 0.25 + 0.1  # target 0.25 s: first brake after the next plan was due (+ slack for load)
 # target 2 s (0.1-0.3 s measured): tracking again after the first plan after the fault; slack for load: one CI run
 # at full load took 3.05 s (a freshly started planner's first plans come slowly)
@@ -92,6 +93,7 @@ class Harness(ClientNode):
         self.odometry_on = True
         self.odometry_offset_ns = 0  # added to the odometry stamps (a bad stamp)
         self.odometry_bad = False  # publish odometry with a zero quaternion (refused by the nodes)
+        self.last_good_odometry_ns = 0  # stamp of the newest odometry published with a valid pose
         n.create_timer(0.05, self._tick)
 
     def now_ns(self) -> int:
@@ -108,6 +110,8 @@ class Harness(ClientNode):
             msg = ma.ego_to_odometry(ego, F)
             if self.odometry_bad:
                 msg.pose.pose.orientation.w = msg.pose.pose.orientation.z = 0.0
+            else:
+                self.last_good_odometry_ns = ego.stamp_ns
             self.odom_pub.publish(msg)
 
     def _on_plan(self, msg: Path) -> None:
@@ -278,9 +282,13 @@ def test_bad_odometry_brakes_with_the_target_speed_ramping_to_zero(controller):
         start_s = time.monotonic()
         assert harness.wait_for(lambda: harness.tracking_since(start_s) is not None, 30.0)
         assert harness.wait_for(lambda: tracking_steadily(harness), 10.0), "no steady tracking before the fault"
-        bad = inject(harness, lambda: setattr(harness, "odometry_bad", True))
+        inject(harness, lambda: setattr(harness, "odometry_bad", True))
         harness.spin(2.0)
-        brakes = [c for c in harness.commands if c.stamp_ns > bad.stamp_ns and c.braking]
+        # refused odometry leaves the last valid one to age: the fault's brake comes once that one is stale.
+        # A brake before then has another cause (on a loaded machine, a plan late past its deadline) and may
+        # end when the next plan comes; from staleness on nothing valid comes, so every command must brake.
+        stale_ns = harness.last_good_odometry_ns + int(MAX_ODOMETRY_AGE_S * S)
+        brakes = [c for c in harness.commands if c.stamp_ns > stale_ns and c.braking]
         assert brakes, "no brake on refused odometry"
         assert_brake_ramps_down(harness, brakes[0])
         assert brakes[-1].speed_mps < SPEED_MPS - 3.0  # not the frozen 10 m/s of the last valid odometry
