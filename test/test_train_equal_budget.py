@@ -10,7 +10,7 @@ import torch
 import yaml
 from sample_bags import split_sample_bags
 
-from vtt_ros.model_card import EQUAL_BUDGET_HEADING, equal_budget_section, equal_budget_summary
+from vtt_ros.model_card import EQUAL_BUDGET_HEADING, equal_budget_section, equal_budget_summary, unique_runs
 from vtt_ros.model_card import main as card_main
 from vtt_ros.train.checkpoint import read_checkpoint
 from vtt_ros.train_equal_budget import RESULT_FILE, run_state
@@ -167,6 +167,12 @@ def test_a_table_that_adds_seeds_is_a_subsection_and_its_shared_runs_are_one_row
     assert text.count("### 200 steps, seeds 0, 1: vtt, vtn") == 1 and "### 200 steps, seeds 0, 1, 2: vtt, vtn" in text
     rows = json.loads(card.with_suffix(".json").read_text())["equal_budget"]
     assert rows == table["result"]["rows"] + three  # the runs both later tables hold: once
+
+
+def test_only_equal_rows_count_as_one_run():
+    shared, other_cache = _row("vtt", 0, 4.0), _row("vtt", 0, 4.3)  # same model, seed and steps, another result
+    assert unique_runs([shared, _row("vtn", 0, 4.1), dict(shared), other_cache]) == [
+        shared, _row("vtn", 0, 4.1), other_cache]
 
 
 def _row(model: str, seed: int, fde_6s: float, svf: float | None = 1.0) -> dict:

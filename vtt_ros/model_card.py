@@ -458,12 +458,14 @@ def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "",
 
 
 def unique_runs(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The rows with one per (model, seed, steps), the first kept: a later table that adds seeds repeats the runs
-    it shares with an earlier one (the same checkpoints, evaluated once)."""
-    kept: dict[tuple[str, int, int], dict[str, Any]] = {}
+    """The rows without repeats, in order: a later table that adds seeds repeats the rows of the runs it shares
+    with an earlier one (the same checkpoints, evaluated once). Only equal rows are dropped: runs that merely
+    share (model, seed, steps), e.g. on another cache, stay."""
+    kept: list[dict[str, Any]] = []
     for row in rows:
-        kept.setdefault((row["model"], int(row["seed"]), int(row["steps"])), row)
-    return list(kept.values())
+        if row not in kept:
+            kept.append(row)
+    return kept
 
 
 def _run_settings(result: dict[str, Any]) -> dict[str, Any]:
