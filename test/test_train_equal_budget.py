@@ -10,7 +10,13 @@ import torch
 import yaml
 from sample_bags import split_sample_bags
 
-from vtt_ros.model_card import EQUAL_BUDGET_HEADING, equal_budget_section, equal_budget_summary, unique_runs
+from vtt_ros.model_card import (
+    EQUAL_BUDGET_HEADING,
+    equal_budget_section,
+    equal_budget_summary,
+    rows_with_data_hash,
+    unique_runs,
+)
 from vtt_ros.model_card import main as card_main
 from vtt_ros.train.checkpoint import read_checkpoint
 from vtt_ros.train_equal_budget import RESULT_FILE, run_state
@@ -125,7 +131,9 @@ def test_the_card_gets_the_section_and_the_rows(table, tmp_path):
     text = card.read_text()
     assert text.count(EQUAL_BUDGET_HEADING) == 1 and "## Other" in text and "| vtt | 0, 1 | 3 | 4 |" in text
     payload = json.loads(card.with_suffix(".json").read_text())
-    assert payload["equal_budget"] == table["result"]["rows"] and payload["vtt"] == {"fde_6s_m": 1.0}
+    data = table["result"]["data_hash"]  # each row says the data it was trained on
+    assert payload["equal_budget"] == [{**r, "data_hash": data} for r in table["result"]["rows"]]
+    assert payload["vtt"] == {"fde_6s_m": 1.0}
     assert payload["equal_budget_run"]["failed"][0]["model"] == "bc"
 
 
@@ -149,7 +157,7 @@ def test_a_longer_budget_of_some_models_is_a_subsection_and_its_rows_say_their_s
     assert "Best on FDE@6s: **vtt** (4.10 ± 0.10 m)" in sub and "`python -m x --steps 200`" in sub
     assert sub.index("Why: the notes.") > sub.index("Best on FDE@6s") and "## Other" in text
     payload = json.loads(card.with_suffix(".json").read_text())
-    assert payload["equal_budget"] == table["result"]["rows"] + longer_rows
+    assert payload["equal_budget"] == rows_with_data_hash(table["result"]) + longer_rows  # longer: no hash
     assert payload["equal_budget_run"]["failed"][0]["model"] == "bc"
     assert payload["equal_budget_longer_runs"] == [{"batch_size": 16, "command": "python -m x --steps 200"}]
 
@@ -166,7 +174,26 @@ def test_a_table_that_adds_seeds_is_a_subsection_and_its_shared_runs_are_one_row
     text = card.read_text()
     assert text.count("### 200 steps, seeds 0, 1: vtt, vtn") == 1 and "### 200 steps, seeds 0, 1, 2: vtt, vtn" in text
     rows = json.loads(card.with_suffix(".json").read_text())["equal_budget"]
-    assert rows == table["result"]["rows"] + three  # the runs both later tables hold: once
+    assert rows == rows_with_data_hash(table["result"]) + three  # the runs both later tables hold: once
+
+
+def test_a_table_on_other_data_says_so_and_its_rows_keep_their_data_hash(tmp_path):
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# card\n")
+    today = {"rows": [_row("vtt", 0, 4.0), _row("vtn", 0, 4.1)], "data_hash": "aaaa"}
+    same = {"rows": [{**_row("vtt", 0, 3.9), "steps": 200}], "data_hash": "aaaa"}
+    earlier = {"rows": [_row("vtt", 0, 4.5), _row("vtn", 0, 4.6)], "data_hash": "bbbb"}  # same runs, other data
+    files = [tmp_path / name for name in ("today.json", "same.json", "earlier.json")]
+    for path, result in zip(files, (today, same, earlier), strict=True):
+        path.write_text(json.dumps(result))
+    assert card_main(["--equal-budget", *map(str, files), "--out", str(card)]) == 0
+    text = card.read_text()
+    assert "### 200 steps, seeds 0: vtt\n" in text  # the same data: no remark
+    assert "### 100 steps, seeds 0: vtt, vtn (other data: hash `bbbb`)" in text
+    rows = json.loads(card.with_suffix(".json").read_text())["equal_budget"]
+    assert [(r["model"], r["steps"], r["data_hash"], r["fde_6s_m"]) for r in rows] == [
+        ("vtt", 100, "aaaa", 4.0), ("vtn", 100, "aaaa", 4.1), ("vtt", 200, "aaaa", 3.9),
+        ("vtt", 100, "bbbb", 4.5), ("vtn", 100, "bbbb", 4.6)]
 
 
 def test_only_equal_rows_count_as_one_run():

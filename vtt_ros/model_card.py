@@ -408,10 +408,17 @@ def equal_budget_section(result: dict[str, Any], notes: str = "", longer: list[d
         models = list(dict.fromkeys(r["model"] for r in other["rows"]))  # the table's row order
         seeds = sorted({int(r["seed"]) for r in other["rows"]})  # two subsections may share a budget
         lines += ["", f"### {' / '.join(map(str, steps))} steps, seeds {', '.join(map(str, seeds))}: "
-                  f"{', '.join(models)}", "",
+                  f"{', '.join(models)}{_other_data(other, result)}", "",
                   *_equal_budget_table(other)]
     lines += ["", notes.strip(), ""]
     return "\n".join(lines)
+
+
+def _other_data(other: dict[str, Any], first: dict[str, Any]) -> str:
+    """' (other data: hash `H`)' when a further table was trained on other data than the first one (its numbers
+    are not comparable with the first table's), else ''."""
+    other_hash = other.get("data_hash")
+    return "" if other_hash in (None, first.get("data_hash")) else f" (other data: hash `{other_hash}`)"
 
 
 def _equal_budget_table(result: dict[str, Any]) -> list[str]:
@@ -451,10 +458,17 @@ def write_equal_budget(out: Path, result: dict[str, Any], notes: str = "",
     out.write_text(with_section(out.read_text(), EQUAL_BUDGET_HEADING, equal_budget_section(result, notes, longer)))
     card_json = out.with_suffix(".json")
     payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
-    payload["equal_budget"] = unique_runs(row for run in (result, *longer) for row in run["rows"])
+    payload["equal_budget"] = unique_runs(row for run in (result, *longer) for row in rows_with_data_hash(run))
     payload["equal_budget_run"] = _run_settings(result)
     payload["equal_budget_longer_runs"] = [_run_settings(run) for run in longer]
     card_json.write_text(json.dumps(payload, indent=2))
+
+
+def rows_with_data_hash(result: dict[str, Any]) -> list[dict[str, Any]]:
+    """The rows of one equal-budget table, each with the ``data_hash`` of the data it was trained on (so that
+    rows of the same model, seed and steps on other data can be told apart in ``equal_budget``)."""
+    data = result.get("data_hash")
+    return [row if data is None or "data_hash" in row else {**row, "data_hash": data} for row in result["rows"]]
 
 
 def unique_runs(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
