@@ -192,11 +192,36 @@ def tracking_steadily(harness: Harness, n: int = 5) -> bool:
     return len(harness.commands) >= n and not any(c.braking for c in harness.commands[-n:])
 
 
+def start_own_planner(controller) -> subprocess.Popen:
+    """A fresh stand-in planner, returned once the controller tracks it steadily and the harness has received its
+    plans. The fixture's planner is stopped first (the first test kills it; a test run alone would otherwise
+    freeze one of two planners). The harness's own subscription can match a new planner seconds after the
+    controller's does; a fault injected before then would be timed from the previous planner's last plan (CI
+    measured 3-4 s "latencies" that way)."""
+    _proc, harness, fixture_planner, _log = controller
+    if fixture_planner.poll() is None:
+        fixture_planner.kill()
+        fixture_planner.wait()
+    start_s = time.monotonic()
+    planner = start_planner(harness.t0_ns)
+    seen = harness.wait_for(lambda: harness.tracking_since(start_s) is not None
+                            and sum(t > start_s for t, _ in harness.plans) >= 5, 30.0)
+    if not (seen and harness.wait_for(lambda: tracking_steadily(harness), 10.0)):
+        planner.kill()
+        planner.wait()
+        pytest.fail(f"no steady tracking of a new planner: {sum(t > start_s for t, _ in harness.plans)} of its "
+                    "plans reached the harness in 30 s")
+    return planner
+
+
 def brake_latency_s(harness: Harness, fault: Fault) -> tuple[float, Command]:
     """(first brake after the fault) - (when the plan after the last one before the fault was due), on the
     stamps; and that brake. Both are picked by stamp, not by arrival here: the harness's own subscription can
     lag behind the controller's on a loaded machine, and a brake stamped before the fault is not the fault's."""
     last_plan_ns = max(stamp for _, stamp in harness.plans if stamp <= fault.stamp_ns)
+    # a measure needs the plan just before the fault; an older one means the harness missed the planner's plans
+    assert fault.stamp_ns - last_plan_ns <= 1.0 * S, \
+        f"the harness's newest plan before the fault is {(fault.stamp_ns - last_plan_ns) / S:.2f} s old"
     brake = next(c for c in harness.commands if c.stamp_ns > max(last_plan_ns, fault.stamp_ns) and c.braking)
     return (brake.stamp_ns - last_plan_ns) / S - PLAN_PERIOD_S, brake
 
@@ -254,12 +279,8 @@ def test_killed_planner_brakes_at_once_and_a_new_planner_is_tracked_again(contro
 
 def test_frozen_planner_brakes_at_once_and_tracking_resumes_after_it_continues(controller):
     proc, harness, _planner, _log = controller
-    planner = start_planner(harness.t0_ns)
+    planner = start_own_planner(controller)
     try:
-        start_s = time.monotonic()
-        assert harness.wait_for(lambda: harness.tracking_since(start_s) is not None, 30.0)
-        harness.spin(0.5)
-        assert harness.wait_for(lambda: tracking_steadily(harness), 10.0), "no steady tracking before the fault"
         fault = inject(harness, lambda: planner.send_signal(signal.SIGSTOP))
         harness.spin(1.5)
         latency_s, brake = brake_latency_s(harness, fault)
@@ -277,11 +298,8 @@ def test_frozen_planner_brakes_at_once_and_tracking_resumes_after_it_continues(c
 
 def test_bad_odometry_brakes_with_the_target_speed_ramping_to_zero(controller):
     proc, harness, _planner, log = controller
-    planner = start_planner(harness.t0_ns)
+    planner = start_own_planner(controller)
     try:
-        start_s = time.monotonic()
-        assert harness.wait_for(lambda: harness.tracking_since(start_s) is not None, 30.0)
-        assert harness.wait_for(lambda: tracking_steadily(harness), 10.0), "no steady tracking before the fault"
         inject(harness, lambda: setattr(harness, "odometry_bad", True))
         harness.spin(2.0)
         # refused odometry leaves the last valid one to age: the fault's brake comes once that one is stale.

@@ -190,13 +190,17 @@ class Harness:
         self.node.create_subscription(rclpy_class(topics.DIAGNOSTICS_TOPIC.msg_type), topics.DIAGNOSTICS_TOPIC.name,
                                       self._on_diagnostics, REPORT_QOS)
         # a deep queue: with frames in flight several plans can arrive between two spins (depth 1 would drop them)
-        self.node.create_subscription(rclpy_class(topics.TRAJECTORY.msg_type), topics.TRAJECTORY.name, self._on_plan,
-                                      RECORD_QOS)
-        self.node.create_subscription(rclpy_class(topics.ACTUATION.msg_type), topics.ACTUATION.name,
-                                      self._on_command, STREAM_QOS)
+        # the answers a replay waits for; wait_ready checks each has matched its publisher in the stack
+        self.answer_subscriptions = [
+            self.node.create_subscription(rclpy_class(topics.TRAJECTORY.msg_type), topics.TRAJECTORY.name,
+                                          self._on_plan, RECORD_QOS),
+            self.node.create_subscription(rclpy_class(topics.ACTUATION.msg_type), topics.ACTUATION.name,
+                                          self._on_command, STREAM_QOS)]
         self.drawn_stamps: set[int] = set()  # stamps bev_node has drawn (its /planning/bev_states)
-        self.node.create_subscription(rclpy_class(topics.BEV_STATES.msg_type), topics.BEV_STATES.name,
-                                      lambda m: self.drawn_stamps.add(ma.stamp_to_ns(m.header.stamp)), STREAM_QOS)
+        self.answer_subscriptions.append(
+            self.node.create_subscription(rclpy_class(topics.BEV_STATES.msg_type), topics.BEV_STATES.name,
+                                          lambda m: self.drawn_stamps.add(ma.stamp_to_ns(m.header.stamp)),
+                                          STREAM_QOS))
         outputs = OUTPUT_TOPICS if outputs is None else outputs
         for k, topic in enumerate(COST_TOPICS[:12]):
             if topic in outputs:
@@ -301,7 +305,16 @@ class Harness:
                      for info in self.node.get_subscriptions_info_by_topic(topic)}
             return wanted <= found
 
-        if not self.spin_until(lambda: subscribed() or not stack.alive(), timeout_s) or not stack.alive():
+        def matched() -> bool:
+            # Seeing a node's subscription in the graph is not yet a matched reader/writer pair: a first plan
+            # published before the harness's own subscription matched the planner's writer is lost (a volatile
+            # topic), and the replay then waits answer_timeout_s for it (seen once in CI, isolated stack).
+            odometry = self.player.publishers.get(topics.ODOMETRY.name)
+            return (all(sub.get_publisher_count() > 0 for sub in self.answer_subscriptions)
+                    and (odometry is None or odometry.get_subscription_count() > 0))
+
+        if not self.spin_until(lambda: (subscribed() and matched()) or not stack.alive(), timeout_s) \
+                or not stack.alive():
             raise ReplayLossError(f"the stack did not start within {timeout_s} s (log: {stack.log_path})")
         self.spin_until(lambda: False, 0.5)  # let discovery of the remaining topics settle
         freeze_startup_objects()  # no 100 ms collector pauses in the harness while it plays frames
