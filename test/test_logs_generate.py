@@ -398,3 +398,29 @@ def test_demand_and_expert_style_are_recorded(dataset):
         assert float(log.metadata["ego_speed_factor"]) == entry["ego_type"]["speed_factor"]
         vtypes = (out / "maps" / entry["map_id"] / "vtypes.add.xml").read_text()
         assert "bg_bicycle_0" in vtypes and "Krauss" in vtypes
+
+
+def test_the_manifest_names_its_generator_and_a_resume_records_maps_of_another_generator_again(dataset, tmp_path,
+                                                                                                capsys):
+    from vtt_ros.logs.provenance import generator_version
+
+    out, manifest = dataset
+    assert manifest["generator"] == generator_version()
+    again = tmp_path / "again"
+    argv = ["generate", "--out", str(again), "--seed", "3", "--workers", "1", *ARGS]
+    assert main(argv) == 0
+    assert "generator: vtt_ros" in capsys.readouterr().out
+    done = again / "map_jobs" / "map_000.json"
+    saved = json.loads(done.read_text())
+    saved["generator"]["code"] = "0" * 16  # as an earlier generator would have left it
+    done.write_text(json.dumps(saved))
+    kept_bag = next(again / e["log"] / "metadata.yaml" for e in manifest["logs"] if e["map_id"] == "map_001")
+    redone_bag = next(again / e["log"] / "metadata.yaml" for e in manifest["logs"] if e["map_id"] == "map_000")
+    kept_at, redone_at = kept_bag.stat().st_mtime_ns, redone_bag.stat().st_mtime_ns
+
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "1 finished map(s) were made by another generator" in err and "code 0000000000000000" in err
+    assert kept_bag.stat().st_mtime_ns == kept_at and redone_bag.stat().st_mtime_ns > redone_at
+    assert json.loads(done.read_text())["generator"] == generator_version()
+    assert json.loads((again / "manifest.json").read_text()) == manifest  # same generator, same seed: same data

@@ -110,6 +110,7 @@ def report_map_conversion(net_path: Path, shown: int = 5) -> list[str]:
 def cmd_generate(args: argparse.Namespace) -> int:
     """Run ``generate``; prints the output summary."""
     from vtt_ros.logs.generate import plan_jobs, run_jobs, write_manifest
+    from vtt_ros.logs.provenance import describe_generator, generator_version
     from vtt_ros.sim.episode import SensorModel
     from vtt_ros.sim.routes import EgoPlan
     from vtt_ros.sim.scenario import RecordingOptions
@@ -142,6 +143,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     wall_s = time.perf_counter() - start
     print(f"wrote {len(entries)} logs ({total_s / 60:.1f} simulated min) in {wall_s:.1f} s "
           f"({total_s / max(wall_s, 1e-9):.1f}x real time); manifest: {manifest}")
+    print(f"generator: {describe_generator(generator_version())}")
     if failed:
         print(f"vtt-data: {len(failed)} map(s) failed (listed in the manifest's failed_maps; the same command "
               "records them again, the others are kept):", file=sys.stderr)

@@ -12,8 +12,9 @@ re-inserts the ego to restart the log's world exactly. Splits are by map: a test
 Deterministic by seed: every map is recorded in a process of its own (``python -m vtt_ros.logs.map_job``,
 libsumo runs one world per process), ``--workers`` of them at a time or as Ray tasks (:mod:`vtt_ros.fanout`);
 a map whose process crashes is retried once, then reported (``failed_maps`` in the manifest) while the other
-maps are kept. ``map_jobs/<map>.json`` records a finished map's entries: a re-run of the same command skips
-the maps that finished (resume); ``map_jobs/<map>.log`` is the map process's output.
+maps are kept. ``map_jobs/<map>.json`` records a finished map's entries and its generator: a re-run of the same
+command skips the maps that finished (resume) with the same generator (:mod:`vtt_ros.logs.provenance`) and
+records the others again; ``map_jobs/<map>.log`` is the map process's output.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
+import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -28,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from vtt_ros.fanout import Outcome, make_pool, run_tasks
+from vtt_ros.logs.provenance import describe_generator, generator_version
 from vtt_ros.logs.writer import write_log
 from vtt_ros.sim.net import NetSpec, sample_net_spec, spec_dict
 from vtt_ros.sim.routes import EgoPlan
@@ -168,14 +171,20 @@ def _done_file(job: MapJob) -> Path:
     return Path(job.out_dir) / JOBS_DIR / f"{job.map_id}.json"
 
 
-def finished_entries(job: MapJob) -> list[dict] | None:
-    """The manifest entries an earlier run saved for this map with the same job, when all its logs are there."""
-    path = _done_file(job)
+def _saved_outcome(job: MapJob) -> dict | None:
     try:
-        saved = json.loads(path.read_text())
+        return json.loads(_done_file(job).read_text())
     except (OSError, ValueError):
         return None
-    if saved.get("key") != job_key(job):
+
+
+def finished_entries(job: MapJob, generator: dict[str, str] | None = None) -> list[dict] | None:
+    """The manifest entries an earlier run saved for this map with the same job and ``generator`` (default:
+    this one, :func:`generator_version`), when all its logs are there."""
+    saved = _saved_outcome(job)
+    if saved is None or saved.get("key") != job_key(job):
+        return None
+    if saved.get("generator") != (generator_version() if generator is None else generator):
         return None
     out_dir = Path(job.out_dir)
     if not all((out_dir / e["log"] / "metadata.yaml").is_file() for e in saved["entries"]):
@@ -189,7 +198,8 @@ def _save_outcome(outcome: Outcome) -> None:
     path = _done_file(job)
     if outcome.ok:
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps({"key": job_key(job), "entries": outcome.result}, indent=2))
+        tmp.write_text(json.dumps({"key": job_key(job), "generator": generator_version(),
+                                   "entries": outcome.result}, indent=2))
         tmp.replace(path)
         return
     path.unlink(missing_ok=True)
@@ -207,8 +217,10 @@ def run_jobs(jobs: list[MapJob], workers: int = 1, ray_address: str | None = Non
         return [], []
     work_dir = Path(jobs[0].out_dir) / JOBS_DIR
     work_dir.mkdir(parents=True, exist_ok=True)
-    results = {job.map_id: e for job in jobs if (e := finished_entries(job)) is not None}
+    generator = generator_version()
+    results = {job.map_id: e for job in jobs if (e := finished_entries(job, generator)) is not None}
     to_run = [job for job in jobs if job.map_id not in results]
+    warn_other_generator(to_run, generator)
     failed = []
     if to_run:
         pool = make_pool(MAP_RUNNER, work_dir, workers, ray_address)
@@ -224,16 +236,31 @@ def run_jobs(jobs: list[MapJob], workers: int = 1, ray_address: str | None = Non
     return [entry for job in jobs for entry in results.get(job.map_id, [])], failed
 
 
+def warn_other_generator(jobs: list[MapJob], generator: dict[str, str]) -> list[str]:
+    """Say on stderr which of ``jobs`` an earlier run finished with the same settings but another generator
+    (they are recorded again, so that one set never mixes generators); returns their map ids."""
+    other = [(job.map_id, saved.get("generator")) for job in jobs
+             if (saved := _saved_outcome(job)) is not None and saved.get("key") == job_key(job)
+             and saved.get("generator") != generator]
+    if other:
+        print(f"vtt-data: {len(other)} finished map(s) were made by another generator "
+              f"({describe_generator(other[0][1])}; this one: {describe_generator(generator)}): recording them again",
+              file=sys.stderr)
+    return [map_id for map_id, _ in other]
+
+
 def write_manifest(out_dir: Path, jobs: list[MapJob], entries: list[dict], seed: int,
                    failed: list[dict] | None = None) -> Path:
-    """manifest.json: maps (split, spec), logs (map id, split, duration, scenario types) and type counts;
-    ``failed_maps`` (map id, reason, attempts, the map process's log) only when a map failed."""
+    """manifest.json: maps (split, spec), logs (map id, split, duration, scenario types), type counts and the
+    generator (:func:`generator_version`); ``failed_maps`` (map id, reason, attempts, the map process's log)
+    only when a map failed."""
     counts: dict[str, int] = {}
     for entry in entries:
         for label in entry["scenario_types"]:
             counts[label] = counts.get(label, 0) + 1
     manifest = {
         "seed": seed,
+        "generator": generator_version(),
         "maps": {job.map_id: {"split": job.split, "dir": f"maps/{job.map_id}",
                               "net_spec": spec_dict(job.net_spec) if job.net_spec else None,
                               "net_file": job.net_file, "sumocfg": job.sumocfg,

@@ -37,10 +37,25 @@ def _hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in settings.items() if not (k in _LATER_SETTINGS and v == _LATER_SETTINGS[k])}
 
 
+def _manifest_content(manifest_text: str) -> str:
+    """The manifest without its ``generator`` record: the data hash says what the data is, the record who made
+    it (a generator edit that leaves the logs as they were keeps the hash and the caches). The rest is written
+    as ``write_manifest`` writes it, so a manifest from before the record hashes as it always did."""
+    try:
+        manifest = json.loads(manifest_text)
+    except ValueError:
+        return manifest_text
+    if not isinstance(manifest, dict) or "generator" not in manifest:
+        return manifest_text
+    manifest.pop("generator")
+    return json.dumps(manifest, indent=2, sort_keys=True)
+
+
 def data_hash(manifest_text: str, settings: dict[str, Any]) -> str:
-    """sha256 over the manifest and the preprocessing settings (first 16 hex digits)."""
-    blob = json.dumps({"manifest": manifest_text, "settings": _hashed_settings(settings), "version": CACHE_VERSION},
-                      sort_keys=True)
+    """sha256 over the manifest (less its generator record) and the preprocessing settings (first 16 hex
+    digits)."""
+    blob = json.dumps({"manifest": _manifest_content(manifest_text), "settings": _hashed_settings(settings),
+                       "version": CACHE_VERSION}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
