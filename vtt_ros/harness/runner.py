@@ -315,7 +315,9 @@ class Harness:
 
         if not self.spin_until(lambda: (subscribed() and matched()) or not stack.alive(), timeout_s) \
                 or not stack.alive():
-            raise ReplayLossError(f"the stack did not start within {timeout_s} s (log: {stack.log_path})")
+            unmatched = [sub.topic_name for sub in self.answer_subscriptions if sub.get_publisher_count() == 0]
+            detail = f"; no publisher matched for {', '.join(unmatched)}" if unmatched and stack.alive() else ""
+            raise ReplayLossError(f"the stack did not start within {timeout_s} s{detail} (log: {stack.log_path})")
         self.spin_until(lambda: False, 0.5)  # let discovery of the remaining topics settle
         freeze_startup_objects()  # no 100 ms collector pauses in the harness while it plays frames
 
