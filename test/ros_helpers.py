@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -16,6 +18,20 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from vtt_ros.dds import confined_env
 
 _SOCKET_LINK = re.compile(r"socket:\[(\d+)\]")
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_test_run() -> None:
+    """``preexec_fn`` for node subprocesses: the kernel kills the child when the test process goes, however it
+    goes. A node left running after its test (a teardown that never ran) keeps publishing plans and commands in
+    the test run's domain, and a later run that reserves the same domain would receive them (seen: a
+    controller_node and a stand-in planner still alive 2 h after their test)."""
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def popen_node(args: list[str], **kwargs: Any) -> subprocess.Popen:
+    """``subprocess.Popen`` of a node (or stack, or player) process that dies with the test process."""
+    return subprocess.Popen(args, preexec_fn=die_with_test_run, **kwargs)  # noqa: PLW1509 - async-signal-safe call
 
 
 def socket_inodes(pid: int) -> set[int]:
@@ -78,7 +94,7 @@ def start_node(module: str, params: dict[str, Any] | None = None, log_path: Path
     for key, value in (params or {}).items():
         args += ["-p", f"{key}:={value}"]
     out = open(log_path, "w") if log_path else subprocess.DEVNULL  # noqa: SIM115 - closed with the process
-    return subprocess.Popen(args, env=node_env(), stdout=out, stderr=subprocess.STDOUT)
+    return popen_node(args, env=node_env(), stdout=out, stderr=subprocess.STDOUT)
 
 
 def spin_until(executor: Any, predicate: Any, timeout_s: float) -> bool:

@@ -25,7 +25,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
-from ros_helpers import ClientNode, child_pids, node_env, spin_until, start_node, stop
+from ros_helpers import ClientNode, child_pids, node_env, popen_node, spin_until, start_node, stop
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
 from visualization_msgs.msg import MarkerArray
@@ -149,7 +149,7 @@ def start_planner(t0_ns: int, sim_time: bool = False) -> subprocess.Popen:
     args = [sys.executable, str(ROOT / "test" / "fault_planner.py"), str(t0_ns), "--ros-args"]
     if sim_time:
         args += ["-p", "use_sim_time:=true"]
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    return popen_node(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
 
 
 @pytest.fixture(scope="module")
@@ -166,10 +166,12 @@ def controller(tmp_path_factory):
         assert ok and proc.poll() is None, f"controller_node never tracked; log:\n{log.read_text()}"
         yield proc, harness, planner, log
     finally:
-        harness.close()
-        stop(proc)
-        if planner.poll() is None:
-            planner.kill()
+        try:
+            harness.close()
+        finally:  # the nodes go even if closing the harness fails
+            stop(proc)
+            if planner.poll() is None:
+                planner.kill()
 
 
 @dataclass
@@ -338,11 +340,13 @@ def sim_stack(tmp_path_factory):
         assert up and bev.poll() is None and ctrl.poll() is None, f"no frames / tracking; logs:\n{logs}"
         yield harness, bev, ctrl, tmp
     finally:
-        harness.close()
-        for proc in (bev, ctrl):
-            stop(proc)
-        planner.kill()
-        planner.wait()
+        try:
+            harness.close()
+        finally:  # the nodes go even if closing the harness fails
+            for proc in (bev, ctrl):
+                stop(proc)
+            planner.kill()
+            planner.wait()
 
 
 def recovered_after(harness: Harness, resumed_s: float, lo_ns: int = 0, hi_ns: int = 2**62) -> tuple[float, float]:
@@ -409,7 +413,7 @@ def isolated_stack(tmp_path_factory):
     harness's odometry and a map."""
     log_path = tmp_path_factory.mktemp("isolated") / "stack.log"
     log = open(log_path, "w")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", "--isolated", "--ros-args",
+    proc = popen_node([sys.executable, "-m", "vtt_ros.nodes.stack", "--isolated", "--ros-args",
                              "-p", "backend:=constant_velocity", "-p", "max_odometry_age_s:=1.0"],
                             env=node_env(), stdout=log, stderr=subprocess.STDOUT)
     harness = Harness()
@@ -420,9 +424,11 @@ def isolated_stack(tmp_path_factory):
         assert up and proc.poll() is None, f"the stack never tracked; log:\n{log_path.read_text()}"
         yield proc, harness, log_path
     finally:
-        harness.close()
-        stop(proc, SUPERVISOR_STOP_S + 10.0)  # the supervisor's own kill of a hung node comes first: no orphans
-        log.close()
+        try:
+            harness.close()
+        finally:  # the stack goes even if closing the harness fails
+            stop(proc, SUPERVISOR_STOP_S + 10.0)  # the supervisor's own kill of a hung node comes first: no orphans
+            log.close()
 
 
 def test_isolated_stack_respawns_a_killed_planner_and_brakes_meanwhile(isolated_stack):
@@ -472,7 +478,7 @@ def test_a_bag_played_twice_into_one_running_stack_gives_plans_both_times(tmp_pa
     of rejecting it as out-of-order, and plan again within JUMP_RECOVERY_S of its first odometry."""
     log_path = tmp_path / "stack.log"
     log = open(log_path, "w")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", "--ros-args", "-p", "use_sim_time:=true",
+    proc = popen_node([sys.executable, "-m", "vtt_ros.nodes.stack", "--ros-args", "-p", "use_sim_time:=true",
                              "-p", "backend:=constant_velocity"], env=node_env(), stdout=log, stderr=subprocess.STDOUT)
     harness = Harness()
     odometry: list[float] = []
@@ -483,7 +489,7 @@ def test_a_bag_played_twice_into_one_running_stack_gives_plans_both_times(tmp_pa
         plays = []
         for _ in range(2):
             started_s = time.monotonic()
-            player = subprocess.Popen([sys.executable, "-m", "vtt_ros.harness.play", str(BAG), "--quiet", "--clock",
+            player = popen_node([sys.executable, "-m", "vtt_ros.harness.play", str(BAG), "--quiet", "--clock",
                                        "--rate", "1", "--start-offset", "13", "--wait-for-subscribers", "40"],
                                       env=node_env(), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
             harness.wait_for(lambda p=player: p.poll() is not None, 60.0)

@@ -17,7 +17,7 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import node_env, spin_until, start_node, stop
+from ros_helpers import node_env, popen_node, spin_until, start_node, stop
 from sensor_msgs.msg import Image, JointState
 from test_planner_node_ros import frame
 
@@ -66,7 +66,7 @@ def test_three_nodes_without_parameters_and_vtt_play_give_plans_from_the_shipped
         ready = spin_until(listener.ex, lambda: listener.node.count_subscribers(topics.BEV.name) > 0
                            and listener.node.count_subscribers(topics.ODOMETRY.name) >= 2, 90.0)
         assert ready, "the nodes did not subscribe: " + (tmp_path / "planner_node.log").read_text()
-        player = subprocess.Popen([sys.executable, "-m", "vtt_ros.harness.play", str(BAG), "--clock", "--quiet",
+        player = popen_node([sys.executable, "-m", "vtt_ros.harness.play", str(BAG), "--clock", "--quiet",
                                    "--rate", "1.0", "--wait-for-subscribers", "30"], env=node_env(),
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         got_all = spin_until(listener.ex, lambda: len(listener.plans) >= 10 and listener.costs

@@ -15,7 +15,7 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import child_pids, node_env, param_msg, spin_until, stop, udp_sockets_held
+from ros_helpers import child_pids, node_env, param_msg, popen_node, spin_until, stop, udp_sockets_held
 
 import msg_adapters as ma
 from vtt_ros import topics
@@ -37,7 +37,7 @@ def stack(request, tmp_path_factory):
     save_checkpoint(ckpt, build_model(cfg), cfg, bev_preset("fast"), {"data_hash": "test"})
     log = open(tmp / "stack.log", "w")  # noqa: SIM115 - closed below
     mode = ["--isolated"] if request.param == "isolated" else []
-    proc = subprocess.Popen([sys.executable, "-m", "vtt_ros.nodes.stack", *mode, "--ros-args",
+    proc = popen_node([sys.executable, "-m", "vtt_ros.nodes.stack", *mode, "--ros-args",
                              "-p", "use_sim_time:=true", "-p", "trigger:=odometry", "-p", f"checkpoint:={ckpt}",
                              "-p", "num_threads:=1"],
                             env=node_env(), stdout=log, stderr=subprocess.STDOUT)
