@@ -12,6 +12,7 @@ the plan was due, tracking ~0.1-0.3 s after the first new plan). Jump recovery i
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -35,7 +36,7 @@ from msg_adapters.control import command_from_msgs
 from msg_adapters.diagnostics import ERROR, Health, diagnostics_to_health
 from vtt_ros import examples, topics
 from vtt_ros.harness.play import index_bag
-from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+from vtt_ros.nodes.common import LATCHED_QOS, STREAM_QOS, WARN_THROTTLE_S
 from vtt_ros.nodes.stack import STOP_TIMEOUT_S as SUPERVISOR_STOP_S
 from vtt_ros.scene import EgoState
 
@@ -268,15 +269,19 @@ def test_killed_planner_brakes_at_once_and_a_new_planner_is_tracked_again(contro
     said = [h for h in harness.health if h.level == ERROR and "plan deadline missed" in h.message]
     assert said and said[-1].values["mode"] == "brake" and float(said[-1].values["since_last_plan_s"]) > 0.25
     replacement = start_planner(harness.t0_ns)
+    started_s = time.monotonic()
     try:
-        assert recovery_s(harness, time.monotonic()) <= RECOVERY_S
+        assert recovery_s(harness, started_s) <= RECOVERY_S
     finally:
         replacement.kill()
         replacement.wait()
     text = log.read_text()
     assert "plan deadline missed" in text and proc.poll() is None
-    # the same reason with other numbers is throttled: a few lines, not one per control cycle
-    assert text.count("brake: plan deadline missed: no plan") <= 3
+    # the same reason with other numbers is throttled: one line per WARN_THROTTLE_S of the outage, not one per
+    # control cycle (the outage lasts until the replacement's first plan: 2-7 s, longer on a loaded machine)
+    outage_s = (next(stamp for t, stamp in harness.plans if t > started_s) - brake.stamp_ns) / S
+    lines = text.count("brake: plan deadline missed: no plan")
+    assert 1 <= lines <= 1 + math.ceil(outage_s / WARN_THROTTLE_S), (lines, outage_s)
 
 
 def test_frozen_planner_brakes_at_once_and_tracking_resumes_after_it_continues(controller):
