@@ -178,13 +178,11 @@ def _saved_outcome(job: MapJob) -> dict | None:
         return None
 
 
-def finished_entries(job: MapJob, generator: dict[str, str] | None = None) -> list[dict] | None:
-    """The manifest entries an earlier run saved for this map with the same job and ``generator`` (default:
-    this one, :func:`generator_version`), when all its logs are there."""
+def finished_entries(job: MapJob) -> list[dict] | None:
+    """The manifest entries an earlier run saved for this map with the same job and this generator
+    (:func:`generator_version`), when all its logs are there."""
     saved = _saved_outcome(job)
-    if saved is None or saved.get("key") != job_key(job):
-        return None
-    if saved.get("generator") != (generator_version() if generator is None else generator):
+    if saved is None or saved.get("key") != job_key(job) or saved.get("generator") != generator_version():
         return None
     out_dir = Path(job.out_dir)
     if not all((out_dir / e["log"] / "metadata.yaml").is_file() for e in saved["entries"]):
@@ -217,10 +215,9 @@ def run_jobs(jobs: list[MapJob], workers: int = 1, ray_address: str | None = Non
         return [], []
     work_dir = Path(jobs[0].out_dir) / JOBS_DIR
     work_dir.mkdir(parents=True, exist_ok=True)
-    generator = generator_version()
-    results = {job.map_id: e for job in jobs if (e := finished_entries(job, generator)) is not None}
+    results = {job.map_id: e for job in jobs if (e := finished_entries(job)) is not None}
     to_run = [job for job in jobs if job.map_id not in results]
-    warn_other_generator(to_run, generator)
+    warn_other_generator(to_run, generator_version())
     failed = []
     if to_run:
         pool = make_pool(MAP_RUNNER, work_dir, workers, ray_address)

@@ -9,6 +9,7 @@ data sets can tell "other data" from "other generator".
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.metadata
 from pathlib import Path
@@ -45,9 +46,17 @@ def _version(distribution: str) -> str:
         return "unknown"
 
 
+@functools.cache
+def _this_generator() -> tuple[tuple[str, str], ...]:
+    # once per process: the code that runs is the code loaded at start, and every saved map and the manifest
+    # ask for it
+    return (("vtt_ros", _version("vtt_ros")), ("sumo", _version("eclipse-sumo")), ("code", generator_code_hash()))
+
+
 def generator_version() -> dict[str, str]:
-    """{"vtt_ros": package version, "sumo": eclipse-sumo version, "code": :func:`generator_code_hash`}."""
-    return {"vtt_ros": _version("vtt_ros"), "sumo": _version("eclipse-sumo"), "code": generator_code_hash()}
+    """{"vtt_ros": package version, "sumo": eclipse-sumo version, "code": :func:`generator_code_hash`} of this
+    process (hashed on the first call)."""
+    return dict(_this_generator())
 
 
 def describe_generator(record: dict[str, str] | None) -> str:
