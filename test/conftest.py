@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE, reserve_private_domain
+from vtt_ros.dds import PROFILE_ENV, SHM_ONLY_PROFILE, clean_stale_shm_and_say, reserve_private_domain
 
 # Set before anything imports rclpy / creates a participant. Tests always use the shipped SHM-only profile,
 # whatever the developer's shell says, and a reserved private domain so parallel runs on one machine do not
@@ -15,6 +15,8 @@ os.environ[PROFILE_ENV] = str(SHM_ONLY_PROFILE)
 os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
 os.environ["ROS_DOMAIN_ID"] = str(reserve_private_domain(1, 100))
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
+# what crashed runs left in /dev/shm can hang a new participant for good (Fast-DDS#2003): clean before any starts
+clean_stale_shm_and_say("pytest")
 
 
 @pytest.fixture

@@ -424,3 +424,25 @@ def test_the_manifest_names_its_generator_and_a_resume_records_maps_of_another_g
     assert kept_bag.stat().st_mtime_ns == kept_at and redone_bag.stat().st_mtime_ns > redone_at
     assert json.loads(done.read_text())["generator"] == generator_version()
     assert json.loads((again / "manifest.json").read_text()) == manifest  # same generator, same seed: same data
+
+
+def test_a_held_out_set_puts_every_map_in_test_and_keeps_its_maps_and_traffic(tmp_path):
+    from dataclasses import replace
+
+    from vtt_ros.logs.generate import plan_jobs
+    from vtt_ros.sim.scenario import RecordingOptions
+
+    split = plan_jobs(tmp_path, 8, 1.0, 31, RecordingOptions(), demand="mixed")
+    held_out = plan_jobs(tmp_path, 8, 1.0, 31, RecordingOptions(), demand="mixed", held_out=True)
+    assert {job.split for job in held_out} == {"test"}
+    assert {job.split for job in split} == {"train", "val", "test"}
+    assert [replace(job, split="test") for job in split] == held_out  # the same maps, traffic and seeds
+
+
+def test_the_held_out_flag_reaches_the_manifest(tmp_path):
+    out = tmp_path / "held_out"
+    assert main(["generate", "--out", str(out), "--seed", "5", "--held-out", "--maps", "2", "--minutes", "0.2",
+                 "--log-seconds", "10", "--no-progress"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert {m["split"] for m in manifest["maps"].values()} == {"test"}
+    assert manifest["logs"] and {e["split"] for e in manifest["logs"]} == {"test"}

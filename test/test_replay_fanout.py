@@ -3,6 +3,7 @@ the same per-episode metrics as a sequential run, a crashing episode retried the
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -135,6 +136,61 @@ def test_a_crashing_episode_is_retried_then_reported_the_others_kept_and_a_rerun
     assert done.stat().st_mtime_ns == saved_at
     assert _episodes(out) == sequential
     assert json.loads((out / "metrics.json").read_text())["failed_episodes"] == []
+
+
+def _freeze_when_started(monkeypatch, log_name: str, groups: list[int], beats: list[float]) -> None:
+    """Every attempt of ``log_name``'s episode is frozen (SIGSTOP: no Python runs, as in a hang inside a C
+    call) once its stack has started; the other episodes' heartbeat times are appended to ``beats``."""
+    submit = fanout.LocalPool.submit
+
+    def freezing_submit(self, task):
+        submit(self, task)
+        proc, heartbeat = self.running[task.name][1], self._heartbeat(task)
+        if task.log_path.name != log_name:
+            def watch():
+                while proc.poll() is None:
+                    with contextlib.suppress(OSError):
+                        beats.append(heartbeat.stat().st_mtime)
+                    time.sleep(0.2)
+
+            threading.Thread(target=watch, daemon=True).start()
+            return
+        groups.append(proc.pid)
+
+        def freeze():
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and not (task.stack_log.is_file() and task.stack_log.stat().st_size):
+                time.sleep(0.1)
+            time.sleep(1.0)
+            proc.send_signal(signal.SIGSTOP)
+
+        threading.Thread(target=freeze, daemon=True).start()
+
+    monkeypatch.setattr(fanout.LocalPool, "submit", freezing_submit)
+
+
+def test_a_hung_episode_is_stopped_by_the_stall_watchdog_retried_then_reported(logs, sequential, monkeypatch,
+                                                                                capsys):
+    out = logs / "stalled"
+    groups: list[int] = []
+    beats: list[float] = []
+    with monkeypatch.context() as patch:
+        _freeze_when_started(patch, "lane_change", groups, beats)
+        assert main(_args(logs, out, "--workers", "2", "--stall-timeout-s", "12")) == 1
+    err = capsys.readouterr().err
+    assert "lane_change failed (stalled: no progress for" in err and "retrying once" in err
+    [failed] = json.loads((out / "metrics.json").read_text())["failed_episodes"]
+    assert failed["log"].endswith("lane_change") and failed["attempts"] == 2
+    assert failed["reason"].startswith("stalled: no progress for")
+    assert _episodes(out) == sequential[1:]  # the other episode ran, beating, and was not stopped
+    assert len(set(beats)) >= 3  # its harness beat as it went (the first touch is the pool's own)
+    assert len(groups) == 2 and not any(_group_alive(g) for g in groups)  # nor did a frozen episode's stack live on
+
+
+def test_a_bad_stall_timeout_is_refused(logs, capsys):
+    with pytest.raises(SystemExit):
+        main(_args(logs, logs / "bad_stall", "--stall-timeout-s", "-1"))
+    assert "--stall-timeout-s must be >= 0" in capsys.readouterr().err
 
 
 def _stack_pids(stack_log: Path) -> list[int]:

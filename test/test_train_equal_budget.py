@@ -14,6 +14,7 @@ from vtt_ros.model_card import (
     EQUAL_BUDGET_HEADING,
     equal_budget_section,
     equal_budget_summary,
+    evaluate_checkpoint,
     rows_with_data_hash,
     unique_runs,
 )
@@ -109,6 +110,47 @@ def test_a_second_invocation_trains_nothing_again(table):
     rows = json.loads((out / "seed0.json").read_text())["rows"]
     assert rows == [r for r in table["result"]["rows"] if r["seed"] == 0]
     assert (out / RESULT_FILE).read_text() == first_table  # --result: the first invocation's table is kept
+
+
+def _other_set(root: Path, map_seed: int) -> Path:
+    """The sample bags again, every log in the test split, their map's net spec given ``map_seed``."""
+    bags = split_sample_bags(root, {name: "test" for name in SPLITS})
+    manifest = json.loads((bags / "manifest.json").read_text())
+    for entry in manifest["maps"].values():
+        entry["net_spec"]["seed"] = map_seed
+    (bags / "manifest.json").write_text(json.dumps(manifest))
+    return bags / "manifest.json"
+
+
+def test_another_set_is_evaluated_on_its_own_cache_and_a_set_of_training_maps_is_refused(table, tmp_path, capsys):
+    out, argv = table["out"], [*table["argv"][:table["argv"].index("--seeds")], "--seeds", "0",
+                               *table["argv"][table["argv"].index("--batch-size"):]]
+    trained_map = _other_set(tmp_path / "same", map_seed=7)  # the training set's map (net spec seed 7)
+    assert eb_main([*argv, "--eval-data", str(trained_map), "--result", "refused.json"]) == 2
+    assert "shares 1 maps with the training set" in capsys.readouterr().err
+    assert not (out / "refused.json").exists()
+
+    unseen = _other_set(tmp_path / "unseen", map_seed=8)
+    cache = tmp_path / "unseen_cache"
+    assert eb_main([*argv, "--eval-data", str(unseen), "--eval-cache", str(cache), "--result", "other.json"]) == 0
+    result = json.loads((out / "other.json").read_text())
+    eval_data = result["eval_data"]
+    assert (eval_data["maps"], eval_data["logs"], eval_data["cache_dir"]) == (1, 3, str(cache))
+    assert eval_data["data_hash"] != result["data_hash"]
+    own = {(r["model"], r["seed"]): r for r in table["result"]["rows"]}
+    for row in result["rows"]:  # the other set's three test logs, not the training set's one
+        expected, _ = evaluate_checkpoint(out / f"{row['model']}_s0" / "last.pt", cache, "test")
+        assert row["fde_6s_m"] == pytest.approx(expected["fde_6s_m"])
+        assert row["fde_6s_m"] != own[(row["model"], 0)]["fde_6s_m"]
+        assert (out / f"{row['model']}_s0" / f"eval_test_last_{eval_data['data_hash']}.json").is_file()
+    assert json.loads((out / "vtt_s0" / "eval_test_last.json").read_text())["metrics"]["fde_6s_m"] == \
+        own[("vtt", 0)]["fde_6s_m"]  # the own-set evaluation is kept apart
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# card\n")
+    assert card_main(["--equal-budget", str(out / "other.json"), "--out", str(card)]) == 0
+    assert f"of another set, none of whose maps was trained on (`{unseen}`" in card.read_text()
+    rows = json.loads(card.with_suffix(".json").read_text())["equal_budget"]
+    assert {r["eval_data_hash"] for r in rows} == {eval_data["data_hash"]}
 
 
 def test_run_state_resumes_a_shorter_run_and_refuses_a_longer_or_other_batch(table, tmp_path):

@@ -14,6 +14,12 @@ is not retried (it would fail the same way).
   back through the object store. Inputs and outputs must be at the same paths on every node (shared storage).
   Ray is an optional extra (``pip install vtt_ros[ray]``).
 
+Stall watchdog (``stall_timeout_s``, off by default): a job that calls :func:`beat` as it makes progress and then
+goes ``stall_timeout_s`` without a beat is stopped and counts as a failed attempt (retried once). It catches what
+no timeout inside the job can: a call that never returns, e.g. Fast DDS's start-up hang on stale shared memory
+(eProsima/Fast-DDS#2003) inside participant creation. Before the stop the job writes the Python stack of every
+thread to its log (faulthandler on SIGUSR1), so the log says where it hung.
+
 A task is any picklable object with a unique ``name`` (str). Ctrl-C: the running jobs get SIGINT (they clean
 up as a Ctrl-C of a sequential run does), then SIGKILL after ``STOP_GRACE_S``; Ray tasks are cancelled the same
 way (``ray.cancel``, which raises KeyboardInterrupt inside the task). No job process outlives the run.
@@ -44,6 +50,8 @@ from tqdm import tqdm
 from vtt_ros.dds import confined_env
 
 ATTEMPTS = 2  # a failed job is retried once
+HEARTBEAT_ENV = "VTT_FANOUT_HEARTBEAT"  # the file a job's beat() touches (set by the pool)
+BEAT_PERIOD_S = 1.0  # beat() touches the file at most this often
 STOP_GRACE_S = 20.0  # Ctrl-C: SIGINT, then SIGKILL after this (a ROS stack's own stop waits up to 15 s)
 POLL_S = 0.2
 RAY_INSTALL_HINT = "pip install 'vtt_ros[ray]' (or: pip install ray==<the version pinned in requirements.txt>)"
@@ -92,12 +100,59 @@ def _interrupt(_signum: int, _frame: object) -> None:
     raise KeyboardInterrupt
 
 
+_last_beat_s = 0.0
+
+
+def beat() -> None:
+    """Tell the pool's stall watchdog that this job makes progress (cheap: touches a file at most once per
+    ``BEAT_PERIOD_S``; nothing outside a pool job)."""
+    global _last_beat_s
+    path = os.environ.get(HEARTBEAT_ENV)
+    now = time.monotonic()
+    if not path or now - _last_beat_s < BEAT_PERIOD_S:
+        return
+    _last_beat_s = now
+    try:
+        os.utime(path)
+    except OSError:
+        pass  # the pool removed it (the job is being stopped)
+
+
+def stalled_for_s(heartbeat: Path, stall_timeout_s: float | None) -> float | None:
+    """Seconds since the job's last beat when that exceeds ``stall_timeout_s`` (None: not stalled, or no
+    watchdog)."""
+    if not stall_timeout_s:
+        return None
+    try:
+        age_s = time.time() - heartbeat.stat().st_mtime
+    except OSError:
+        return None
+    return age_s if age_s > stall_timeout_s else None
+
+
+def stop_stalled(proc: subprocess.Popen) -> None:
+    """Have a stalled job write every thread's Python stack to its log, then stop its group."""
+    try:
+        os.kill(proc.pid, signal.SIGUSR1)  # faulthandler (job_main): works while the job is stuck in C code
+        time.sleep(1.0)
+    except ProcessLookupError:
+        pass
+    stop_group(proc.pid, signal.SIGTERM, 5.0)  # a job stuck in C code never runs its SIGTERM handler: SIGKILL
+    proc.wait()
+
+
+def stall_reason(age_s: float, stall_timeout_s: float) -> str:
+    return (f"stalled: no progress for {age_s:.0f} s (stall timeout {stall_timeout_s:.0f} s), stopped; its log "
+            "holds the Python stack of every thread at the stop")
+
+
 def job_main(run: Callable[[Any], object], input_errors: tuple[type[BaseException], ...] = (),
              argv: list[str] | None = None) -> int:
     """The body of a job process ``python -m RUNNER TASK OUT``: unpickle TASK, ``run`` it, pickle the result
     (never None) to OUT; an exception is pickled as a :class:`JobError` (``input_errors``: not retried), exit 1.
     """
     faulthandler.enable()  # a segmentation fault (libsumo) leaves the Python stack in the job's log
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # the stall watchdog asks where the job hangs
     # the pool stops a job with SIGINT (or SIGTERM): either raises here, so that the job cleans up, even when
     # this process inherited SIGINT ignored (a run started in the background)
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -173,15 +228,22 @@ def _stem(task: Any) -> str:
     return task.name.replace("/", "__")
 
 
+def _heartbeat_env(heartbeat: Path) -> dict[str, str]:
+    heartbeat.touch()  # the job's first beat: its start
+    return {**confined_env(), HEARTBEAT_ENV: str(heartbeat)}
+
+
 class LocalPool:
     """At most ``workers`` processes ``python -m runner`` at a time; their output goes to
-    ``work_dir/<task name>.log`` (appended over attempts)."""
+    ``work_dir/<task name>.log`` (appended over attempts). ``stall_timeout_s``: the stall watchdog (module
+    docstring; None: none)."""
 
-    def __init__(self, workers: int, work_dir: Path, runner: str) -> None:
+    def __init__(self, workers: int, work_dir: Path, runner: str, stall_timeout_s: float | None = None) -> None:
         self.workers = max(1, int(workers))
         self.work_dir = Path(work_dir)
         self.work_dir.mkdir(parents=True, exist_ok=True)
         self.runner = runner
+        self.stall_timeout_s = stall_timeout_s
         self.running: dict[str, tuple[Any, subprocess.Popen, Path, Path]] = {}
 
     def has_room(self) -> bool:
@@ -195,22 +257,33 @@ class LocalPool:
         log_file = self.log_file(task)
         task_file.write_bytes(pickle.dumps(task))
         result_file.unlink(missing_ok=True)
+        env = _heartbeat_env(self._heartbeat(task))
         with open(log_file, "a") as log:
-            proc = subprocess.Popen(job_command(self.runner, task_file, result_file), env=confined_env(),
+            proc = subprocess.Popen(job_command(self.runner, task_file, result_file), env=env,
                                     stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         self.running[task.name] = (task, proc, result_file, log_file)
 
+    def _heartbeat(self, task: Any) -> Path:
+        return self.work_dir / f"{_stem(task)}.heartbeat"
+
     def poll(self) -> list[tuple[Any, object]]:
-        """Finished attempts: (task, result | JobError | crash reason str)."""
+        """Finished attempts: (task, result | JobError | crash reason str); a stalled job is stopped here."""
         finished = []
         for name, (task, proc, result_file, log_file) in list(self.running.items()):
+            stalled_s = None
             if proc.poll() is None:
-                continue
+                stalled_s = stalled_for_s(self._heartbeat(task), self.stall_timeout_s)
+                if stalled_s is None:
+                    continue
+                stop_stalled(proc)
             del self.running[name]
             stop_group(proc.pid, signal.SIGTERM, 5.0)  # what a crashed job left (e.g. a stack's processes)
-            got = read_result(result_file)
+            got = read_result(result_file) if stalled_s is None else None
             result_file.unlink(missing_ok=True)
+            self._heartbeat(task).unlink(missing_ok=True)
             (self.work_dir / f"{_stem(task)}.task").unlink(missing_ok=True)
+            if stalled_s is not None:
+                got = stall_reason(stalled_s, self.stall_timeout_s)
             finished.append((task, got if got is not None else crash_reason(proc.returncode, log_tail(log_file))))
         return finished
 
@@ -246,10 +319,11 @@ def _interrupt_job(proc: subprocess.Popen) -> None:
     stop_group(proc.pid, signal.SIGTERM, 5.0)
 
 
-def _ray_job(runner: str, task_bytes: bytes, cwd: str | None = None) -> tuple[int, bytes | None, str]:
+def _ray_job(runner: str, task_bytes: bytes, cwd: str | None = None,
+             stall_timeout_s: float | None = None) -> tuple[int, bytes | None, str]:
     """The Ray task: run one job process on this node, in the driver's working directory ``cwd`` where this
-    node has it (relative paths then mean the same on shared storage); (exit code, pickled result or None,
-    log tail)."""
+    node has it (relative paths then mean the same on shared storage), under the stall watchdog; (exit code,
+    pickled result or None, log tail: a stall's reason as its last line)."""
     if signal.getsignal(signal.SIGINT) == signal.SIG_IGN and threading.current_thread() is threading.main_thread():
         # A cluster started from a background job (a CI script's `cmd &`) hands SIGINT ignored down to its
         # workers, and ray.cancel's KeyboardInterrupt (_thread.interrupt_main) then does nothing: the job
@@ -257,20 +331,29 @@ def _ray_job(runner: str, task_bytes: bytes, cwd: str | None = None) -> tuple[in
         signal.signal(signal.SIGINT, signal.default_int_handler)
     with tempfile.TemporaryDirectory(prefix="vtt_job_") as tmp:
         task_file, result_file, log_file = Path(tmp) / "task", Path(tmp) / "result", Path(tmp) / "log"
+        heartbeat = Path(tmp) / "heartbeat"
         task_file.write_bytes(task_bytes)
+        env = _heartbeat_env(heartbeat)
         with open(log_file, "w") as log:
-            proc = subprocess.Popen(job_command(runner, task_file, result_file), env=confined_env(), stdout=log,
+            proc = subprocess.Popen(job_command(runner, task_file, result_file), env=env, stdout=log,
                                     stderr=subprocess.STDOUT, start_new_session=True,
                                     cwd=cwd if cwd and os.path.isdir(cwd) else None)
+        stalled_s = None
         try:
             # ray.cancel raises KeyboardInterrupt through _thread.interrupt_main, which interrupts no system
             # call: a blocking proc.wait() would see it only once the job had ended, so wait in short sleeps
             while (returncode := proc.poll()) is None:
+                if (stalled_s := stalled_for_s(heartbeat, stall_timeout_s)) is not None:
+                    stop_stalled(proc)
+                    returncode = proc.returncode
+                    break
                 time.sleep(POLL_S)
         except BaseException:  # ray.cancel: KeyboardInterrupt here; stop the job as a Ctrl-C would
             _interrupt_job(proc)
             raise
         stop_group(proc.pid, signal.SIGTERM, 5.0)
+        if stalled_s is not None:
+            return returncode, None, log_tail(log_file) + "\n" + stall_reason(stalled_s, stall_timeout_s)
         result = result_file.read_bytes() if result_file.is_file() else None
         return returncode, result, log_tail(log_file)
 
@@ -287,9 +370,11 @@ class RayPool:
     """One Ray task per job on the cluster at ``address`` (``auto``: the one this machine belongs to, or the
     one already initialised in this process), ``num_cpus`` per task; each runs ``python -m runner``."""
 
-    def __init__(self, address: str, runner: str, num_cpus: float = 1.0) -> None:
+    def __init__(self, address: str, runner: str, num_cpus: float = 1.0,
+                 stall_timeout_s: float | None = None) -> None:
         self.ray = import_ray()
         self.runner = runner
+        self.stall_timeout_s = stall_timeout_s
         self.cwd = os.getcwd()
         self.own_connection = not self.ray.is_initialized()
         if self.own_connection:
@@ -305,7 +390,7 @@ class RayPool:
         return None  # on the node that ran it, gone; the reason carries the log's last error line
 
     def submit(self, task: Any) -> None:
-        self.running[self.remote.remote(self.runner, pickle.dumps(task), self.cwd)] = task
+        self.running[self.remote.remote(self.runner, pickle.dumps(task), self.cwd, self.stall_timeout_s)] = task
 
     def poll(self) -> list[tuple[Any, object]]:
         if not self.running:
@@ -319,7 +404,9 @@ class RayPool:
             except self.ray.exceptions.RayError as err:  # the task or its node was lost
                 finished.append((task, f"Ray task lost: {type(err).__name__}: {str(err).splitlines()[0][:300]}"))
                 continue
-            finished.append((task, pickle.loads(result) if result is not None else crash_reason(returncode, tail)))
+            last_line = tail.rstrip().rsplit("\n", 1)[-1]
+            reason = last_line if last_line.startswith("stalled:") else crash_reason(returncode, tail)
+            finished.append((task, pickle.loads(result) if result is not None else reason))
         return finished
 
     def cancel_all(self) -> None:
@@ -335,12 +422,12 @@ class RayPool:
             self.ray.shutdown()
 
 
-def make_pool(runner: str, work_dir: Path, workers: int = 1, ray_address: str | None = None
-              ) -> LocalPool | RayPool:
+def make_pool(runner: str, work_dir: Path, workers: int = 1, ray_address: str | None = None,
+              stall_timeout_s: float | None = None) -> LocalPool | RayPool:
     """A :class:`RayPool` when ``ray_address`` is given, else a :class:`LocalPool` of ``workers``."""
     if ray_address:
-        return RayPool(ray_address, runner)
-    return LocalPool(workers, work_dir, runner)
+        return RayPool(ray_address, runner, stall_timeout_s=stall_timeout_s)
+    return LocalPool(workers, work_dir, runner, stall_timeout_s)
 
 
 # --- running the tasks -------------------------------------------------------------------------------------

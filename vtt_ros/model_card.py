@@ -421,6 +421,14 @@ def _other_data(other: dict[str, Any], first: dict[str, Any]) -> str:
     return "" if other_hash in (None, first.get("data_hash")) else f" (other data: hash `{other_hash}`)"
 
 
+def _eval_data_words(eval_data: dict[str, Any] | None) -> str:
+    """' of another set (...)' for a table evaluated with train_equal_budget --eval-data, else ''."""
+    if not eval_data:
+        return ""
+    return (f" of another set, none of whose maps was trained on (`{eval_data['manifest']}`, data hash "
+            f"`{eval_data['data_hash']}`: {eval_data['maps']} maps, {eval_data['logs']} logs)")
+
+
 def _equal_budget_table(result: dict[str, Any]) -> list[str]:
     """One equal-budget run's description, table, verdict, validation curves, failures and command."""
     summary = equal_budget_summary(result["rows"])
@@ -432,8 +440,9 @@ def _equal_budget_table(result: dict[str, Any]) -> list[str]:
     lines = [f"Every model trained on the same cache (data hash `{result.get('data_hash', '?')}`) for the same "
              f"number of optimiser steps with batch {result.get('batch_size', '?')}, seeds "
              f"{', '.join(str(s) for s in result.get('seeds', []))}; `{result.get('checkpoint', 'last.pt')}` "
-             f"(after exactly those steps) evaluated on the held-out `{result.get('split', 'test')}` maps "
-             f"(unperturbed samples). Cells: mean ± {SPREAD}. Minutes: training wall time of one run "
+             f"(after exactly those steps) evaluated on the held-out `{result.get('split', 'test')}` maps"
+             f"{_eval_data_words(result.get('eval_data'))} (unperturbed samples). Cells: mean ± {SPREAD}. "
+             "Minutes: training wall time of one run "
              f"({result.get('parallel', 1)} runs side by side, one torch thread each).", "",
              markdown_table(header, table, {}),
              equal_budget_verdict(summary)]
@@ -468,7 +477,10 @@ def rows_with_data_hash(result: dict[str, Any]) -> list[dict[str, Any]]:
     """The rows of one equal-budget table, each with the ``data_hash`` of the data it was trained on (so that
     rows of the same model, seed and steps on other data can be told apart in ``equal_budget``)."""
     data = result.get("data_hash")
-    return [row if data is None or "data_hash" in row else {**row, "data_hash": data} for row in result["rows"]]
+    rows = [row if data is None or "data_hash" in row else {**row, "data_hash": data} for row in result["rows"]]
+    if result.get("eval_data"):  # the same runs evaluated on another set: rows that say so
+        rows = [{**row, "eval_data_hash": result["eval_data"]["data_hash"]} for row in rows]
+    return rows
 
 
 def unique_runs(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -18,6 +18,11 @@ Evaluated checkpoint: ``last.pt`` by default, the weights after exactly N steps.
 model to model and seed to seed: equal steps is the budget this table is about. ``--checkpoint best`` is there to
 compare.
 
+``--eval-data MANIFEST`` evaluates the same checkpoints on another generated set instead, e.g. new maps made
+with ``vtt-data generate --held-out`` (a bigger held-out sample: the test and val splits hold only 2-3 maps each);
+its cache is built with the training cache's settings, a set sharing a map with the training set is refused, the
+result names it (``eval_data``) and each run's evaluation is kept per set (``eval_<split>_<checkpoint>_<hash>.json``).
+
 Writes ``OUT/equal_budget.json``: ``rows`` (one per finished run: model, seed, steps, epochs, minutes and the
 open-loop metrics; ``svf_diff_pct`` is null for a model without cost maps, bc), ``failed`` (model, seed, stage,
 error, log), ``val_curves`` (per run: validation FDE@6s and loss at each epoch end and the last step, to tell a
@@ -91,6 +96,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config entry of every run, e.g. --set data.cache_dir=data/cache_fast")
     parser.add_argument("--split", default="test", help="cache split the checkpoints are evaluated on")
+    parser.add_argument("--eval-data", type=Path, metavar="MANIFEST",
+                        help="evaluate on this other generated set instead (its --split; e.g. made with "
+                             "vtt-data generate --held-out); refused when it shares a map with the training set")
+    parser.add_argument("--eval-cache", type=Path, metavar="DIR",
+                        help="sample cache of --eval-data, built with the runs' cache settings when missing "
+                             "(default: the runs' data.cache_dir + '_' + the set's folder name)")
     parser.add_argument("--checkpoint", choices=("last", "best"), default="last",
                         help="evaluate last.pt (after exactly --steps) or best.pt (best on val at an epoch end)")
     parser.add_argument("--nice", type=int, default=0, help="niceness of the training subprocesses")
@@ -203,23 +214,28 @@ def error_tail(text: str) -> str:
     return "\n".join([line for line in lines if line.strip()][-ERROR_TAIL_LINES:])
 
 
-def evaluate_run(run: Run, checkpoint: str, split: str,
-                 steps_per_epoch: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+def evaluate_run(run: Run, checkpoint: str, split: str, steps_per_epoch: int,
+                 eval_data: dict[str, Any] | None = None) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The table row of a finished run and its validation curve ({step, fde_6s_m, val_loss} at each epoch end
-    and at the last step); the evaluation is cached next to the checkpoint."""
+    and at the last step); the evaluation is cached next to the checkpoint. ``eval_data`` ({cache_dir,
+    data_hash}): evaluate on that other set's cache instead of the run's own."""
     from vtt_ros.model_card import EQUAL_BUDGET_METRICS, evaluate_checkpoint
     from vtt_ros.train.checkpoint import read_checkpoint
 
     last = read_checkpoint(run.out_dir / "last.pt")
     path = run.out_dir / f"{checkpoint}.pt"
     payload = last if checkpoint == "last" else read_checkpoint(path)
-    cached = run.out_dir / f"eval_{split}_{checkpoint}.json"
+    cache_dir, suffix = Path(run.cfg.data.cache_dir), ""
     key = {"step": payload["step"], "data_hash": payload["data_hash"], "checkpoint": str(path)}
+    if eval_data is not None:  # another set: a cache file of its own, keyed by that set's hash too
+        cache_dir, suffix = Path(eval_data["cache_dir"]), f"_{eval_data['data_hash']}"
+        key["eval_data_hash"] = eval_data["data_hash"]
+    cached = run.out_dir / f"eval_{split}_{checkpoint}{suffix}.json"
     previous = json.loads(cached.read_text()) if cached.is_file() else {}
     if {k: previous.get(k) for k in key} == key:
         metrics = previous["metrics"]
     else:
-        metrics, _meta = evaluate_checkpoint(path, Path(run.cfg.data.cache_dir), split)
+        metrics, _meta = evaluate_checkpoint(path, cache_dir, split)
         cached.write_text(json.dumps({**key, "metrics": metrics}, indent=2))
     row = {"model": run.model, "seed": run.seed, "steps": int(payload["step"]),
            "epochs": round(payload["step"] / steps_per_epoch, 2), "minutes": round(last["train_seconds"] / 60, 3)}
@@ -265,7 +281,46 @@ def plan_runs(args: argparse.Namespace) -> tuple[list[Run], dict[str, Any]]:
             run.error = {"stage": "config", "error": why, "log": str(run.out_dir / "last.pt")}
     shared = {"data_hash": data_hash, "cache_dir": first.data.cache_dir, "manifest": first.data.manifest,
               "steps_per_epoch": per_epoch, "epochs_configured": epochs}
+    if args.eval_data is not None:
+        shared["eval_data"] = prepare_eval_data(first, args.eval_data, args.eval_cache, args.split)
     return runs, shared
+
+
+def shared_maps(train_manifest: Path, eval_manifest: Path) -> list[str]:
+    """Maps of ``eval_manifest`` that are also in ``train_manifest`` (the same generated net spec, or the same
+    net / sumocfg file), as 'eval map = training map' strings."""
+    def identity(entry: dict[str, Any]) -> str:
+        return json.dumps({k: entry.get(k) for k in ("net_spec", "net_file", "sumocfg")}, sort_keys=True)
+
+    trained = {identity(m): map_id for map_id, m in json.loads(train_manifest.read_text())["maps"].items()}
+    return [f"{map_id} = {trained[identity(m)]}" for map_id, m in json.loads(eval_manifest.read_text())["maps"].items()
+            if identity(m) in trained]
+
+
+def prepare_eval_data(train_cfg: TrainConfig, manifest: Path, cache_dir: Path | None, split: str) -> dict[str, Any]:
+    """Check another set for evaluation and build its cache with the training cache's settings (so the models
+    see the same BEV and inputs); returns {manifest, cache_dir, data_hash, maps, logs} of its ``split``."""
+    if not manifest.is_file():
+        raise FileNotFoundError(f"--eval-data: no manifest at {manifest}")
+    overlap = shared_maps(Path(train_cfg.data.manifest), manifest)
+    if overlap:
+        raise ValueError(f"--eval-data {manifest} shares {len(overlap)} maps with the training set "
+                         f"{train_cfg.data.manifest} ({', '.join(overlap[:5])}): not unseen maps")
+    cache_dir = cache_dir or Path(f"{train_cfg.data.cache_dir}_{manifest.resolve().parent.name}")
+    if Path(cache_dir).resolve() == Path(train_cfg.data.cache_dir).resolve():
+        raise ValueError(f"--eval-cache {cache_dir} is the training cache: give the other set a cache of its own")
+    from vtt_ros.train_cli import ensure_cache
+
+    cfg = dataclasses.replace(train_cfg, data=dataclasses.replace(train_cfg.data, manifest=str(manifest),
+                                                                  cache_dir=str(cache_dir)))
+    print(f"evaluation set {manifest}: sample cache {cache_dir}", file=sys.stderr)
+    data_hash = ensure_cache(cfg, rank=0)
+    logs = [e for e in json.loads(manifest.read_text())["logs"] if e["split"] == split]
+    if not logs:
+        raise ValueError(f"--eval-data {manifest} has no '{split}' logs (a set of vtt-data generate --held-out "
+                         "has only 'test')")
+    return {"manifest": str(manifest), "cache_dir": str(cache_dir), "data_hash": data_hash,
+            "maps": len({e["map_id"] for e in logs}), "logs": len(logs)}
 
 
 def train_all(runs: list[Run], parallel: int, nice: int, steps: int, batch_size: int) -> None:
@@ -286,15 +341,17 @@ def train_all(runs: list[Run], parallel: int, nice: int, steps: int, batch_size:
     bar.close()
 
 
-def evaluate_all(runs: list[Run], checkpoint: str, split: str,
-                 steps_per_epoch: int) -> tuple[list[dict[str, Any]], dict[str, list[dict[str, Any]]]]:
+def evaluate_all(runs: list[Run], checkpoint: str, split: str, steps_per_epoch: int,
+                 eval_data: dict[str, Any] | None = None) -> tuple[list[dict[str, Any]],
+                                                                  dict[str, list[dict[str, Any]]]]:
     """Rows of the finished runs, and their validation curves by run name."""
     from tqdm import tqdm
 
     rows, curves = [], {}
-    for run in tqdm([r for r in runs if r.state == "done"], desc=f"evaluating on {split}", unit="run"):
+    where = split if eval_data is None else f"{split} of {eval_data['manifest']}"
+    for run in tqdm([r for r in runs if r.state == "done"], desc=f"evaluating on {where}", unit="run"):
         try:
-            row, curves[run.name] = evaluate_run(run, checkpoint, split, steps_per_epoch)
+            row, curves[run.name] = evaluate_run(run, checkpoint, split, steps_per_epoch, eval_data)
             rows.append(row)
         except (FileNotFoundError, ValueError, KeyError) as err:
             run.state, run.error = "failed", {"stage": "eval", "error": str(err), "log": str(run.out_dir)}
@@ -332,7 +389,8 @@ def main(argv: list[str] | None = None) -> int:
         threads = torch.get_num_threads()
         torch.set_num_threads(max(1, args.parallel))  # the evaluation has the cores the runs had
         try:
-            rows, curves = evaluate_all(runs, args.checkpoint, args.split, shared["steps_per_epoch"])
+            rows, curves = evaluate_all(runs, args.checkpoint, args.split, shared["steps_per_epoch"],
+                                        shared.get("eval_data"))
         finally:
             torch.set_num_threads(threads)
     failed = [{"model": r.model, "seed": r.seed, **r.error} for r in runs if r.state == "failed"]

@@ -32,6 +32,10 @@ PLANNERS = ("hybrid", "vtt", "rules", "constant_velocity", "expert")
 
 
 WORLD_SIM_TIMEOUT_FACTOR = 1.5  # world-sim episodes may take this x the expert's time (CARLA / nuPlan timeout)
+# An episode's harness passes through a wait every control cycle; nothing it does blocks for minutes (its own
+# waits give up after answer_timeout_s), so this long without progress is a hang (seen: Fast DDS participant
+# creation on stale shared memory, 12 min and counting). Generous for a slow start (SUMO load, checkpoint).
+STALL_TIMEOUT_S = 180.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
                         help="run each episode as a task on this Ray cluster (optional extra: pip install "
                              "'vtt_ros[ray]'); logs, checkpoint, params and --out on storage every node shares")
+    parser.add_argument("--stall-timeout-s", type=float, default=STALL_TIMEOUT_S,
+                        help="stop (and retry once) an episode that makes no progress this long, e.g. a DDS "
+                             "start-up hang on stale shared memory; 0: never")
     parser.add_argument("--no-figures", action="store_true",
                         help="write no PNG figures (they need one offline model pass per log)")
     return parser
@@ -98,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--frames-in-flight must be 1..8 (the stack's queues hold 8 frames), not {args.frames_in_flight}")
     if args.domain is not None and not 0 <= args.domain <= 232:
         parser.error(f"--domain must be a ROS domain id 0..232, not {args.domain}")
+    if args.stall_timeout_s < 0:
+        parser.error(f"--stall-timeout-s must be >= 0 (0: no stall watchdog), not {args.stall_timeout_s}")
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, not {args.workers}")
     if args.ray_address and importlib.util.find_spec("ray") is None:

@@ -25,7 +25,9 @@ import numpy as np
 from vtt_ros.bev import bev_preset
 from vtt_ros.bev.config import BevConfig
 from vtt_ros.bev.states import EgoPose
+from vtt_ros.dds import clean_stale_shm_and_say
 from vtt_ros.geometry import arc_lengths, point_at, project, world_to_ego, wrap_angle
+from vtt_ros.harness.cli import STALL_TIMEOUT_S
 from vtt_ros.harness.episode import EpisodeTask, write_atomically
 from vtt_ros.harness.fanout import FanoutError, LocalPool, Outcome, RayPool, run_tasks
 from vtt_ros.harness.runner import ReplayLossError, StackOptions
@@ -166,9 +168,10 @@ class Evaluation:
 
     def _pool(self) -> LocalPool | RayPool:
         address = getattr(self.args, "ray_address", None)
+        stall_timeout_s = getattr(self.args, "stall_timeout_s", STALL_TIMEOUT_S) or None
         if address:
-            return RayPool(address)
-        return LocalPool(getattr(self.args, "workers", 1), self.out / "episodes")
+            return RayPool(address, stall_timeout_s=stall_timeout_s)
+        return LocalPool(getattr(self.args, "workers", 1), self.out / "episodes", stall_timeout_s)
 
     def _state_path(self, task: EpisodeTask, suffix: str) -> Path:
         return self.out / "episodes" / f"{task.planner}__{task.log_path.name}{suffix}"
@@ -456,6 +459,8 @@ def run_replay(args: argparse.Namespace) -> int:
         if not logs:
             raise LogError(f"no logs selected in {args.logs}")
         evaluation = Evaluation(args)
+        if not getattr(args, "ray_address", None):  # the episodes' participants start on this machine
+            clean_stale_shm_and_say("vtt-replay")
         with sigterm_as_interrupt():  # a SIGTERM stops the episodes (own sessions) like a Ctrl-C
             evaluation.run(logs)
     except (LogError, ReplayLossError, FileNotFoundError, ValueError, FanoutError) as err:

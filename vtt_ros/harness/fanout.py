@@ -46,15 +46,15 @@ def episode_command(task_file: Path, result_file: Path) -> list[str]:
 class LocalPool(pool_.LocalPool):
     """At most ``workers`` episode processes at a time; their output goes to ``work_dir/<planner>__<log>.log``."""
 
-    def __init__(self, workers: int, work_dir: Path) -> None:
-        super().__init__(workers, work_dir, EPISODE_RUNNER)
+    def __init__(self, workers: int, work_dir: Path, stall_timeout_s: float | None = None) -> None:
+        super().__init__(workers, work_dir, EPISODE_RUNNER, stall_timeout_s)
 
 
 class RayPool(pool_.RayPool):
     """One Ray task per episode on the cluster at ``address``, ``num_cpus`` per task."""
 
-    def __init__(self, address: str, num_cpus: float = 1.0) -> None:
-        super().__init__(address, EPISODE_RUNNER, num_cpus)
+    def __init__(self, address: str, num_cpus: float = 1.0, stall_timeout_s: float | None = None) -> None:
+        super().__init__(address, EPISODE_RUNNER, num_cpus, stall_timeout_s)
 
 
 def run_tasks(tasks: Iterable[EpisodeTask], pool: LocalPool | RayPool,

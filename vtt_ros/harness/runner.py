@@ -44,6 +44,7 @@ from vtt_ros import topics
 from vtt_ros.bev.costmap import grid_to_bev
 from vtt_ros.control.bicycle import KinematicBicycle
 from vtt_ros.dds import confine_this_process, confined_env, reserve_private_domain
+from vtt_ros.fanout import beat
 from vtt_ros.geometry import arc_lengths, project
 from vtt_ros.harness.player import BagPlayer, read_raw
 from vtt_ros.harness.recorder import BagRecorder
@@ -247,6 +248,7 @@ class Harness:
     def spin_until(self, predicate: Any, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
+            beat()  # vtt-replay's stall watchdog: every wait of the harness passes here
             self.executor.spin_once(timeout_sec=0.01)
             if predicate():
                 return True

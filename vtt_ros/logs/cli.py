@@ -59,6 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "types (cars IDM / Krauss, trucks, buses, bicycles) and every log its own expert style")
     gen.add_argument("--uniform-traffic", action="store_true",
                      help="the older uniform demand: one departure every 2 s, three fixed types, one expert style")
+    gen.add_argument("--held-out", action="store_true",
+                     help="every map in the test split: a set of unseen maps for evaluating models trained on "
+                          "another set (e.g. python -m vtt_ros.train_equal_budget --eval-data)")
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     samples = sub.add_parser("samples", help="re-create the small sample logs (bags/)", formatter_class=HelpFormatter,
                              description="Re-create the three sample logs of bags/ (byte-identical).")
@@ -128,7 +131,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         range_m=args.sensor_range_m, position_noise_m=args.position_noise_m, dropout_prob=args.dropout))
     args.out.mkdir(parents=True, exist_ok=True)
     demand = None if (args.uniform_traffic or args.sumocfg) else args.demand
-    jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg, demand)
+    jobs = plan_jobs(args.out, maps, args.minutes, args.seed, options, args.net, args.sumocfg, demand,
+                     held_out=args.held_out)
     for job in jobs:
         if job.net_spec is not None and args.pedestrians:
             job.net_spec.sidewalks_and_crossings = True

@@ -87,10 +87,13 @@ def assign_splits(map_count: int, rng: np.random.Generator, test_fraction: float
 
 def plan_jobs(out_dir: Path, maps: int, minutes: float, seed: int, options: RecordingOptions,
               net_file: Path | None = None, sumocfg: Path | None = None,
-              demand: str | float | None = None) -> list[MapJob]:
-    """Deterministic per-map jobs (seeds spawned from ``seed``); ``demand`` see :func:`map_options`."""
+              demand: str | float | None = None, held_out: bool = False) -> list[MapJob]:
+    """Deterministic per-map jobs (seeds spawned from ``seed``); ``demand`` see :func:`map_options`.
+
+    ``held_out``: every map goes to the test split, a set only for evaluating models trained on other maps (the
+    maps, traffic and logs are the same as without it: the split labels are drawn from a stream of their own)."""
     rng = np.random.default_rng(seed)
-    splits = assign_splits(maps, rng)
+    splits = ["test"] * maps if held_out else assign_splits(maps, rng)
     seeds = np.random.SeedSequence(seed).generate_state(maps)
     jobs = []
     for i in range(maps):
