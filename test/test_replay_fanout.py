@@ -81,28 +81,40 @@ def test_without_ray_the_ray_address_says_how_to_install_the_extra(logs, monkeyp
         fanout.RayPool("auto")
 
 
-def _crash_when_started(monkeypatch, log_name: str, groups: list[int]) -> None:
-    """Every attempt of ``log_name``'s episode gets a SIGSEGV once its stack has started (a libsumo-like crash:
-    no Python clean-up runs); the process groups of those attempts are appended to ``groups``."""
+def _signal_when_started(monkeypatch, log_name: str, sig: signal.Signals, groups: list[int],
+                         beats: list[float] | None = None) -> None:
+    """Every attempt of ``log_name``'s episode gets ``sig`` once its stack has started; the process groups of
+    those attempts are appended to ``groups``, and (``beats``) the other episodes' heartbeat times to ``beats``.
+    SIGSEGV: a libsumo-like crash, no Python clean-up runs. SIGSTOP: a hang, as inside a C call that never
+    returns."""
     submit = fanout.LocalPool.submit
 
-    def crashing_submit(self, task):
+    def signalling_submit(self, task):
         submit(self, task)
+        proc, heartbeat = self.running[task.name][1], self._heartbeat(task)
         if task.log_path.name != log_name:
+            if beats is not None:
+                threading.Thread(target=_watch_heartbeat, args=(proc, heartbeat, beats), daemon=True).start()
             return
-        proc = self.running[task.name][1]
         groups.append(proc.pid)
 
-        def crash():
+        def send():
             deadline = time.monotonic() + 120
             while time.monotonic() < deadline and not (task.stack_log.is_file() and task.stack_log.stat().st_size):
                 time.sleep(0.1)
             time.sleep(1.0)
-            proc.send_signal(signal.SIGSEGV)
+            proc.send_signal(sig)
 
-        threading.Thread(target=crash, daemon=True).start()
+        threading.Thread(target=send, daemon=True).start()
 
-    monkeypatch.setattr(fanout.LocalPool, "submit", crashing_submit)
+    monkeypatch.setattr(fanout.LocalPool, "submit", signalling_submit)
+
+
+def _watch_heartbeat(proc: subprocess.Popen, heartbeat: Path, beats: list[float]) -> None:
+    while proc.poll() is None:
+        with contextlib.suppress(OSError):
+            beats.append(heartbeat.stat().st_mtime)
+        time.sleep(0.2)
 
 
 def _group_alive(pgid: int) -> bool:
@@ -118,7 +130,7 @@ def test_a_crashing_episode_is_retried_then_reported_the_others_kept_and_a_rerun
     out = logs / "crash"
     groups: list[int] = []
     with monkeypatch.context() as patch:
-        _crash_when_started(patch, "lane_change", groups)
+        _signal_when_started(patch, "lane_change", signal.SIGSEGV, groups)
         assert main(_args(logs, out, "--workers", "2")) == 1
     assert "1 episode(s) failed" in capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
@@ -138,44 +150,13 @@ def test_a_crashing_episode_is_retried_then_reported_the_others_kept_and_a_rerun
     assert json.loads((out / "metrics.json").read_text())["failed_episodes"] == []
 
 
-def _freeze_when_started(monkeypatch, log_name: str, groups: list[int], beats: list[float]) -> None:
-    """Every attempt of ``log_name``'s episode is frozen (SIGSTOP: no Python runs, as in a hang inside a C
-    call) once its stack has started; the other episodes' heartbeat times are appended to ``beats``."""
-    submit = fanout.LocalPool.submit
-
-    def freezing_submit(self, task):
-        submit(self, task)
-        proc, heartbeat = self.running[task.name][1], self._heartbeat(task)
-        if task.log_path.name != log_name:
-            def watch():
-                while proc.poll() is None:
-                    with contextlib.suppress(OSError):
-                        beats.append(heartbeat.stat().st_mtime)
-                    time.sleep(0.2)
-
-            threading.Thread(target=watch, daemon=True).start()
-            return
-        groups.append(proc.pid)
-
-        def freeze():
-            deadline = time.monotonic() + 120
-            while time.monotonic() < deadline and not (task.stack_log.is_file() and task.stack_log.stat().st_size):
-                time.sleep(0.1)
-            time.sleep(1.0)
-            proc.send_signal(signal.SIGSTOP)
-
-        threading.Thread(target=freeze, daemon=True).start()
-
-    monkeypatch.setattr(fanout.LocalPool, "submit", freezing_submit)
-
-
 def test_a_hung_episode_is_stopped_by_the_stall_watchdog_retried_then_reported(logs, sequential, monkeypatch,
                                                                                 capsys):
     out = logs / "stalled"
     groups: list[int] = []
     beats: list[float] = []
     with monkeypatch.context() as patch:
-        _freeze_when_started(patch, "lane_change", groups, beats)
+        _signal_when_started(patch, "lane_change", signal.SIGSTOP, groups, beats)
         assert main(_args(logs, out, "--workers", "2", "--stall-timeout-s", "12")) == 1
     err = capsys.readouterr().err
     assert "lane_change failed (stalled: no progress for" in err and "retrying once" in err
