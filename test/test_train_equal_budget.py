@@ -153,6 +153,15 @@ def test_another_set_is_evaluated_on_its_own_cache_and_a_set_of_training_maps_is
     assert {r["eval_data_hash"] for r in rows} == {eval_data["data_hash"]}
 
 
+def test_scoring_in_chunks_gives_the_metrics_of_one_pass(table):
+    path, cache = table["out"] / "vtt_s0" / "last.pt", table["root"] / "cache"
+    whole, _ = evaluate_checkpoint(path, cache, "test", chunk=10**9)
+    chunked, _ = evaluate_checkpoint(path, cache, "test", chunk=6)  # several chunks, the last one shorter
+    assert whole["samples"] > 3 * 6 and chunked["samples"] == whole["samples"]
+    assert chunked == pytest.approx(whole, rel=1e-5, abs=1e-6, nan_ok=True)  # float32 sums: ~1e-7 apart
+    assert whole["crash_rate_6s_pct"] >= whole["crash_rate_3s_pct"] and whole["svf_diff_pct"] > 0
+
+
 def test_run_state_resumes_a_shorter_run_and_refuses_a_longer_or_other_batch(table, tmp_path):
     run = table["out"] / "vtt_s0"
     assert run_state(run, STEPS, 4)[0] == "done"

@@ -34,29 +34,53 @@ from vtt_ros.train.checkpoint import load_model
 from vtt_ros.train.dataset import SampleDataset, unpack_occupancy
 
 BATCH = 32
+EVAL_CHUNK = 2048  # samples scored at a time (BEV, occupancy, cost maps: about 2.5 GB at the fast preset)
 
 
-def evaluate_checkpoint(path: Path, cache: Path, split: str) -> tuple[dict[str, float], dict[str, Any]]:
-    """Open-loop metrics of one checkpoint on the unperturbed samples of ``split``."""
+def evaluate_checkpoint(path: Path, cache: Path, split: str,
+                        chunk: int = EVAL_CHUNK) -> tuple[dict[str, float], dict[str, Any]]:
+    """Open-loop metrics of one checkpoint on the unperturbed samples of ``split``.
+
+    Scored ``chunk`` samples at a time (BEV, unpacked occupancy and cost maps of one chunk in memory: a whole
+    20-map held-out set would need some 24 GB); every Table-I column is a mean over samples, so the
+    sample-weighted mean of the chunks' columns is the whole split's."""
     model, model_cfg, bev_cfg, meta = load_model(path)
     data = SampleDataset(cache, split, model_cfg)
     keep = np.flatnonzero(~data.perturbed)
+    parts, preds = [], []
+    for start in range(0, len(keep), chunk):
+        idx = keep[start:start + chunk]
+        pred, costs = _predict(model, data, idx)
+        occ = unpack_occupancy(data.future_occ[idx], bev_cfg.width_px)
+        parts.append(open_loop_metrics(pred, data.targets["expert_waypoints"][idx], data.bev(idx), occ, bev_cfg,
+                                       model_cfg.dt_s, costs, data.cost_targets(idx) if costs is not None else None))
+        preds.append(pred)
+    metrics = _sample_weighted(parts)
+    # issue 14: how far plans first swing away from a turn (and the expert targets on the same frames)
+    metrics.update(turn_bulge_metrics(np.concatenate(preds), data.targets["expert_waypoints"][keep], model_cfg.dt_s))
+    return metrics, meta
+
+
+def _predict(model: torch.nn.Module, data: SampleDataset, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Waypoints ``[n, T, 4]`` and cost maps (None for a model without) of samples ``idx``, BATCH at a time."""
     preds, costs = [], []
     with torch.inference_mode():
-        for start in range(0, len(keep), BATCH):
-            idx = keep[start:start + BATCH]
-            out = model(torch.from_numpy(data.bev(idx)), torch.from_numpy(data.states[idx]))
+        for start in range(0, len(idx), BATCH):
+            batch = idx[start:start + BATCH]
+            out = model(torch.from_numpy(data.bev(batch)), torch.from_numpy(data.states[batch]))
             preds.append(out.waypoints.numpy())
             if out.cost_maps is not None:
                 costs.append(out.cost_maps.numpy())
-    expert = data.targets["expert_waypoints"][keep]
-    occ = unpack_occupancy(data.future_occ[keep], bev_cfg.width_px)
-    metrics = open_loop_metrics(np.concatenate(preds), expert, data.bev(keep), occ, bev_cfg, model_cfg.dt_s,
-                                np.concatenate(costs) if costs else None,
-                                data.cost_targets(keep) if costs else None)
-    # issue 14: how far plans first swing away from a turn (and the expert targets on the same frames)
-    metrics.update(turn_bulge_metrics(np.concatenate(preds), expert, model_cfg.dt_s))
-    return metrics, meta
+    return np.concatenate(preds), (np.concatenate(costs) if costs else None)
+
+
+def _sample_weighted(parts: list[dict[str, float]]) -> dict[str, float]:
+    """Per-chunk metrics (each with its ``samples``) combined: sample-weighted means, ``samples`` summed."""
+    weights = np.array([p["samples"] for p in parts])
+    out = {key: float(np.dot(weights, [p[key] for p in parts]) / weights.sum()) for key in parts[0]
+           if key != "samples"}
+    out["samples"] = float(weights.sum())
+    return out
 
 
 def constant_velocity_metrics(cache: Path, split: str, bev_cfg: BevConfig | None = None) -> dict[str, float]:
