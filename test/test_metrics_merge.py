@@ -7,7 +7,7 @@ import json
 import pytest
 
 from vtt_ros.metrics.episode import CollisionEvent, EpisodeMetrics, RedLightEvent
-from vtt_ros.metrics.merge import episode_from_dict, main, merge_runs
+from vtt_ros.metrics.merge import episode_from_dict, join_planners, main, merge_runs
 from vtt_ros.metrics.score import ScoreConfig, score
 
 
@@ -103,3 +103,28 @@ def test_cli_writes_the_merged_file_and_names_runs_by_folder(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([str(tmp_path / "nope"), "--out", str(out)])
     assert "no such metrics.json" in capsys.readouterr().err
+
+
+def test_runs_of_other_planners_on_the_same_routes_join_into_one_table(tmp_path):
+    first = _run({"hybrid": A["hybrid"]})
+    later = _run({"rules": [_episode("log_1", ["left_turn"], 0.8), _episode("log_0", ["cruise"], 1.0)],
+                  "expert": [_episode("log_0", ["cruise"], 1.0), _episode("log_1", ["left_turn"], 1.0)]})
+    later["failed_episodes"] = [{"planner": "rules", "log": "x", "reason": "r"}]
+    joined = join_planners([("s13", first), ("s14", later)])
+    assert [k for k in joined if k != "failed_episodes"] == ["hybrid", "rules", "expert"]
+    assert joined["hybrid"] == first["hybrid"] and joined["rules"] == later["rules"]  # as their runs scored them
+    assert joined["failed_episodes"] == [{"planner": "rules", "log": "x", "reason": "r", "label": "s14"}]
+    with pytest.raises(ValueError, match="hybrid is in two runs"):
+        join_planners([("a", first), ("b", _run({"hybrid": A["hybrid"]}))])
+    with pytest.raises(ValueError, match="not scored on the same routes"):
+        join_planners([("a", first), ("b", _run({"rules": B["hybrid"]}))])
+    other = _run({"rules": A["vtt"]})
+    other["rules"]["config"] = json.loads(json.dumps(score(A["vtt"], ScoreConfig(vehicle_penalty=0.5))))["config"]
+    with pytest.raises(ValueError, match="different configurations"):
+        join_planners([("a", first), ("b", other)])
+    for name, run in (("s13", first), ("s14", later)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "metrics.json").write_text(json.dumps(run))
+    out = tmp_path / "joined.json"
+    assert main(["--join", str(tmp_path / "s13"), str(tmp_path / "s14"), "--out", str(out)]) == 0
+    assert json.loads(out.read_text()) == joined

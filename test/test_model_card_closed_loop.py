@@ -59,6 +59,9 @@ def test_a_dense_traffic_run_adds_a_second_table_and_its_own_rows(tmp_path):
         < text.index("| hybrid | 61.5 |")
     payload = json.loads(card.with_suffix(".json").read_text())
     assert payload["closed_loop_dense"][0]["ds_pct"] == 61.5 and payload["closed_loop"][0]["ds_pct"] == 80.0
+    assert main(["--out", str(card), "--closed-loop", str(metrics)]) == 0  # a later run without a dense set
+    assert "Dense traffic:" not in card.read_text()
+    assert "closed_loop_dense" not in json.loads(card.with_suffix(".json").read_text())
 
 
 def _model_run(ds_all: float, ds_turn: float, collided_turn: bool) -> dict:

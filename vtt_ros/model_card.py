@@ -537,7 +537,8 @@ def main(argv: list[str] | None = None) -> int:
                         "(re)writes the card's closed_loop rows and section only")
     parser.add_argument("--closed-loop-notes", type=Path, help="Markdown under the closed-loop table")
     parser.add_argument("--closed-loop-dense", type=Path, help="metrics.json of the same planners on the "
-                        "dense-traffic set: a second table and the card's closed_loop_dense rows")
+                        "dense-traffic set: a second table and the card's closed_loop_dense rows (without it, "
+                        "both are removed: they would be of another run)")
     parser.add_argument("--equal-budget", type=Path, nargs="+", metavar="EQUAL_BUDGET_JSON",
                         help="equal_budget.json of `python -m vtt_ros.train_equal_budget`: (re)writes the card's "
                              "equal_budget rows and section only; further files (other budgets, e.g. the leading "
@@ -582,6 +583,8 @@ def main(argv: list[str] | None = None) -> int:
         payload["closed_loop"] = rows
         if dense is not None:
             payload["closed_loop_dense"] = dense
+        else:  # a table of earlier routes would sit beside these rows as if it were of the same run
+            payload.pop("closed_loop_dense", None)
         card_json.write_text(json.dumps(payload, indent=2))
         print(f"wrote the closed-loop section of {args.out}")
         return 0

@@ -7,6 +7,10 @@ exactly as one run over all the routes would. Episode names get their run's labe
 since runs in different folders may reuse names.
 
 ``python -m vtt_ros.metrics.merge --out OUT.json LABEL=RUN/metrics.json ...``
+
+``--join``: the other way round, runs of *different planners on the same routes* (e.g. a planner added in a
+later session) become one file with every planner, each planner's results as its run scored them; refused when
+a planner is in two runs, the routes differ, or the score configurations differ.
 """
 
 from __future__ import annotations
@@ -57,6 +61,38 @@ def merge_runs(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
         merged[planner] = _merge_planner(planner, runs)
     merged["failed_episodes"] = [{**f, "label": label} for label, m in runs for f in m.get("failed_episodes", [])]
     return merged
+
+
+def join_planners(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
+    """``[(label, metrics.json content)]`` of different planners on the same routes -> one ``metrics.json``
+    content with every planner (in run order), unchanged. ``ValueError`` when a planner is in two runs, a
+    planner's routes (episode names) differ from the first planner's, or the score configurations differ."""
+    if not runs:
+        raise ValueError("nothing to join")
+    joined: dict[str, Any] = {}
+    where: dict[str, str] = {}
+    for label, metrics in runs:
+        for planner, result in metrics.items():
+            if planner in _RUN_KEYS:
+                continue
+            if planner in joined:
+                raise ValueError(f"{planner} is in two runs ({where[planner]}, {label}): join different planners")
+            joined[planner], where[planner] = result, label
+    if not joined:
+        raise ValueError("no planner in any run")
+    routes = {p: sorted(e["name"] for e in r.get("episodes", [])) for p, r in joined.items()}
+    first = next(iter(routes))
+    for planner, names in routes.items():
+        if names != routes[first]:
+            differ = sorted(set(names) ^ set(routes[first]))
+            raise ValueError(f"{planner} ({where[planner]}) and {first} ({where[first]}) were not scored on the same "
+                             f"routes ({len(differ)} differ, e.g. {differ[:3]}): a joined table would compare "
+                             "different routes")
+    configs = {json.dumps(r.get("config", {}), sort_keys=True) for r in joined.values()}
+    if len(configs) > 1:
+        raise ValueError(f"the runs were scored with different configurations: {sorted(configs)}")
+    joined["failed_episodes"] = [{**f, "label": label} for label, m in runs for f in m.get("failed_episodes", [])]
+    return joined
 
 
 def _merge_planner(planner: str, runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
@@ -115,9 +151,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("runs", nargs="+", metavar="[LABEL=]METRICS_JSON",
                         help="a vtt-replay metrics.json (or its folder); LABEL prefixes its episode names")
     parser.add_argument("--out", type=Path, required=True, help="where to write the merged metrics.json")
+    parser.add_argument("--join", action="store_true",
+                        help="the runs hold different planners on the same routes: one file with all of them")
     args = parser.parse_args(argv)
     try:
-        merged = merge_runs(parse_runs(args.runs))
+        merged = (join_planners if args.join else merge_runs)(parse_runs(args.runs))
     except ValueError as err:
         parser.error(str(err))
     args.out.parent.mkdir(parents=True, exist_ok=True)
