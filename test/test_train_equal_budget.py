@@ -151,6 +151,11 @@ def test_another_set_is_evaluated_on_its_own_cache_and_a_set_of_training_maps_is
     assert f"of another set, none of whose maps was trained on (`{unseen}`" in card.read_text()
     rows = json.loads(card.with_suffix(".json").read_text())["equal_budget"]
     assert {r["eval_data_hash"] for r in rows} == {eval_data["data_hash"]}
+    # the same runs on their own test maps as a further table: its heading says where it was evaluated
+    assert card_main(["--equal-budget", str(out / "other.json"), str(out / RESULT_FILE), "--out", str(card)]) == 0
+    assert "(evaluated on its own set's `test` maps)" in card.read_text()
+    assert card_main(["--equal-budget", str(out / RESULT_FILE), str(out / "other.json"), "--out", str(card)]) == 0
+    assert f"(evaluated on another set: 1 unseen maps, data hash `{eval_data['data_hash']}`)" in card.read_text()
 
 
 def test_scoring_in_chunks_gives_the_metrics_of_one_pass(table):

@@ -432,7 +432,7 @@ def equal_budget_section(result: dict[str, Any], notes: str = "", longer: list[d
         models = list(dict.fromkeys(r["model"] for r in other["rows"]))  # the table's row order
         seeds = sorted({int(r["seed"]) for r in other["rows"]})  # two subsections may share a budget
         lines += ["", f"### {' / '.join(map(str, steps))} steps, seeds {', '.join(map(str, seeds))}: "
-                  f"{', '.join(models)}{_other_data(other, result)}", "",
+                  f"{', '.join(models)}{_other_data(other, result)}{_other_evaluation(other, result)}", "",
                   *_equal_budget_table(other)]
     lines += ["", notes.strip(), ""]
     return "\n".join(lines)
@@ -443,6 +443,20 @@ def _other_data(other: dict[str, Any], first: dict[str, Any]) -> str:
     are not comparable with the first table's), else ''."""
     other_hash = other.get("data_hash")
     return "" if other_hash in (None, first.get("data_hash")) else f" (other data: hash `{other_hash}`)"
+
+
+def _other_evaluation(other: dict[str, Any], first: dict[str, Any]) -> str:
+    """' (evaluated on ...)' when a further table was evaluated on other samples than the first one (another set
+    with train_equal_budget --eval-data, or another split), else ''."""
+    def where(result: dict[str, Any]) -> tuple[str | None, str]:
+        return (result.get("eval_data") or {}).get("data_hash"), result.get("split", "test")
+
+    if where(other) == where(first):
+        return ""
+    eval_data = other.get("eval_data")
+    if eval_data:
+        return f" (evaluated on another set: {eval_data['maps']} unseen maps, data hash `{eval_data['data_hash']}`)"
+    return f" (evaluated on its own set's `{other.get('split', 'test')}` maps)"
 
 
 def _eval_data_words(eval_data: dict[str, Any] | None) -> str:
