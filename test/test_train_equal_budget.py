@@ -112,12 +112,19 @@ def test_a_second_invocation_trains_nothing_again(table):
     assert (out / RESULT_FILE).read_text() == first_table  # --result: the first invocation's table is kept
 
 
-def _other_set(root: Path, map_seed: int) -> Path:
-    """The sample bags again, every log in the test split, their map's net spec given ``map_seed``."""
+def _other_set(root: Path, map_seed: int, as_net_file: bool = False) -> Path:
+    """The sample bags again, every log in the test split, their map's net spec given ``map_seed`` (another seed:
+    another road network, so its world.json gets another net hash); ``as_net_file``: recorded with --net on the
+    training map's net file instead (no spec, the same net hash)."""
     bags = split_sample_bags(root, {name: "test" for name in SPLITS})
     manifest = json.loads((bags / "manifest.json").read_text())
     for entry in manifest["maps"].values():
         entry["net_spec"]["seed"] = map_seed
+        if as_net_file:
+            entry["net_spec"], entry["net_file"] = None, "bags/maps/sample_grid/net.net.xml"
+        world = bags / entry["dir"] / "world.json"
+        if map_seed != 7:
+            world.write_text(json.dumps({**json.loads(world.read_text()), "net_sha256": f"other net {map_seed}"}))
     (bags / "manifest.json").write_text(json.dumps(manifest))
     return bags / "manifest.json"
 
@@ -125,10 +132,11 @@ def _other_set(root: Path, map_seed: int) -> Path:
 def test_another_set_is_evaluated_on_its_own_cache_and_a_set_of_training_maps_is_refused(table, tmp_path, capsys):
     out, argv = table["out"], [*table["argv"][:table["argv"].index("--seeds")], "--seeds", "0",
                                *table["argv"][table["argv"].index("--batch-size"):]]
-    trained_map = _other_set(tmp_path / "same", map_seed=7)  # the training set's map (net spec seed 7)
-    assert eb_main([*argv, "--eval-data", str(trained_map), "--result", "refused.json"]) == 2
-    assert "shares 1 maps with the training set" in capsys.readouterr().err
-    assert not (out / "refused.json").exists()
+    for name, as_net_file in (("same_spec", False), ("same_net", True)):  # the training set's map, either way
+        trained_map = _other_set(tmp_path / name, map_seed=7, as_net_file=as_net_file)
+        assert eb_main([*argv, "--eval-data", str(trained_map), "--result", "refused.json"]) == 2
+        assert "shares 1 maps with the training set" in capsys.readouterr().err
+        assert not (out / "refused.json").exists()
 
     unseen = _other_set(tmp_path / "unseen", map_seed=8)
     cache = tmp_path / "unseen_cache"

@@ -287,14 +287,23 @@ def plan_runs(args: argparse.Namespace) -> tuple[list[Run], dict[str, Any]]:
 
 
 def shared_maps(train_manifest: Path, eval_manifest: Path) -> list[str]:
-    """Maps of ``eval_manifest`` that are also in ``train_manifest`` (the same generated net spec, or the same
-    net / sumocfg file), as 'eval map = training map' strings."""
-    def identity(entry: dict[str, Any]) -> str:
-        return json.dumps({k: entry.get(k) for k in ("net_spec", "net_file", "sumocfg")}, sort_keys=True)
+    """Maps of ``eval_manifest`` that are also in ``train_manifest``, as 'eval map = training map' strings: the same
+    road network (``net_sha256`` of the map's world.json, e.g. a set recorded with ``--net`` on a training map's
+    net) or the same net spec / net file / sumocfg."""
+    def identities(manifest: Path) -> dict[str, set[str]]:
+        out = {}
+        for map_id, entry in json.loads(manifest.read_text())["maps"].items():
+            keys = {json.dumps({k: entry.get(k) for k in ("net_spec", "net_file", "sumocfg")}, sort_keys=True)}
+            try:
+                keys.add(json.loads((manifest.parent / entry["dir"] / "world.json").read_text())["net_sha256"])
+            except (OSError, KeyError, ValueError):
+                pass  # no world.json (a set without its maps folder): the spec alone
+            out[map_id] = keys
+        return out
 
-    trained = {identity(m): map_id for map_id, m in json.loads(train_manifest.read_text())["maps"].items()}
-    return [f"{map_id} = {trained[identity(m)]}" for map_id, m in json.loads(eval_manifest.read_text())["maps"].items()
-            if identity(m) in trained]
+    trained = identities(train_manifest)
+    return [f"{map_id} = {train_id}" for map_id, keys in identities(eval_manifest).items()
+            for train_id, train_keys in trained.items() if keys & train_keys]
 
 
 def prepare_eval_data(train_cfg: TrainConfig, manifest: Path, cache_dir: Path | None, split: str) -> dict[str, Any]:
