@@ -27,7 +27,6 @@ from vtt_ros.bev.config import BevConfig
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.dds import clean_stale_shm_and_say
 from vtt_ros.geometry import arc_lengths, point_at, project, world_to_ego, wrap_angle
-from vtt_ros.harness.cli import STALL_TIMEOUT_S
 from vtt_ros.harness.episode import EpisodeTask, write_atomically
 from vtt_ros.harness.fanout import FanoutError, LocalPool, Outcome, RayPool, run_tasks
 from vtt_ros.harness.runner import ReplayLossError, StackOptions
@@ -168,7 +167,8 @@ class Evaluation:
 
     def _pool(self) -> LocalPool | RayPool:
         address = getattr(self.args, "ray_address", None)
-        stall_timeout_s = getattr(self.args, "stall_timeout_s", STALL_TIMEOUT_S) or None
+        # vtt-replay's parser gives the default (cli.STALL_TIMEOUT_S); a Namespace without it: no watchdog
+        stall_timeout_s = getattr(self.args, "stall_timeout_s", None) or None
         if address:
             return RayPool(address, stall_timeout_s=stall_timeout_s)
         return LocalPool(getattr(self.args, "workers", 1), self.out / "episodes", stall_timeout_s)
