@@ -70,6 +70,17 @@ class Harness(ClientNode):
                 self.path_pub.publish(self.plan(now))
             spin_until(self.executor, lambda: False, 0.1)
 
+    def drive_until_tracking(self, max_s: float, step_s: float = 0.3) -> bool:
+        """Drive with fresh plans until the newest command tracks (no brake) or ``max_s`` passes; True if it does.
+
+        The node's reaction is checked, not its latency: under CI load it can take a few cycles to run again."""
+        deadline = time.monotonic() + max_s
+        while time.monotonic() < deadline:
+            self.drive(step_s)
+            if self.latest().accel_mps2 > -1.0:
+                return True
+        return False
+
     def latest(self):
         """The newest (actuation, twist) pair with the same stamp, as a ControlCommand."""
         twists = {(t.header.stamp.sec, t.header.stamp.nanosec): t for t in self.twists}
@@ -133,8 +144,7 @@ def test_stale_path_brakes_and_is_logged(running):
     harness.drive(0.5, path=False)
     cmd = harness.latest()
     assert cmd.accel_mps2 == pytest.approx(-BRAKE_MPS2) and cmd.speed_mps < SPEED_MPS
-    harness.drive(0.5)
-    assert harness.latest().accel_mps2 > -1.0  # fresh plans again: tracking
+    assert harness.drive_until_tracking(5.0)  # fresh plans again: tracking
     assert "trajectory is stale" in log.read_text()
 
 
@@ -156,12 +166,7 @@ def test_malformed_inputs_do_not_crash_and_bad_paths_brake(running):
     spin_until(harness.executor, lambda: False, 1.0)
     assert proc.poll() is None
     assert harness.latest().accel_mps2 == pytest.approx(-BRAKE_MPS2)
-    recovered = False
-    for _ in range(60):  # rclpy needs a while to convert 100k poses (seconds under load); then fresh plans are tracked
-        harness.drive(0.3)
-        recovered = harness.latest().accel_mps2 > -1.0
-        if recovered:
-            break
+    recovered = harness.drive_until_tracking(18.0)  # rclpy needs seconds under load to convert 100k poses
     assert proc.poll() is None and recovered
     text = log.read_text()
     for expected in ("NaN", "frame_id 'odom'", "100000", "braking"):
