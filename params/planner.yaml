@@ -36,3 +36,5 @@
       offroad_horizon_s: 3.0  # only waypoints up to this time are checked against the drivable area (the map may end), s [0.0, 100.0]
       collision_horizon_s: 3.0  # only waypoints up to this time are checked against the predicted object boxes, s [0.0, 100.0]
       safe_stop_decel_mps2: 3.0  # deceleration of the comfortable stop that replaces an unsafe plan, m/s^2 [0.0, 100.0]
+      firm_stop_decel_mps2: 6.0  # the firmest stop tried when the comfortable one would overlap a predicted object (the first firmer one that does not is used), m/s^2; <= controller_node's limits.max_decel_mps2; <= safe_stop_decel_mps2: never firmer [0.0, 100.0]
+      firm_stop_levels: 3  # decelerations tried above the comfortable one, evenly spaced up to firm_stop_decel_mps2 [0, 10]

@@ -11,7 +11,7 @@ from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.bev.states import EgoPose
 from vtt_ros.planning.backends import BackendOutput, ConstantVelocityBackend
 from vtt_ros.planning.pipeline import PlanningPipeline
-from vtt_ros.scene import EgoState, Lane, LaneMap
+from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, ObjectState
 
 CFG = bev_preset("fast")
 POSE = EgoPose(100.0, 50.0, math.pi / 2)  # heading north
@@ -49,6 +49,19 @@ def test_unsafe_plan_is_replaced_by_a_stop_along_the_last_valid_path():
     result = pipeline.plan(BEV, STATES, POSE, 2 * 10**9)
     assert result.safe_stop_used and any("off-road" in r for r in result.gate.reasons)
     assert result.trajectory_ego[-1, 3] == 0.0 and np.abs(result.trajectory_ego[:, 1]).max() < 1e-6
+
+
+def test_a_vetoed_plan_stops_short_of_a_crossing_car_and_says_so():
+    t = 0.5 * np.arange(1, 13)
+    backend = FixedBackend(np.stack([8 * t, 0 * t, 0 * t, 8 + 0 * t], axis=1))  # straight on at 8 m/s
+    # a car crossing from the left 12 m ahead, on the ego's line at 2 s (map frame: the ego heads north)
+    crossing = ObjectsFrame(10**9, [ObjectState(3, "car", POSE.x_m - 10.0, POSE.y_m + 12.0, 0.0, 4.5, 1.9, 1.5,
+                                                5.0)])
+    result = PlanningPipeline(backend, CFG).plan(BEV, STATES, POSE, 10**9, objects=crossing)
+    assert result.safe_stop_used and any("collision" in r for r in result.gate.reasons)
+    assert any(r.startswith("firm stop at") for r in result.gate.reasons)
+    speeds = np.concatenate([[8.0], result.trajectory_ego[:, 3]])
+    assert (-np.diff(speeds) / 0.5).max() > 3.0 + 1e-6 and result.trajectory_ego[-1, 3] == 0.0
 
 
 def test_cost_grid_origin_is_the_raster_corner_for_any_stride():

@@ -1,4 +1,5 @@
-"""Safety gate and safe stop: each check fires on a crafted violation and stays quiet on a good plan."""
+"""Safety gate and safe stop: each check fires on a crafted violation and stays quiet on a good plan; the stop
+that replaces a vetoed plan brakes harder only where that avoids a predicted overlap."""
 
 from __future__ import annotations
 
@@ -9,7 +10,14 @@ import pytest
 
 from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
 from vtt_ros.planning.prediction import predict_boxes_ego
-from vtt_ros.planning.safety import SafetyLimits, check_trajectory, safe_stop
+from vtt_ros.planning.safety import (
+    SafetyLimits,
+    check_trajectory,
+    choose_safe_stop,
+    first_overlap_s,
+    safe_stop,
+    stop_decels_mps2,
+)
 from vtt_ros.scene import EgoState, Lane, LaneMap, ObjectsFrame, ObjectState
 
 CFG = bev_preset("fast")
@@ -77,3 +85,44 @@ def test_safe_stop_decelerates_comfortably_along_the_path():
     assert straight_stop[-1, 0] == pytest.approx(8 * 8 / 6) and np.all(straight_stop[:, 1] == 0)
 
 
+
+
+def _crossing(x_m: float) -> np.ndarray:
+    """Predicted boxes of a car crossing the ego's road from the left at ``x_m`` ahead, on the ego's line at 2 s."""
+    frame = ObjectsFrame(EGO.stamp_ns, [ObjectState(3, "car", x_m, 10.0, -math.pi / 2, 4.5, 1.9, 1.5, 5.0)])
+    return predict_boxes_ego(frame, EGO, T)
+
+
+def test_stop_decelerations_run_from_the_comfortable_to_the_firmest():
+    assert stop_decels_mps2(LIMITS) == pytest.approx([3.0, 4.0, 5.0, 6.0])
+    assert stop_decels_mps2(SafetyLimits(firm_stop_decel_mps2=3.0)) == [3.0]  # never firmer
+    assert stop_decels_mps2(SafetyLimits(firm_stop_levels=0)) == [3.0]
+
+
+def test_a_stop_that_would_end_in_a_crossing_cars_path_brakes_harder():
+    boxes = _crossing(12.0)
+    comfortable = safe_stop(None, 8.0, DT, 12, LIMITS.safe_stop_decel_mps2)
+    assert first_overlap_s(comfortable, DT, CFG, boxes, LIMITS.collision_horizon_s) is not None  # the situation
+    choice = choose_safe_stop(None, 8.0, DT, 12, CFG, boxes, LIMITS)
+    assert choice.first_collision_s is None and choice.decel_mps2 > LIMITS.safe_stop_decel_mps2
+    softer = [d for d in stop_decels_mps2(LIMITS) if d < choice.decel_mps2]
+    for decel in softer:  # it is the softest stop that stays clear
+        stop = safe_stop(None, 8.0, DT, 12, decel)
+        assert first_overlap_s(stop, DT, CFG, boxes, LIMITS.collision_horizon_s) is not None
+    speeds = np.concatenate([[8.0], choice.trajectory[:, 3]])
+    assert (-np.diff(speeds) / DT).max() == pytest.approx(choice.decel_mps2)
+    assert choice.trajectory[-1, 3] == 0.0 and "firm stop" in choice.note and "t = " in choice.note
+    never_firmer = SafetyLimits(firm_stop_decel_mps2=LIMITS.safe_stop_decel_mps2)
+    assert choose_safe_stop(None, 8.0, DT, 12, CFG, boxes, never_firmer).decel_mps2 == 3.0
+
+
+def test_a_clear_road_and_a_car_closing_from_behind_keep_the_comfortable_stop():
+    clear = choose_safe_stop(None, 8.0, DT, 12, CFG, None, LIMITS)
+    assert clear.decel_mps2 == LIMITS.safe_stop_decel_mps2 and clear.note is None
+    far = choose_safe_stop(None, 8.0, DT, 12, CFG, _crossing(40.0), LIMITS)  # crosses well beyond any stop
+    assert far.decel_mps2 == LIMITS.safe_stop_decel_mps2 and far.note is None
+    behind = ObjectsFrame(EGO.stamp_ns, [ObjectState(4, "car", -8.0, 0.0, 0.0, 4.5, 1.9, 1.5, 14.0)])
+    choice = choose_safe_stop(None, 8.0, DT, 12, CFG, predict_boxes_ego(behind, EGO, T), LIMITS)
+    # braking harder only brings the overlap sooner: the comfortable stop stays, and the note says why
+    assert choice.decel_mps2 == LIMITS.safe_stop_decel_mps2 and choice.first_collision_s is not None
+    assert "no firmer stop" in choice.note

@@ -171,6 +171,14 @@ PARAMETERS: ParameterTable = {
         "safety.safe_stop_decel_mps2": Param(_LIMITS.safe_stop_decel_mps2, "deceleration of the comfortable stop "
                                              "that replaces an unsafe plan, m/s^2", (0.0, 100.0),
                                              field="safe_stop_decel_mps2"),
+        "safety.firm_stop_decel_mps2": Param(_LIMITS.firm_stop_decel_mps2, "the firmest stop tried when the "
+                                             "comfortable one would overlap a predicted object (the first firmer "
+                                             "one that does not is used), m/s^2; <= controller_node's "
+                                             "limits.max_decel_mps2; <= safe_stop_decel_mps2: never firmer",
+                                             (0.0, 100.0), field="firm_stop_decel_mps2"),
+        "safety.firm_stop_levels": Param(_LIMITS.firm_stop_levels, "decelerations tried above the comfortable "
+                                         "one, evenly spaced up to firm_stop_decel_mps2", (0, 10),
+                                         field="firm_stop_levels"),
     }),
 }
 

@@ -21,7 +21,7 @@ from vtt_ros.planning.backends import BackendOutput, PlannerBackend
 from vtt_ros.planning.hybrid import HybridConfig, HybridPlan, HybridPlanner
 from vtt_ros.planning.inputs import channel_selection, received_state_names
 from vtt_ros.planning.prediction import predict_boxes_ego
-from vtt_ros.planning.safety import GateResult, SafetyLimits, check_trajectory, safe_stop
+from vtt_ros.planning.safety import GateResult, SafetyLimits, check_trajectory, choose_safe_stop
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame, Trajectory
 
 MODES = ("vtt", "hybrid", "rules")
@@ -96,7 +96,7 @@ class PlanningPipeline:
         v0 = float(states[0])
         times = self.dt_s * np.arange(1, len(plan) + 1)
         ego = EgoState(stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad, v0)
-        hybrid = None
+        hybrid, boxes = None, None
         if self.hybrid is not None:
             ego = EgoState(stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad, v0, float(states[1]))
             hybrid = self.hybrid.plan(ego, lane_map, route, objects, lights, out if self.mode == "hybrid" else None)
@@ -110,7 +110,11 @@ class PlanningPipeline:
             gate = GateResult(True, ["safety gate disabled"])
         used_stop = not gate.ok
         if used_stop and hybrid is None:  # (the hybrid planner's fallback stop is already its plan)
-            plan = safe_stop(self._last_valid_path_in(ego), v0, self.dt_s, len(plan), self.limits.safe_stop_decel_mps2)
+            stop = choose_safe_stop(self._last_valid_path_in(ego), v0, self.dt_s, len(plan), self.bev_cfg,
+                                    boxes, self.limits)
+            plan = stop.trajectory
+            if stop.note:
+                gate.reasons.append(stop.note)
         elif hybrid is None:
             self._last_valid = (out.trajectory_ego, pose)
         t2 = time.perf_counter()

@@ -2,7 +2,9 @@
 
 The paper's point: explicit cost maps and a BEV make rule-based intervention easy. The gate checks a plan in the
 ego frame against (1) kinematic limits, (2) the drivable area of the BEV raster, (3) predicted object boxes.
-On a violation the planner publishes :func:`safe_stop` instead and reports the reasons.
+On a violation the planner publishes a stop instead (:func:`choose_safe_stop`) and reports the reasons. The stop
+is checked against the same predictions: a comfortable stop that ends in a crossing car's path (a vetoed left
+turn) is replaced by a firmer one that stops short of it.
 """
 
 from __future__ import annotations
@@ -28,6 +30,10 @@ class SafetyLimits:
     offroad_horizon_s: float = 3.0  # only the first seconds are checked against the map (it may end)
     collision_horizon_s: float = 3.0
     safe_stop_decel_mps2: float = 3.0
+    # the firmest stop tried when the comfortable one overlaps a predicted object; at most the controller's
+    # limits.max_decel_mps2 (6.0), or the car cannot follow it. Equal to safe_stop_decel_mps2: never firmer.
+    firm_stop_decel_mps2: float = 6.0
+    firm_stop_levels: int = 3  # decelerations tried above the comfortable one, evenly spaced up to the firmest
 
 
 @dataclass
@@ -60,14 +66,71 @@ def check_trajectory(traj_ego: np.ndarray, v0_mps: float, dt_s: float, raster: n
     if worst > limits.max_offroad_fraction:
         reasons.append(f"off-road: {worst:.0%} of the footprint leaves the drivable area within "
                        f"{limits.offroad_horizon_s:g} s")
-    first_hit = None
-    if predicted_boxes is not None and predicted_boxes.shape[1] > 0:
-        for k in np.flatnonzero(times <= limits.collision_horizon_s + 1e-9):
-            if _overlaps_any(_footprint(traj_ego[k], cfg), predicted_boxes[k]):
-                first_hit = float(times[k])
-                reasons.append(f"collision: footprint overlaps a predicted object at t = {first_hit:.1f} s")
-                break
+    first_hit = first_overlap_s(traj_ego, dt_s, cfg, predicted_boxes, limits.collision_horizon_s)
+    if first_hit is not None:
+        reasons.append(f"collision: footprint overlaps a predicted object at t = {first_hit:.1f} s")
     return GateResult(not reasons, reasons, worst, first_hit)
+
+
+def first_overlap_s(traj_ego: np.ndarray, dt_s: float, cfg: BevConfig, predicted_boxes: np.ndarray | None,
+                    horizon_s: float) -> float | None:
+    """Time, s, of the first waypoint up to ``horizon_s`` whose ego footprint overlaps a predicted box
+    (``[T, N, 4, 2]``, ego frame, at the waypoint times ``dt_s * (k + 1)``); None when none does."""
+    if predicted_boxes is None or predicted_boxes.shape[1] == 0:
+        return None
+    times = dt_s * np.arange(1, len(traj_ego) + 1)
+    for k in np.flatnonzero(times <= horizon_s + 1e-9):
+        if _overlaps_any(_footprint(traj_ego[k], cfg), predicted_boxes[k]):
+            return float(times[k])
+    return None
+
+
+@dataclass
+class StopChoice:
+    """The stop that replaces a vetoed plan: ``trajectory [T, 4]`` (ego frame), its deceleration, the time of
+    its first predicted overlap (None: none within the collision horizon) and, when it is not the comfortable
+    stop, why (for the log and /diagnostics)."""
+
+    trajectory: np.ndarray
+    decel_mps2: float
+    first_collision_s: float | None
+    note: str | None = None
+
+
+def stop_decels_mps2(limits: SafetyLimits) -> list[float]:
+    """The decelerations a stop may use, softest first: the comfortable one, then ``firm_stop_levels`` evenly
+    spaced up to ``firm_stop_decel_mps2`` (none when that is not firmer)."""
+    soft, firm = limits.safe_stop_decel_mps2, limits.firm_stop_decel_mps2
+    if firm <= soft or limits.firm_stop_levels < 1:
+        return [soft]
+    return [soft, *np.linspace(soft, firm, limits.firm_stop_levels + 1)[1:].tolist()]
+
+
+def choose_safe_stop(path_ego: np.ndarray | None, v0_mps: float, dt_s: float, steps: int, cfg: BevConfig,
+                     predicted_boxes: np.ndarray | None, limits: SafetyLimits) -> StopChoice:
+    """The comfortable stop along ``path_ego`` unless it overlaps a predicted object within the collision
+    horizon; then the softest firmer stop (:func:`stop_decels_mps2`) that does not. When every one overlaps, the
+    one whose first overlap comes latest, the softer on a tie: braking harder cannot help against a car closing
+    from behind, so the comfortable stop stays. ``predicted_boxes``: as :func:`check_trajectory`'s."""
+    candidates = []
+    for decel in stop_decels_mps2(limits):
+        traj = safe_stop(path_ego, v0_mps, dt_s, steps, decel)
+        hit = first_overlap_s(traj, dt_s, cfg, predicted_boxes, limits.collision_horizon_s)
+        candidates.append(StopChoice(traj, decel, hit))
+        if hit is None:
+            break
+    chosen = max(candidates, key=lambda c: (c.first_collision_s is None, c.first_collision_s or 0.0,
+                                            -c.decel_mps2))
+    comfortable = candidates[0]
+    if chosen is not comfortable:
+        chosen.note = (f"firm stop at {chosen.decel_mps2:.1f} m/s^2: the {comfortable.decel_mps2:.1f} m/s^2 stop "
+                       f"would overlap a predicted object at t = {comfortable.first_collision_s:.1f} s")
+        if chosen.first_collision_s is not None:
+            chosen.note += f" (this one at t = {chosen.first_collision_s:.1f} s)"
+    elif len(candidates) > 1:
+        chosen.note = (f"comfortable stop although it overlaps a predicted object at t = "
+                       f"{comfortable.first_collision_s:.1f} s: no firmer stop avoids it or delays it")
+    return chosen
 
 
 def _kinematic_violations(traj: np.ndarray, v0_mps: float, dt_s: float, limits: SafetyLimits) -> list[str]:
