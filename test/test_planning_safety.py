@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from vtt_ros.bev import BevRasterizer, BevScene, PreparedMap, bev_preset
-from vtt_ros.planning.prediction import predict_boxes_ego
+from vtt_ros.planning.prediction import predict_boxes_ego, predict_objects_ego
 from vtt_ros.planning.safety import (
     SafetyLimits,
     check_trajectory,
@@ -60,10 +60,10 @@ def test_kinematic_limits_are_caught():
 
 def test_collision_with_a_stopped_car_ahead_is_caught_and_an_oncoming_lane_is_not():
     stopped = ObjectsFrame(EGO.stamp_ns, [ObjectState(1, "car", 15.0, 0.0, 0.0, 4.5, 1.9, 1.5, 0.0)])
-    result = check_trajectory(straight(), 8.0, DT, RASTER, CFG, predict_boxes_ego(stopped, EGO, T), LIMITS)
+    result = check_trajectory(straight(), 8.0, DT, RASTER, CFG, predict_objects_ego(stopped, EGO, T), LIMITS)
     assert not result.ok and result.first_collision_s == pytest.approx(1.5)
     oncoming = ObjectsFrame(EGO.stamp_ns, [ObjectState(2, "car", 60.0, 3.5, math.pi, 4.5, 1.9, 1.5, 8.0)])
-    assert check_trajectory(straight(), 8.0, DT, RASTER, CFG, predict_boxes_ego(oncoming, EGO, T), LIMITS).ok
+    assert check_trajectory(straight(), 8.0, DT, RASTER, CFG, predict_objects_ego(oncoming, EGO, T), LIMITS).ok
 
 
 def test_prediction_moves_boxes_at_their_speed():
@@ -126,3 +126,29 @@ def test_a_clear_road_and_a_car_closing_from_behind_keep_the_comfortable_stop():
     # braking harder only brings the overlap sooner: the comfortable stop stays, and the note says why
     assert choice.decel_mps2 == LIMITS.safe_stop_decel_mps2 and choice.first_collision_s is not None
     assert "no firmer stop" in choice.note
+
+
+def _gate(plan: np.ndarray, *objects: ObjectState, limits: SafetyLimits = LIMITS):
+    predicted = predict_objects_ego(ObjectsFrame(EGO.stamp_ns, list(objects)), EGO, T)
+    return check_trajectory(plan, float(plan[0, 3]), DT, RASTER, CFG, predicted, limits)
+
+
+def test_only_contacts_that_are_the_egos_fault_veto_a_plan():
+    every_overlap = SafetyLimits(collision_at_fault_only=False)
+    slow = straight(3.0)
+    follower = ObjectState(5, "car", -9.0, 0.0, 0.0, 4.5, 1.9, 1.5, 9.0)  # closing from behind at 6 m/s more
+    assert not _gate(slow, follower, limits=every_overlap).ok  # the old gate stopped the car for it
+    assert _gate(slow, follower).ok  # a stop would only invite the rear-end
+    lead = ObjectState(6, "car", 12.0, 0.0, 0.0, 4.5, 1.9, 1.5, 1.0)  # a slow car ahead: the ego runs into it
+    assert not _gate(straight(8.0), lead).ok
+    slower_behind = ObjectState(7, "car", -7.0, 0.0, 0.0, 4.5, 1.9, 1.5, 2.0)  # the ego reverses into it
+    reversing = straight(-2.5)
+    reversing[:, 3] = 2.5  # at 2.5 m/s, faster than the car behind: the contact is the ego's fault
+    assert not _gate(reversing, slower_behind).ok
+    crossing = ObjectState(3, "car", 12.0, 10.0, -math.pi / 2, 4.5, 1.9, 1.5, 5.0)  # side impact: never "behind"
+    assert not _gate(straight(8.0), crossing).ok
+    standing = np.zeros((12, 4))
+    through = ObjectState(9, "car", 1.5, 10.0, -math.pi / 2, 4.5, 1.9, 1.5, 5.0)  # crosses where the ego stands
+    assert _gate(standing, through).ok and not _gate(standing, through, limits=every_overlap).ok
+    touching = ObjectState(8, "car", 3.0, 1.0, 0.0, 4.5, 1.9, 1.5, 8.0)  # overlaps the ego already now
+    assert _gate(straight(8.0), touching).ok and not _gate(straight(8.0), touching, limits=every_overlap).ok

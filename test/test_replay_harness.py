@@ -15,7 +15,9 @@ from msg_adapters import jazzy_typestore
 from vtt_ros import topics
 from vtt_ros.bev import bev_preset
 from vtt_ros.harness.cli import main
+from vtt_ros.harness.evaluation import find_logs
 from vtt_ros.harness.runner import ReplayLossError, ReplayResult, _route_done, check_no_loss
+from vtt_ros.logs.reader import LogError
 from vtt_ros.model.config import ModelConfig
 from vtt_ros.model.factory import build_model
 from vtt_ros.scene import EgoState, Route
@@ -113,6 +115,23 @@ def test_bad_inputs_are_clear_errors(tmp_path, capsys):
     assert main([str(tmp_path), "--out", str(tmp_path / "o")]) == 1
     assert "no rosbag2 logs" in capsys.readouterr().err
     assert main([str(tmp_path), "--mode", "world-sim", "--out", str(tmp_path / "o")]) == 1
+
+
+def test_per_map_takes_the_first_logs_of_every_map(tmp_path, capsys):
+    logs = [("m1", "test"), ("m1", "test"), ("m1", "test"), ("m2", "train"), ("m2", "test"), ("m3", "test")]
+    entries = [{"log": f"logs/{m}_{k}", "map_id": m, "split": split} for k, (m, split) in enumerate(logs)]
+    (tmp_path / "manifest.json").write_text(json.dumps({"logs": entries}))
+    names = [p.name for p in find_logs(tmp_path, "test", per_map=2)]
+    assert names == ["m1_0", "m1_1", "m2_4", "m3_5"]  # the train log of m2 is not one of its test logs
+    assert [p.name for p in find_logs(tmp_path, None, per_map=1)] == ["m1_0", "m2_3", "m3_5"]
+    assert len(find_logs(tmp_path, None)) == 6
+    with pytest.raises(LogError, match="at least 1"):
+        find_logs(tmp_path, None, per_map=0)
+    bags = tmp_path / "bags"
+    (bags / "one").mkdir(parents=True)
+    (bags / "one" / "metadata.yaml").write_text("")
+    assert main([str(bags), "--per-map", "1", "--out", str(tmp_path / "o")]) == 1
+    assert "--per-map needs a folder with manifest.json" in capsys.readouterr().err
 
 
 def test_world_sim_runs_the_stack_in_the_logs_sumo_world(setup):

@@ -55,6 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="planners to run (expert: the log itself; skipped in open-loop)")
     parser.add_argument("--split", default=None, help="with a manifest: only this split (e.g. test)")
     parser.add_argument("--limit", type=int, default=None, help="at most this many logs")
+    parser.add_argument("--per-map", type=int, default=None, metavar="N",
+                        help="with a manifest: at most N logs of each map (a sample that spans every map; "
+                             "before --limit)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the planner")
     parser.add_argument("--max-seconds", type=float, default=None, help="replay at most this much of each log, s")
     parser.add_argument("--isolated", action="store_true", help="run the stack as one process per node "

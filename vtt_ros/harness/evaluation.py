@@ -49,14 +49,27 @@ from vtt_ros.train.samples import SampleSpec, build_samples
 PLANNERS_WITHOUT_COST_MAPS = frozenset({"rules", "constant_velocity"})
 
 
-def find_logs(path: Path, split: str | None) -> list[Path]:
-    """A bag directory, a folder with manifest.json (optionally one split), or a folder of bags."""
+def find_logs(path: Path, split: str | None, per_map: int | None = None) -> list[Path]:
+    """A bag directory, a folder with manifest.json (optionally one split; ``per_map``: at most that many logs of
+    each map, the first in the manifest's order, so that a sample spans every map), or a folder of bags."""
     if (path / "metadata.yaml").is_file():
         return [path]
     manifest = path / "manifest.json"
     if manifest.is_file():
-        entries = json.loads(manifest.read_text())["logs"]
-        return [path / e["log"] for e in entries if split is None or e["split"] == split]
+        entries = [e for e in json.loads(manifest.read_text())["logs"] if split is None or e["split"] == split]
+        if per_map is not None:
+            if per_map < 1:
+                raise LogError(f"--per-map must be at least 1, got {per_map}")
+            taken: Counter[str] = Counter()
+            kept = []
+            for e in entries:
+                taken[e["map_id"]] += 1
+                if taken[e["map_id"]] <= per_map:
+                    kept.append(e)
+            entries = kept
+        return [path / e["log"] for e in entries]
+    if per_map is not None:
+        raise LogError(f"--per-map needs a folder with manifest.json (it names each log's map), not {path}")
     logs = sorted(p.parent for p in path.glob("*/metadata.yaml"))
     if not logs:
         raise LogError(f"no rosbag2 logs in {path} (expected metadata.yaml or a manifest.json)")
@@ -455,7 +468,7 @@ def run_replay(args: argparse.Namespace) -> int:
     message)."""
     started = time.monotonic()
     try:
-        logs = find_logs(Path(args.logs), args.split)[:args.limit]
+        logs = find_logs(Path(args.logs), args.split, getattr(args, "per_map", None))[:args.limit]
         if not logs:
             raise LogError(f"no logs selected in {args.logs}")
         evaluation = Evaluation(args)

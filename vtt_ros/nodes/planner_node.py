@@ -168,6 +168,17 @@ PARAMETERS: ParameterTable = {
         "safety.collision_horizon_s": Param(_LIMITS.collision_horizon_s, "only waypoints up to this time are "
                                             "checked against the predicted object boxes, s", (0.0, 100.0),
                                             field="collision_horizon_s"),
+        "safety.collision_at_fault_only": Param(_LIMITS.collision_at_fault_only, "a predicted contact vetoes "
+                                                "the plan only when it is the ego's fault (not while standing, not "
+                                                "hit from behind by a faster object, not an object overlapping "
+                                                "now: the hybrid scorer's rule); false: every overlap vetoes",
+                                                field="collision_at_fault_only"),
+        "safety.standing_mps": Param(_LIMITS.standing_mps, "collision_at_fault_only: the ego is standing below "
+                                     "this speed, m/s", (0.0, 5.0), field="standing_mps"),
+        "safety.rear_end_heading_rad": Param(_LIMITS.rear_end_heading_rad, "collision_at_fault_only: a contact "
+                                             "from behind is not the ego's fault only for an object heading the "
+                                             "ego's way within this, rad", (0.0, 3.1416),
+                                             field="rear_end_heading_rad"),
         "safety.safe_stop_decel_mps2": Param(_LIMITS.safe_stop_decel_mps2, "deceleration of the comfortable stop "
                                              "that replaces an unsafe plan, m/s^2", (0.0, 100.0),
                                              field="safe_stop_decel_mps2"),

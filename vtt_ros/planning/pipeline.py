@@ -20,7 +20,7 @@ from vtt_ros.geometry import ego_to_world, world_to_ego
 from vtt_ros.planning.backends import BackendOutput, PlannerBackend
 from vtt_ros.planning.hybrid import HybridConfig, HybridPlan, HybridPlanner
 from vtt_ros.planning.inputs import channel_selection, received_state_names
-from vtt_ros.planning.prediction import predict_boxes_ego
+from vtt_ros.planning.prediction import predict_objects_ego
 from vtt_ros.planning.safety import GateResult, SafetyLimits, check_trajectory, choose_safe_stop
 from vtt_ros.scene import EgoState, LaneMap, ObjectsFrame, Route, TrafficLightsFrame, Trajectory
 
@@ -96,7 +96,7 @@ class PlanningPipeline:
         v0 = float(states[0])
         times = self.dt_s * np.arange(1, len(plan) + 1)
         ego = EgoState(stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad, v0)
-        hybrid, boxes = None, None
+        hybrid, predicted = None, None
         if self.hybrid is not None:
             ego = EgoState(stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad, v0, float(states[1]))
             hybrid = self.hybrid.plan(ego, lane_map, route, objects, lights, out if self.mode == "hybrid" else None)
@@ -104,14 +104,14 @@ class PlanningPipeline:
             times = self.dt_s * np.arange(1, len(plan) + 1)
             gate = GateResult(not hybrid.fallback, [hybrid.stop_reason] if hybrid.stop_reason else [])
         elif self.safety_enabled:
-            boxes = predict_boxes_ego(objects, ego, times)
-            gate = check_trajectory(plan, v0, self.dt_s, bev, self.bev_cfg, boxes, self.limits)
+            predicted = predict_objects_ego(objects, ego, times)
+            gate = check_trajectory(plan, v0, self.dt_s, bev, self.bev_cfg, predicted, self.limits)
         else:
             gate = GateResult(True, ["safety gate disabled"])
         used_stop = not gate.ok
         if used_stop and hybrid is None:  # (the hybrid planner's fallback stop is already its plan)
             stop = choose_safe_stop(self._last_valid_path_in(ego), v0, self.dt_s, len(plan), self.bev_cfg,
-                                    boxes, self.limits)
+                                    None if predicted is None else predicted.boxes, self.limits)
             plan = stop.trajectory
             if stop.note:
                 gate.reasons.append(stop.note)

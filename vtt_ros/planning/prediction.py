@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from vtt_ros.geometry import boxes_corners, world_to_ego
+from vtt_ros.geometry import boxes_corners, world_to_ego, wrap_angle
 from vtt_ros.scene import EgoState, ObjectsFrame
 
 
@@ -33,3 +35,25 @@ def predict_boxes_ego(frame: ObjectsFrame | None, ego: EgoState, times_s: np.nda
         corners = boxes_corners(moved).reshape(-1, 2)
         out[k] = world_to_ego(corners, ego).reshape(-1, 4, 2)
     return out
+
+
+@dataclass
+class PredictedObjects:
+    """Constant-velocity objects in the ego frame, with what the gate needs to tell whose fault a contact is.
+
+    ``boxes [T, N, 4, 2]``: corners at the waypoint times; ``now [N, 4, 2]``: corners at the ego's stamp;
+    ``heading_rad [N]``: heading in the ego frame; ``speed_mps [N]``."""
+
+    boxes: np.ndarray
+    now: np.ndarray
+    heading_rad: np.ndarray
+    speed_mps: np.ndarray
+
+
+def predict_objects_ego(frame: ObjectsFrame | None, ego: EgoState, times_s: np.ndarray) -> PredictedObjects:
+    """:func:`predict_boxes_ego` at ``times_s`` and now, plus each object's heading (ego frame) and speed."""
+    boxes = predict_boxes_ego(frame, ego, times_s)
+    now = predict_boxes_ego(frame, ego, np.zeros(1))[0]
+    objects = frame.objects if frame is not None else []
+    heading = wrap_angle(np.array([o.yaw_rad for o in objects], dtype=np.float64) - ego.yaw_rad)
+    return PredictedObjects(boxes, now, heading, np.array([o.speed_mps for o in objects], dtype=np.float64))

@@ -16,6 +16,7 @@ import numpy as np
 from vtt_ros.bev.config import BevConfig
 from vtt_ros.bev.footprint import footprint_pixels, lookup
 from vtt_ros.geometry import boxes_corners, boxes_overlap, footprint_boxes, wrap_angle
+from vtt_ros.planning.prediction import PredictedObjects
 
 
 @dataclass
@@ -29,6 +30,13 @@ class SafetyLimits:
     max_offroad_fraction: float = 0.3  # of footprint samples outside the drivable area, per waypoint
     offroad_horizon_s: float = 3.0  # only the first seconds are checked against the map (it may end)
     collision_horizon_s: float = 3.0
+    # a predicted contact vetoes the plan only when it is the ego's fault, as the hybrid scorer judges it (PDM's
+    # at-fault rule): not while the ego stands, not a faster object hitting it from behind, not an object that
+    # overlaps the ego already. A stop cannot avoid those (it invites the rear-end), so vetoing them only stops
+    # the car where it should not. False: every overlap vetoes.
+    collision_at_fault_only: bool = True
+    standing_mps: float = 0.5  # an ego waypoint slower than this is standing
+    rear_end_heading_rad: float = 0.7854  # "from behind" only for an object heading the ego's way within this
     safe_stop_decel_mps2: float = 3.0
     # the firmest stop tried when the comfortable one overlaps a predicted object; at most the controller's
     # limits.max_decel_mps2 (6.0), or the car cannot follow it. Equal to safe_stop_decel_mps2: never firmer.
@@ -47,14 +55,14 @@ class GateResult:
 
 
 def check_trajectory(traj_ego: np.ndarray, v0_mps: float, dt_s: float, raster: np.ndarray, cfg: BevConfig,
-                     predicted_boxes: np.ndarray | None, limits: SafetyLimits) -> GateResult:
+                     predicted: PredictedObjects | None, limits: SafetyLimits) -> GateResult:
     """Run all checks on a plan.
 
     Args:
         traj_ego: ``[T, 4]`` waypoints (x m, y m, yaw rad, v m/s) in the ego frame at ``dt_s * (k + 1)``.
         v0_mps: current ego speed.
         raster: the BEV ``uint8 [C, H, W]`` the plan was made from.
-        predicted_boxes: ``[T, N, 4, 2]`` object corners in the ego frame at the waypoint times, or None.
+        predicted: the objects at the waypoint times (ego frame), or None.
     """
     if not np.all(np.isfinite(traj_ego)):
         return GateResult(False, ["non-finite waypoint"], 1.0, None)
@@ -66,10 +74,49 @@ def check_trajectory(traj_ego: np.ndarray, v0_mps: float, dt_s: float, raster: n
     if worst > limits.max_offroad_fraction:
         reasons.append(f"off-road: {worst:.0%} of the footprint leaves the drivable area within "
                        f"{limits.offroad_horizon_s:g} s")
-    first_hit = first_overlap_s(traj_ego, dt_s, cfg, predicted_boxes, limits.collision_horizon_s)
+    first_hit = None
+    if predicted is not None:
+        first_hit = (first_at_fault_s(traj_ego, dt_s, cfg, predicted, limits) if limits.collision_at_fault_only
+                     else first_overlap_s(traj_ego, dt_s, cfg, predicted.boxes, limits.collision_horizon_s))
     if first_hit is not None:
         reasons.append(f"collision: footprint overlaps a predicted object at t = {first_hit:.1f} s")
     return GateResult(not reasons, reasons, worst, first_hit)
+
+
+def first_at_fault_s(traj_ego: np.ndarray, dt_s: float, cfg: BevConfig, predicted: PredictedObjects,
+                     limits: SafetyLimits) -> float | None:
+    """Time, s, of the first predicted contact within the collision horizon that is the ego's fault; None if none.
+
+    Each object is judged at its first contact with the plan (the hybrid scorer's rule): not the ego's fault
+    when the ego stands there (slower than ``standing_mps``), when the object comes from behind (its centre
+    behind the ego's, heading the ego's way within ``rear_end_heading_rad``, at least as fast as the ego), or
+    when it overlaps the ego already now (nothing a plan can change)."""
+    n_obj = predicted.boxes.shape[1]
+    if n_obj == 0:
+        return None
+    ego_now = _footprint(np.zeros(4), cfg)
+    judged = np.array([_overlaps_any(ego_now, predicted.now[i:i + 1]) for i in range(n_obj)])
+    times = dt_s * np.arange(1, len(traj_ego) + 1)
+    for k in np.flatnonzero(times <= limits.collision_horizon_s + 1e-9):
+        ego_box = _footprint(traj_ego[k], cfg)
+        hits = ~judged & boxes_overlap(np.broadcast_to(ego_box, predicted.boxes[k].shape), predicted.boxes[k])
+        for i in np.flatnonzero(hits):
+            judged[i] = True  # judged once, at its first contact
+            if not _not_at_fault(traj_ego[k], ego_box, predicted, k, i, limits):
+                return float(times[k])
+    return None
+
+
+def _not_at_fault(waypoint: np.ndarray, ego_box: np.ndarray, predicted: PredictedObjects, k: int, i: int,
+                  limits: SafetyLimits) -> bool:
+    """Whether object ``i``'s first contact at waypoint ``k`` is not the ego's fault (see :func:`first_at_fault_s`)."""
+    v_ego = float(waypoint[3])
+    if v_ego < limits.standing_mps:
+        return True
+    rel = predicted.boxes[k, i].mean(axis=0) - ego_box.mean(axis=0)
+    along = np.cos(waypoint[2]) * rel[0] + np.sin(waypoint[2]) * rel[1]  # object centre ahead of the ego's (+)
+    same_way = abs(float(wrap_angle(predicted.heading_rad[i] - waypoint[2]))) < limits.rear_end_heading_rad
+    return bool(along < 0.0 and same_way and predicted.speed_mps[i] >= v_ego)
 
 
 def first_overlap_s(traj_ego: np.ndarray, dt_s: float, cfg: BevConfig, predicted_boxes: np.ndarray | None,
@@ -111,7 +158,9 @@ def choose_safe_stop(path_ego: np.ndarray | None, v0_mps: float, dt_s: float, st
     """The comfortable stop along ``path_ego`` unless it overlaps a predicted object within the collision
     horizon; then the softest firmer stop (:func:`stop_decels_mps2`) that does not. When every one overlaps, the
     one whose first overlap comes latest, the softer on a tie: braking harder cannot help against a car closing
-    from behind, so the comfortable stop stays. ``predicted_boxes``: as :func:`check_trajectory`'s."""
+    from behind, so the comfortable stop stays. ``predicted_boxes``: ``[T, N, 4, 2]`` corners at the waypoint
+    times (ego frame), or None. Every overlap counts here, the ego's fault or not: a stop that stands in a crossing
+    car's path is what this choice is for."""
     candidates = []
     for decel in stop_decels_mps2(limits):
         traj = safe_stop(path_ego, v0_mps, dt_s, steps, decel)
