@@ -128,3 +128,22 @@ def test_runs_of_other_planners_on_the_same_routes_join_into_one_table(tmp_path)
     out = tmp_path / "joined.json"
     assert main(["--join", str(tmp_path / "s13"), str(tmp_path / "s14"), "--out", str(out)]) == 0
     assert json.loads(out.read_text()) == joined
+
+
+def test_a_rerun_of_a_planner_replaces_it_only_when_asked(tmp_path, capsys):
+    first = _run({"hybrid": A["hybrid"], "vtt": A["vtt"]})
+    rerun = _run({"vtt": [_episode("log_0", ["cruise"], 0.3), _episode("log_1", ["left_turn"], 0.2)]})
+    with pytest.raises(ValueError, match="vtt is in two runs"):
+        join_planners([("s13", first), ("s16", rerun)])
+    said: list[str] = []
+    joined = join_planners([("s13", first), ("s16", rerun)], replace=True, replaced=said)
+    assert joined["vtt"] == rerun["vtt"] and joined["hybrid"] == first["hybrid"]
+    assert said == ["vtt: s16 replaces s13"]
+    for name, run in (("s13", first), ("s16", rerun)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "metrics.json").write_text(json.dumps(run))
+    out = tmp_path / "joined.json"
+    assert main(["--join", "--replace", str(tmp_path / "s13"), str(tmp_path / "s16"), "--out", str(out)]) == 0
+    assert "replaced vtt: s16 replaces s13" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["--replace", str(tmp_path / "s13"), "--out", str(out)])  # --replace without --join

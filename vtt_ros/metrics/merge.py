@@ -10,7 +10,8 @@ since runs in different folders may reuse names.
 
 ``--join``: the other way round, runs of *different planners on the same routes* (e.g. a planner added in a
 later session) become one file with every planner, each planner's results as its run scored them; refused when
-a planner is in two runs, the routes differ, or the score configurations differ.
+a planner is in two runs, the routes differ, or the score configurations differ. ``--join --replace``: a planner
+in several runs is taken from the last of them (a re-run after a change replaces the earlier one), and said so.
 """
 
 from __future__ import annotations
@@ -63,10 +64,12 @@ def merge_runs(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     return merged
 
 
-def join_planners(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
+def join_planners(runs: Sequence[tuple[str, dict[str, Any]]], replace: bool = False,
+                  replaced: list[str] | None = None) -> dict[str, Any]:
     """``[(label, metrics.json content)]`` of different planners on the same routes -> one ``metrics.json``
-    content with every planner (in run order), unchanged. ``ValueError`` when a planner is in two runs, a
-    planner's routes (episode names) differ from the first planner's, or the score configurations differ."""
+    content with every planner (in run order), unchanged. ``ValueError`` when a planner is in two runs (unless
+    ``replace``: the later run's is kept, and ``replaced`` gets a line saying so), a planner's routes (episode
+    names) differ from the first planner's, or the score configurations differ."""
     if not runs:
         raise ValueError("nothing to join")
     joined: dict[str, Any] = {}
@@ -75,8 +78,11 @@ def join_planners(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
         for planner, result in metrics.items():
             if planner in _RUN_KEYS:
                 continue
-            if planner in joined:
-                raise ValueError(f"{planner} is in two runs ({where[planner]}, {label}): join different planners")
+            if planner in joined and not replace:
+                raise ValueError(f"{planner} is in two runs ({where[planner]}, {label}): join different planners "
+                                 "(or --replace to take the later run's)")
+            if planner in joined and replaced is not None:
+                replaced.append(f"{planner}: {label} replaces {where[planner]}")
             joined[planner], where[planner] = result, label
     if not joined:
         raise ValueError("no planner in any run")
@@ -153,11 +159,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="where to write the merged metrics.json")
     parser.add_argument("--join", action="store_true",
                         help="the runs hold different planners on the same routes: one file with all of them")
+    parser.add_argument("--replace", action="store_true",
+                        help="with --join: a planner in several runs is taken from the last one (a re-run)")
     args = parser.parse_args(argv)
+    if args.replace and not args.join:
+        parser.error("--replace only goes with --join")
+    replaced: list[str] = []
     try:
-        merged = (join_planners if args.join else merge_runs)(parse_runs(args.runs))
+        runs = parse_runs(args.runs)
+        merged = join_planners(runs, args.replace, replaced) if args.join else merge_runs(runs)
     except ValueError as err:
         parser.error(str(err))
+    for line in replaced:
+        print(f"replaced {line}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(merged, indent=2))
     routes = {p: r["overall"]["episodes"] for p, r in merged.items() if p not in _RUN_KEYS}
