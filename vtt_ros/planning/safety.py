@@ -91,11 +91,10 @@ def first_at_fault_s(traj_ego: np.ndarray, dt_s: float, cfg: BevConfig, predicte
     when the ego stands there (slower than ``standing_mps``), when the object comes from behind (its centre
     behind the ego's, heading the ego's way within ``rear_end_heading_rad``, at least as fast as the ego), or
     when it overlaps the ego already now (nothing a plan can change)."""
-    n_obj = predicted.boxes.shape[1]
-    if n_obj == 0:
+    if predicted.boxes.shape[1] == 0:
         return None
     ego_now = _footprint(np.zeros(4), cfg)
-    judged = np.array([_overlaps_any(ego_now, predicted.now[i:i + 1]) for i in range(n_obj)])
+    judged = boxes_overlap(np.broadcast_to(ego_now, predicted.now.shape), predicted.now)  # touching now
     times = dt_s * np.arange(1, len(traj_ego) + 1)
     for k in np.flatnonzero(times <= limits.collision_horizon_s + 1e-9):
         ego_box = _footprint(traj_ego[k], cfg)
