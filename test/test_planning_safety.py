@@ -150,5 +150,8 @@ def test_only_contacts_that_are_the_egos_fault_veto_a_plan():
     standing = np.zeros((12, 4))
     through = ObjectState(9, "car", 1.5, 10.0, -math.pi / 2, 4.5, 1.9, 1.5, 5.0)  # crosses where the ego stands
     assert _gate(standing, through).ok and not _gate(standing, through, limits=every_overlap).ok
+    creeping = straight(0.3)  # below standing_mps, rolling into a standing truck 7.5 m ahead: the ego's fault
+    truck = ObjectState(10, "truck", 7.5, 0.0, 0.0, 7.0, 2.5, 3.0, 0.0)
+    assert not _gate(creeping, truck).ok
     touching = ObjectState(8, "car", 3.0, 1.0, 0.0, 4.5, 1.9, 1.5, 8.0)  # overlaps the ego already now
     assert _gate(straight(8.0), touching).ok and not _gate(straight(8.0), touching, limits=every_overlap).ok

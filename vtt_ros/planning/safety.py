@@ -88,7 +88,8 @@ def first_at_fault_s(traj_ego: np.ndarray, dt_s: float, cfg: BevConfig, predicte
     """Time, s, of the first predicted contact within the collision horizon that is the ego's fault; None if none.
 
     Each object is judged at its first contact with the plan (the hybrid scorer's rule): not the ego's fault
-    when the ego stands there (slower than ``standing_mps``), when the object comes from behind (its centre
+    when the ego stands there (slower than ``standing_mps``) and the object is faster (a creeping ego that rolls
+    into a standing truck is at fault: seen in closed loop), when the object comes from behind (its centre
     behind the ego's, heading the ego's way within ``rear_end_heading_rad``, at least as fast as the ego), or
     when it overlaps the ego already now (nothing a plan can change)."""
     if predicted.boxes.shape[1] == 0:
@@ -110,8 +111,8 @@ def _not_at_fault(waypoint: np.ndarray, ego_box: np.ndarray, predicted: Predicte
                   limits: SafetyLimits) -> bool:
     """Whether object ``i``'s first contact at waypoint ``k`` is not the ego's fault (see :func:`first_at_fault_s`)."""
     v_ego = float(waypoint[3])
-    if v_ego < limits.standing_mps:
-        return True
+    if v_ego < limits.standing_mps and predicted.speed_mps[i] > v_ego:
+        return True  # standing, and the object closes in; an ego creeping into a standing object is at fault
     rel = predicted.boxes[k, i].mean(axis=0) - ego_box.mean(axis=0)
     along = np.cos(waypoint[2]) * rel[0] + np.sin(waypoint[2]) * rel[1]  # object centre ahead of the ego's (+)
     same_way = abs(float(wrap_angle(predicted.heading_rad[i] - waypoint[2]))) < limits.rear_end_heading_rad
