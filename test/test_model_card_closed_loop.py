@@ -62,6 +62,17 @@ def test_a_dense_traffic_run_adds_a_second_table_and_its_own_rows(tmp_path):
     assert main(["--out", str(card), "--closed-loop", str(metrics)]) == 0  # a later run without a dense set
     assert "Dense traffic:" not in card.read_text()
     assert "closed_loop_dense" not in json.loads(card.with_suffix(".json").read_text())
+    unseen_metrics = json.loads(json.dumps(METRICS))
+    unseen_metrics["hybrid"]["overall"]["driving_score_pct"] = 70.5
+    unseen = tmp_path / "unseen.json"
+    unseen.write_text(json.dumps(unseen_metrics))
+    assert main(["--out", str(card), "--closed-loop", str(metrics), "--closed-loop-dense", str(dense),
+                 "--closed-loop-unseen", str(unseen)]) == 0
+    text = card.read_text()
+    assert text.index("Dense traffic:") < text.index("Unseen maps") < text.index("| hybrid | 70.5 |")
+    assert json.loads(card.with_suffix(".json").read_text())["closed_loop_unseen"][0]["ds_pct"] == 70.5
+    assert main(["--out", str(card), "--closed-loop", str(metrics)]) == 0
+    assert "closed_loop_unseen" not in json.loads(card.with_suffix(".json").read_text())
 
 
 def _model_run(ds_all: float, ds_turn: float, collided_turn: bool) -> dict:

@@ -189,7 +189,8 @@ def _fmt(value: float | None) -> str:
 # sections written by their own options: regenerating the card's own part keeps them (and their JSON rows)
 KEPT_SECTION_HEADINGS = ("## Closed loop: DAgger", "## Closed loop: the planner backends",
                          "## Equal-budget Table I", "## Closed loop per model")
-KEPT_JSON_KEYS = ("dagger_closed_loop", "closed_loop", "closed_loop_dense", "equal_budget", "equal_budget_run",
+KEPT_JSON_KEYS = ("dagger_closed_loop", "closed_loop", "closed_loop_dense", "closed_loop_unseen", "equal_budget",
+                  "equal_budget_run",
                   "equal_budget_longer_runs", "closed_loop_models")
 
 
@@ -244,13 +245,20 @@ def closed_loop_rows(metrics: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+# the closed-loop sets besides the test maps: (card JSON key, title of its table)
+CLOSED_LOOP_EXTRA_SETS = (("closed_loop_dense", "Dense traffic:"),
+                          ("closed_loop_unseen", "Unseen maps (no model trained on them):"))
+
+
 def closed_loop_section(rows: list[dict[str, Any]], notes: str = "",
-                        dense_rows: list[dict[str, Any]] | None = None) -> str:
+                        dense_rows: list[dict[str, Any]] | None = None,
+                        unseen_rows: list[dict[str, Any]] | None = None) -> str:
     """The closed-loop table (``closed_loop_rows``) as a card section, per-scenario DS included; with
-    ``dense_rows`` a second table for the dense-traffic set under it."""
+    ``dense_rows`` / ``unseen_rows`` a table for the dense-traffic / unseen-map set under it."""
     parts = [CLOSED_LOOP_HEADING, "", "Test maps:", "", _closed_loop_table(rows)]
-    if dense_rows:
-        parts += ["", "Dense traffic:", "", _closed_loop_table(dense_rows)]
+    for (_key, title), extra in zip(CLOSED_LOOP_EXTRA_SETS, (dense_rows, unseen_rows), strict=True):
+        if extra:
+            parts += ["", title, "", _closed_loop_table(extra)]
     return "\n".join([*parts, "", notes.strip(), ""])
 
 
@@ -553,6 +561,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--closed-loop-dense", type=Path, help="metrics.json of the same planners on the "
                         "dense-traffic set: a second table and the card's closed_loop_dense rows (without it, "
                         "both are removed: they would be of another run)")
+    parser.add_argument("--closed-loop-unseen", type=Path, help="metrics.json of the same planners on maps no "
+                        "model trained on: a third table and the card's closed_loop_unseen rows (removed "
+                        "without it, as the dense ones)")
     parser.add_argument("--equal-budget", type=Path, nargs="+", metavar="EQUAL_BUDGET_JSON",
                         help="equal_budget.json of `python -m vtt_ros.train_equal_budget`: (re)writes the card's "
                              "equal_budget rows and section only; further files (other budgets, e.g. the leading "
@@ -588,17 +599,19 @@ def main(argv: list[str] | None = None) -> int:
             return 0
     if args.closed_loop is not None:
         rows = closed_loop_rows(json.loads(args.closed_loop.read_text()))
-        dense = closed_loop_rows(json.loads(args.closed_loop_dense.read_text())) if args.closed_loop_dense else None
+        extra = [closed_loop_rows(json.loads(path.read_text())) if path else None
+                 for path in (args.closed_loop_dense, args.closed_loop_unseen)]
         notes = args.closed_loop_notes.read_text() if args.closed_loop_notes else ""
         args.out.write_text(with_section(args.out.read_text(), CLOSED_LOOP_HEADING,
-                                         closed_loop_section(rows, notes, dense)))
+                                         closed_loop_section(rows, notes, *extra)))
         card_json = args.out.with_suffix(".json")
         payload = json.loads(card_json.read_text()) if card_json.is_file() else {}
         payload["closed_loop"] = rows
-        if dense is not None:
-            payload["closed_loop_dense"] = dense
-        else:  # a table of earlier routes would sit beside these rows as if it were of the same run
-            payload.pop("closed_loop_dense", None)
+        for (key, _title), set_rows in zip(CLOSED_LOOP_EXTRA_SETS, extra, strict=True):
+            if set_rows is not None:
+                payload[key] = set_rows
+            else:  # a table of earlier routes would sit beside these rows as if it were of the same run
+                payload.pop(key, None)
         card_json.write_text(json.dumps(payload, indent=2))
         print(f"wrote the closed-loop section of {args.out}")
         return 0
