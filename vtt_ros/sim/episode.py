@@ -193,7 +193,16 @@ def _objects_frame(stamp_ns: int, record: StepRecord, center: np.ndarray, sensor
 
 
 def _lights_frame(stamp_ns: int, record: StepRecord, center: np.ndarray, links: list[LightLink],
-                  next_edge: dict[str, str], range_m: float) -> TrafficLightsFrame:
+                  next_edge: dict[str, str], range_m: float, route_links: bool = False) -> TrafficLightsFrame:
+    """The lights within ``range_m`` of ``center``: each stop line's state is its lane's link for the ego's
+    movement, else the straight (default) one.
+
+    ``route_links=False`` (what the recorded logs hold): the movement is known only while SUMO puts the ego on
+    the stop line's own edge. Once the ego's front bumper is in the junction (an internal lane) the line falls
+    back to its straight link, so a right turn on a green arrow shows red as the rear axle crosses (seen on an
+    unseen map: a red-light infraction for every planner). ``True`` (world-sim): the movement is the route's
+    next edge after the stop line's edge, wherever the ego is. Logs keep the old rule so that the shipped
+    checkpoint's data is rebuilt byte for byte; after the line is crossed their state is not used to plan."""
     ego_edge = record.ego_lane.rpartition("_")[0]
     lights = []
     if not links:
@@ -202,8 +211,9 @@ def _lights_frame(stamp_ns: int, record: StepRecord, center: np.ndarray, links: 
     near = np.hypot(centers[:, 0] - center[0], centers[:, 1] - center[1]) <= range_m
     for link in (link for link, close in zip(links, near, strict=True) if close):
         index = link.default_link
-        if link.edge_id == ego_edge and next_edge.get(ego_edge) in link.link_by_next_edge:
-            index = link.link_by_next_edge[next_edge[ego_edge]]
+        on_edge = route_links or link.edge_id == ego_edge
+        if on_edge and next_edge.get(link.edge_id) in link.link_by_next_edge:
+            index = link.link_by_next_edge[next_edge[link.edge_id]]
         lights.append(TrafficLight(link.stop_line_id, _light_state(record.tls_states, link.tls_id, index),
                                    float(link.center_xy[0]), float(link.center_xy[1])))
     return TrafficLightsFrame(stamp_ns, lights)

@@ -18,7 +18,9 @@ Conventions, the same as the recorder (the conversion functions are reused, not 
   ``pedestrian``), sampled through :class:`~vtt_ros.sim.world.SumoWorld` and filtered to ``sensor_range_m``
   around the ego's rear axle by the recorder's own frame builder (noise-free).
 - Traffic lights are the recorder's stop-line ids (:func:`~vtt_ros.sim.episode.light_links` on the same
-  LaneMap conversion), the link chosen by the ego's current SUMO edge and the log's route.
+  LaneMap conversion), each line's link the one of the log's route movement through it (``route_links``: not
+  only while SUMO has the ego on that line's edge, as in the recorded logs, so a turn on a green arrow does not
+  show red once the front bumper is in the junction).
 
 Placement (``moveToXY`` ``keepRoute=2``): the ego is put at the exact given position and heading, mapped onto
 the closest lane of the *whole* network (its route is replaced by that edge when it leaves the route), so other
@@ -232,5 +234,6 @@ class WorldSim:
         objects = _objects_frame(self._stamp_ns, record, center, self._sensor, np.random.default_rng(0))
         for obj in objects.objects:
             obj.track_id = self._track_map.get(obj.track_id, obj.track_id + self._track_offset)
-        lights = _lights_frame(self._stamp_ns, record, center, self._links, self._next_edge, self.sensor_range_m)
+        lights = _lights_frame(self._stamp_ns, record, center, self._links, self._next_edge, self.sensor_range_m,
+                               route_links=True)
         return objects, lights
