@@ -35,7 +35,7 @@
       max_offroad_fraction: 0.3  # safety gate: a plan that puts more than this fraction of the footprint samples of a waypoint off the drivable area is replaced [0.0, 100.0]
       offroad_horizon_s: 3.0  # only waypoints up to this time are checked against the drivable area (the map may end), s [0.0, 100.0]
       collision_horizon_s: 3.0  # only waypoints up to this time are checked against the predicted object boxes, s [0.0, 100.0]
-      collision_at_fault_only: true  # a predicted contact vetoes the plan only when it is the ego's fault (not while standing, not hit from behind by a faster object, not an object overlapping now: the hybrid scorer's rule); false: every overlap vetoes
+      collision_at_fault_only: true  # a predicted contact vetoes the plan only when it is the ego's fault (not a faster object meeting the standing ego, not one hitting it from behind, not one overlapping now: the hybrid scorer's rule); false: every overlap vetoes
       standing_mps: 0.5  # collision_at_fault_only: the ego is standing below this speed, m/s [0.0, 5.0]
       rear_end_heading_rad: 0.7854  # collision_at_fault_only: a contact from behind is not the ego's fault only for an object heading the ego's way within this, rad [0.0, 3.1416]
       safe_stop_decel_mps2: 3.0  # deceleration of the comfortable stop that replaces an unsafe plan, m/s^2 [0.0, 100.0]

@@ -169,9 +169,10 @@ PARAMETERS: ParameterTable = {
                                             "checked against the predicted object boxes, s", (0.0, 100.0),
                                             field="collision_horizon_s"),
         "safety.collision_at_fault_only": Param(_LIMITS.collision_at_fault_only, "a predicted contact vetoes "
-                                                "the plan only when it is the ego's fault (not while standing, not "
-                                                "hit from behind by a faster object, not an object overlapping "
-                                                "now: the hybrid scorer's rule); false: every overlap vetoes",
+                                                "the plan only when it is the ego's fault (not a faster object "
+                                                "meeting the standing ego, not one hitting it from behind, not one "
+                                                "overlapping now: the hybrid scorer's rule); false: every overlap "
+                                                "vetoes",
                                                 field="collision_at_fault_only"),
         "safety.standing_mps": Param(_LIMITS.standing_mps, "collision_at_fault_only: the ego is standing below "
                                      "this speed, m/s", (0.0, 5.0), field="standing_mps"),

@@ -31,7 +31,7 @@ class SafetyLimits:
     offroad_horizon_s: float = 3.0  # only the first seconds are checked against the map (it may end)
     collision_horizon_s: float = 3.0
     # a predicted contact vetoes the plan only when it is the ego's fault, as the hybrid scorer judges it (PDM's
-    # at-fault rule): not while the ego stands, not a faster object hitting it from behind, not an object that
+    # at-fault rule): not a faster object hitting the standing ego, not one hitting it from behind, not one that
     # overlaps the ego already. A stop cannot avoid those (it invites the rear-end), so vetoing them only stops
     # the car where it should not. False: every overlap vetoes.
     collision_at_fault_only: bool = True
