@@ -136,7 +136,7 @@ def test_a_rerun_of_a_planner_replaces_it_only_when_asked(tmp_path, capsys):
     with pytest.raises(ValueError, match="vtt is in two runs"):
         join_planners([("s13", first), ("s16", rerun)])
     said: list[str] = []
-    joined = join_planners([("s13", first), ("s16", rerun)], replace=True, replaced=said)
+    joined = join_planners([("s13", first), ("s16", rerun)], replaced=said)
     assert joined["vtt"] == rerun["vtt"] and joined["hybrid"] == first["hybrid"]
     assert said == ["vtt: s16 replaces s13"]
     for name, run in (("s13", first), ("s16", rerun)):

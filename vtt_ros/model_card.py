@@ -190,8 +190,7 @@ def _fmt(value: float | None) -> str:
 KEPT_SECTION_HEADINGS = ("## Closed loop: DAgger", "## Closed loop: the planner backends",
                          "## Equal-budget Table I", "## Closed loop per model")
 KEPT_JSON_KEYS = ("dagger_closed_loop", "closed_loop", "closed_loop_dense", "closed_loop_unseen", "equal_budget",
-                  "equal_budget_run",
-                  "equal_budget_longer_runs", "closed_loop_models")
+                  "equal_budget_run", "equal_budget_longer_runs", "closed_loop_models")
 
 
 def keep_sections(new_text: str, old_text: str) -> str:

@@ -64,12 +64,11 @@ def merge_runs(runs: Sequence[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
     return merged
 
 
-def join_planners(runs: Sequence[tuple[str, dict[str, Any]]], replace: bool = False,
-                  replaced: list[str] | None = None) -> dict[str, Any]:
+def join_planners(runs: Sequence[tuple[str, dict[str, Any]]], replaced: list[str] | None = None) -> dict[str, Any]:
     """``[(label, metrics.json content)]`` of different planners on the same routes -> one ``metrics.json``
-    content with every planner (in run order), unchanged. ``ValueError`` when a planner is in two runs (unless
-    ``replace``: the later run's is kept, and ``replaced`` gets a line saying so), a planner's routes (episode
-    names) differ from the first planner's, or the score configurations differ."""
+    content with every planner (in run order), unchanged. ``ValueError`` when a planner is in two runs (unless a
+    ``replaced`` list is given: then the later run's is kept and the list gets a line saying so), a planner's
+    routes (episode names) differ from the first planner's, or the score configurations differ."""
     if not runs:
         raise ValueError("nothing to join")
     joined: dict[str, Any] = {}
@@ -78,10 +77,10 @@ def join_planners(runs: Sequence[tuple[str, dict[str, Any]]], replace: bool = Fa
         for planner, result in metrics.items():
             if planner in _RUN_KEYS:
                 continue
-            if planner in joined and not replace:
-                raise ValueError(f"{planner} is in two runs ({where[planner]}, {label}): join different planners "
-                                 "(or --replace to take the later run's)")
-            if planner in joined and replaced is not None:
+            if planner in joined:
+                if replaced is None:
+                    raise ValueError(f"{planner} is in two runs ({where[planner]}, {label}): join different "
+                                     "planners (or --replace to take the later run's)")
                 replaced.append(f"{planner}: {label} replaces {where[planner]}")
             joined[planner], where[planner] = result, label
     if not joined:
@@ -164,13 +163,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.replace and not args.join:
         parser.error("--replace only goes with --join")
-    replaced: list[str] = []
+    replaced: list[str] | None = [] if args.replace else None
     try:
         runs = parse_runs(args.runs)
-        merged = join_planners(runs, args.replace, replaced) if args.join else merge_runs(runs)
+        merged = join_planners(runs, replaced) if args.join else merge_runs(runs)
     except ValueError as err:
         parser.error(str(err))
-    for line in replaced:
+    for line in replaced or []:
         print(f"replaced {line}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(merged, indent=2))

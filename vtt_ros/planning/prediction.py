@@ -52,8 +52,7 @@ class PredictedObjects:
 
 def predict_objects_ego(frame: ObjectsFrame | None, ego: EgoState, times_s: np.ndarray) -> PredictedObjects:
     """:func:`predict_boxes_ego` at ``times_s`` and now, plus each object's heading (ego frame) and speed."""
-    boxes = predict_boxes_ego(frame, ego, times_s)
-    now = predict_boxes_ego(frame, ego, np.zeros(1))[0]
+    boxes = predict_boxes_ego(frame, ego, np.concatenate([[0.0], np.asarray(times_s, dtype=np.float64)]))
     objects = frame.objects if frame is not None else []
     heading = wrap_angle(np.array([o.yaw_rad for o in objects], dtype=np.float64) - ego.yaw_rad)
-    return PredictedObjects(boxes, now, heading, np.array([o.speed_mps for o in objects], dtype=np.float64))
+    return PredictedObjects(boxes[1:], boxes[0], heading, np.array([o.speed_mps for o in objects], dtype=np.float64))
